@@ -1,7 +1,8 @@
 """Joint- and operational-space dynamics (Eq. 1-4) against MuJoCo and finite differences.
 
 The Jacobians served by ``MujocoArm.dynamics`` and moved to a point on the tool by
-``offset_point`` are checked against central differences of forward kinematics; the task-space
+``offset_point`` (rows in tool axes) are checked against central differences of forward
+kinematics; the task-space
 terms of ``task_dynamics`` against the identities that define them.
 """
 
@@ -80,11 +81,19 @@ def rotation_rate(R_plus: np.ndarray, R_minus: np.ndarray, step: float) -> np.nd
     return Rotation.from_matrix(R_plus @ R_minus.T).as_rotvec() / step
 
 
-def tool_point(arm: Arm, q: np.ndarray, qdot: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(J, J qdot) of ``P_TOOL_N`` from the flange's terms through ``offset_point``."""
+def tool_jacobian(arm: Arm, q: np.ndarray) -> np.ndarray:
+    """The controller's Jacobian: that of ``P_TOOL_N``, rows in tool axes."""
+    dyn = arm.dynamics(q)
+    return offset_point(
+        dyn.p_0N, dyn.R_0N, dyn.J_0N, dyn.Jdot_qdot_0N, np.zeros(arm.n), P_TOOL_N
+    ).J_tool
+
+
+def world_twist(arm: Arm, q: np.ndarray, qdot: np.ndarray) -> np.ndarray:
+    """World-frame twist of ``P_TOOL_N`` from the tool-axes one ``offset_point`` gives."""
     dyn = arm.dynamics(q, qdot)
     kin = offset_point(dyn.p_0N, dyn.R_0N, dyn.J_0N, dyn.Jdot_qdot_0N, qdot, P_TOOL_N)
-    return kin.J_0, kin.J_0 @ qdot
+    return np.concatenate([kin.R_0 @ kin.twist_tool[:3], kin.R_0 @ kin.twist_tool[3:]])
 
 
 # --- Jacobians --------------------------------------------------------------------------------
@@ -120,23 +129,30 @@ def test_offset_point_jacobian_matches_finite_differences(arm: Arm, seed: int) -
         dq = np.zeros(arm.n)
         dq[i] = H
         J_fd[:, i] = (point(q + dq) - point(q - dq)) / (2 * H)
+    R = dyn.R_0N
     np.testing.assert_allclose(kin.p_0, point(q), atol=1e-12)
-    np.testing.assert_allclose(kin.J_0[:3], J_fd, atol=1e-6)
-    np.testing.assert_allclose(kin.J_0[3:], dyn.J_0N[3:], atol=1e-12)  # one rigid body
+    np.testing.assert_allclose(kin.J_tool[:3], R.T @ J_fd, atol=1e-6)
+    np.testing.assert_allclose(kin.J_tool[3:], R.T @ dyn.J_0N[3:], atol=1e-12)  # one rigid body
 
 
 @pytest.mark.parametrize("seed", SEEDS)
 def test_offset_point_bias_acceleration_is_time_derivative_of_twist(arm: Arm, seed: int) -> None:
-    """``Jdot qdot = d/dt (J qdot)`` along ``q(t) = q + qdot t`` (qdot held constant)."""
+    """``Jdot qdot = d/dt (J qdot)`` along ``q(t) = q + qdot t`` (qdot held constant).
+
+    The derivative is that of the world-frame twist, then seen in tool axes.
+    """
     rng = np.random.default_rng(seed)
     q = arm.random_configuration(rng)
     qdot = rng.uniform(-1.5, 1.5, arm.n)
     dyn = arm.dynamics(q, qdot)
     kin = offset_point(dyn.p_0N, dyn.R_0N, dyn.J_0N, dyn.Jdot_qdot_0N, qdot, P_TOOL_N)
     step = 1e-5
-    _, twist_plus = tool_point(arm, q + step * qdot, qdot)
-    _, twist_minus = tool_point(arm, q - step * qdot, qdot)
-    np.testing.assert_allclose(kin.Jdot_qdot_0, (twist_plus - twist_minus) / (2 * step), atol=1e-6)
+    rate_0 = (world_twist(arm, q + step * qdot, qdot) - world_twist(arm, q - step * qdot, qdot)) / (
+        2 * step
+    )
+    R = dyn.R_0N
+    expected_tool = np.concatenate([R.T @ rate_0[:3], R.T @ rate_0[3:]])
+    np.testing.assert_allclose(kin.Jdot_qdot_tool, expected_tool, atol=1e-6)
 
 
 # --- operational-space inertia, dynamically consistent inverse, null space ------------------
@@ -145,7 +161,7 @@ def test_offset_point_bias_acceleration_is_time_derivative_of_twist(arm: Arm, se
 @pytest.mark.parametrize("seed", SEEDS)
 def test_lambda_inverts_task_space_mobility(arm: Arm, seed: int) -> None:
     q = arm.random_configuration(np.random.default_rng(seed))
-    J, _ = tool_point(arm, q, np.zeros(arm.n))
+    J = tool_jacobian(arm, q)
     M = arm.robot.dynamics().M
     task = task_dynamics(M, J, TINY_DAMPING)
     np.testing.assert_allclose(J @ np.linalg.solve(M, J.T) @ task.Lambda, np.eye(6), atol=1e-6)
@@ -154,7 +170,7 @@ def test_lambda_inverts_task_space_mobility(arm: Arm, seed: int) -> None:
 @pytest.mark.parametrize("seed", SEEDS)
 def test_jbar_is_a_generalised_inverse_of_j(arm: Arm, seed: int) -> None:
     q = arm.random_configuration(np.random.default_rng(seed))
-    J, _ = tool_point(arm, q, np.zeros(arm.n))
+    J = tool_jacobian(arm, q)
     task = task_dynamics(arm.robot.dynamics().M, J, TINY_DAMPING)
     np.testing.assert_allclose(J @ task.Jbar, np.eye(6), atol=1e-6)
 
@@ -163,7 +179,7 @@ def test_jbar_is_a_generalised_inverse_of_j(arm: Arm, seed: int) -> None:
 def test_null_space_torque_gives_no_task_acceleration(arm7: Arm, seed: int) -> None:
     rng = np.random.default_rng(seed)
     q = arm7.random_configuration(rng)
-    J, _ = tool_point(arm7, q, np.zeros(arm7.n))
+    J = tool_jacobian(arm7, q)
     M = arm7.robot.dynamics().M
     task = task_dynamics(M, J, TINY_DAMPING)
     assert task.null_T is not None

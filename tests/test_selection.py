@@ -89,8 +89,8 @@ def test_selection_does_not_mix_linear_and_angular(R: np.ndarray) -> None:
 def test_rotation_error_is_the_rotation_vector_between_poses(
     R: np.ndarray, k: np.ndarray, theta: float
 ) -> None:
-    R_desired = Rotation.from_rotvec(theta * k).as_matrix() @ R
-    np.testing.assert_allclose(rotation_error(R_desired, R), theta * k, atol=1e-7)
+    R_desired = Rotation.from_rotvec(theta * k).as_matrix() @ R  # turned about world axis k
+    np.testing.assert_allclose(R @ rotation_error(R_desired, R), theta * k, atol=1e-7)
 
 
 @given(rotation, unit_axis, st.floats(1e-9, 1e-4), st.sampled_from([-1.0, 1.0]))
@@ -99,7 +99,7 @@ def test_rotation_error_near_half_turn_has_the_right_axis_and_sign(
 ) -> None:
     theta = sign * (np.pi - gap)
     R_desired = Rotation.from_rotvec(theta * k).as_matrix() @ R
-    np.testing.assert_allclose(rotation_error(R_desired, R), theta * k, atol=1e-6)
+    np.testing.assert_allclose(R @ rotation_error(R_desired, R), theta * k, atol=1e-6)
 
 
 @pytest.mark.parametrize("gap", [1e-5, 5e-5, 9e-5])

@@ -6,7 +6,7 @@ import numpy as np
 from scipy.signal import butter, lfilter, lfilter_zi
 
 from cabclean.config import ToolConfig
-from cabclean.control.frames import gravity_wrench_F, shift_transform, shift_wrench
+from cabclean.control.frames import gravity_wrench_F
 from cabclean.control.sensing import ContactWrenchEstimator, LowPass
 from cabclean.control.tool import ToolModel
 
@@ -21,12 +21,6 @@ def test_low_pass_equals_scipy_butterworth_started_at_rest() -> None:
     zi = lfilter_zi(b, a)
     theirs = np.column_stack([lfilter(b, a, x[:, i], zi=zi * x[0, i])[0] for i in range(6)])
     np.testing.assert_allclose(ours, theirs, atol=1e-12)
-
-
-def test_shift_wrench_equals_the_matrix_of_eq_10() -> None:
-    rng = np.random.default_rng(1)
-    p, wrench = rng.normal(size=3), rng.normal(size=6)
-    np.testing.assert_allclose(shift_wrench(p, wrench), shift_transform(p) @ wrench, atol=1e-12)
 
 
 def test_tool_weight_alone_reads_as_no_contact() -> None:

@@ -40,13 +40,6 @@ def shift_transform(p_ab: np.ndarray) -> np.ndarray:
     return P
 
 
-def shift_wrench(p_ab: np.ndarray, wrench_b: np.ndarray) -> np.ndarray:
-    """``shift_transform(p_ab) @ wrench_b`` without forming the matrix (Eq. 10, per step)."""
-    shifted = wrench_b.copy()
-    shifted[3:] += cross(p_ab, wrench_b[:3])
-    return shifted
-
-
 def sensor_wrench_to_reference(
     wrench_F: np.ndarray, R_0N: np.ndarray, p_NF: np.ndarray, R_NF: np.ndarray | None = None
 ) -> np.ndarray:
@@ -75,7 +68,15 @@ def applied_wrench_from_reading(reading_F: np.ndarray, gravity_F: np.ndarray) ->
     return gravity_F - reading_F
 
 
+def gravity_map_F(mass_kg: float, com_F: np.ndarray) -> np.ndarray:
+    """(6, 3) map from the world's vertical seen in F (``R_0F[2]``) to the tool's weight wrench.
+
+    The weight ``-m g R_0F^T e_z`` acts at the centre of mass ``com_F``; about F's origin it
+    carries the moment ``com_F x weight``.
+    """
+    return (-9.81 * mass_kg) * np.vstack([np.eye(3), skew(com_F)])
+
+
 def gravity_wrench_F(mass_kg: float, com_F: np.ndarray, R_0F: np.ndarray) -> np.ndarray:
     """The tool's weight as the sensor reads it, about F's origin in F's axes."""
-    weight_F = R_0F[2] * (-9.81 * mass_kg)  # R_0F^T (0, 0, -m g): the third row of R_0F
-    return np.concatenate([weight_F, cross(com_F, weight_F)])
+    return gravity_map_F(mass_kg, com_F) @ R_0F[2]  # R_0F^T e_z is the third row of R_0F

@@ -1,11 +1,15 @@
 """Simultaneous force and motion control in operational space (Eq. 5-7, 14-15, Fig. 2).
 
-The operational point is the contact frame S. Motion is controlled along tool x, y and about
-tool z; force along tool z, and the moments about tool x, y are driven to zero, which keeps the
-pad flat on the surface. In the form DESIGN.md gives for Eq. 7:
+The operational point is the contact frame S, and the law runs in tool axes, where the
+selection of Eq. 15 is a constant diagonal ``Sigma``: motion along tool x, y and about tool z;
+force along tool z, and the moments about tool x, y driven to zero, which keeps the pad flat on
+the surface. Each tool axis has one PID loop of Fig. 2, on motion or on force as ``Sigma`` says.
+With ``J``, ``Lambda`` and the accelerations in tool axes, Eq. 7 in the form DESIGN.md gives is
 
-    tau = J^T Lambda (Omega a_m + Omega_bar a_f - Jdot qdot) + J^T Omega_bar f_d + (C + g)
-          + (I - J^T Jbar^T) tau_posture
+    tau = J^T Lambda (Sigma a_m + (I - Sigma) a_f - Jdot qdot) + J^T Sf_d + (C + g)
+          + (I - J^T Jbar^T) tau_posture,    Sf_d = [0, 0, F_d, 0, 0, 0]
+
+which equals the world-frame form with ``Omega = T Sigma T^T`` (Eq. 14, ``motion_selection``).
 """
 
 from __future__ import annotations
@@ -22,6 +26,9 @@ from cabclean.robot import ArmDynamics, RobotState
 
 SIGMA_FORCE_MOTION = np.diag([1.0, 1.0, 0.0])  # Eq. 15: motion along tool x, y
 SIGMA_MOMENT_MOTION = np.diag([0.0, 0.0, 1.0])  # Eq. 15: motion about tool z
+SIGMA_MOTION = np.concatenate([np.diag(SIGMA_FORCE_MOTION), np.diag(SIGMA_MOMENT_MOTION)])
+FORCE_AXIS = 2  # tool z: the normal force's loop
+MOMENT_AXES = slice(3, 5)  # about tool x, y: the moments' loops
 
 
 def motion_selection(R_0N: np.ndarray) -> np.ndarray:
@@ -33,16 +40,53 @@ def motion_selection(R_0N: np.ndarray) -> np.ndarray:
 
 
 def rotation_error(R_desired: np.ndarray, R_actual: np.ndarray) -> np.ndarray:
-    """World-frame rotation vector taking ``R_actual`` to ``R_desired`` (no Euler angles).
+    """Rotation vector taking ``R_actual`` to ``R_desired``, in ``R_actual``'s own axes.
 
-    Through a unit quaternion (MuJoCo's ``mju_mat2Quat``, ``mju_quat2Vel``), which stays exact
-    up to and including half a turn.
+    That of ``R_actual^T R_desired``, through a unit quaternion (MuJoCo's ``mju_mat2Quat``,
+    ``mju_quat2Vel``; no Euler angles), which stays exact up to and including half a turn.
+    In world axes it is ``R_actual @`` this.
     """
     quat = np.empty(4)
-    mujoco.mju_mat2Quat(quat, (R_desired @ R_actual.T).ravel())
+    mujoco.mju_mat2Quat(quat, (R_actual.T @ R_desired).ravel())
     error = np.empty(3)
     mujoco.mju_quat2Vel(error, quat, 1.0)
     return error
+
+
+class AxisGains(NamedTuple):
+    """The PID loops of Fig. 2, one per tool axis ``[x, y, z, rx, ry, rz]``.
+
+    Units per axis: on motion axes accelerations per m or rad of error; on the force axis m/s^2
+    per N, on the moment axes rad/s^2 per N m; ``kd`` always damps the axis's own rate.
+    """
+
+    kp: np.ndarray  # (6,)
+    ki: np.ndarray  # (6,)
+    kd: np.ndarray  # (6,)
+    integral_limit: np.ndarray  # (6,) anti-windup clamp, in the units of the acceleration
+
+    @classmethod
+    def motion(cls, g: ControlConfig) -> AxisGains:
+        """Pure 6-D motion control of S (free space)."""
+        return cls(
+            np.array([g.position_kp] * 3 + [g.orientation_kp] * 3),
+            np.array([g.position_ki] * 3 + [0.0] * 3),
+            np.array([g.position_kd] * 3 + [g.orientation_kd] * 3),
+            np.array([g.position_integral_limit_m_s2] * 3 + [0.0] * 3),
+        )
+
+    @classmethod
+    def hybrid(cls, g: ControlConfig) -> AxisGains:
+        """Motion on x, y, rz and force on z, rx, ry (``Sigma`` of Eq. 15)."""
+        p_lim = g.position_integral_limit_m_s2
+        f_lim = g.force_integral_limit_m_s2
+        m_lim = g.moment_integral_limit_rad_s2
+        return cls(
+            np.array([g.position_kp] * 2 + [g.force_kp] + [g.moment_kp] * 2 + [g.orientation_kp]),
+            np.array([g.position_ki] * 2 + [g.force_ki] + [g.moment_ki] * 2 + [0.0]),
+            np.array([g.position_kd] * 2 + [g.force_kd] + [g.moment_kd] * 2 + [g.orientation_kd]),
+            np.array([p_lim, p_lim, f_lim, m_lim, m_lim, 0.0]),
+        )
 
 
 class MotionTarget(NamedTuple):
@@ -73,11 +117,12 @@ class HybridController:
         self.gains = gains
         self.tool = tool
         self.torque_limit_nm = np.asarray(torque_limit_nm, dtype=float)
+        self._torque_floor_nm = -self.torque_limit_nm
         self.posture_q_rad = np.asarray(posture_q_rad, dtype=float)
         self.dt_s = dt_s
-        self._integral_p_m_s2 = np.zeros(3)
-        self._integral_f_m_s2 = 0.0
-        self._integral_m_rad_s2 = np.zeros(2)
+        self._motion_gains = AxisGains.motion(gains)
+        self._hybrid_gains = AxisGains.hybrid(gains)
+        self._integral = np.zeros(6)  # the loops' integral terms, tool axes
         self._was_saturated = False
 
     @property
@@ -86,9 +131,7 @@ class HybridController:
         return self._was_saturated
 
     def reset_integrators(self) -> None:
-        self._integral_p_m_s2[:] = 0.0
-        self._integral_f_m_s2 = 0.0
-        self._integral_m_rad_s2[:] = 0.0
+        self._integral[:] = 0.0
 
     def contact_kinematics(
         self, state: RobotState, dyn: ArmDynamics, force_n: float
@@ -114,84 +157,39 @@ class HybridController:
         hybrid with the normal force set point ``force_n``; with None it is pure 6-D motion
         control of S.
         """
-        g = self.gains
-        task = task_dynamics(dyn.M, kin.J_0, g.singular_damping)
         R = kin.R_0
-        v_0, w_0 = kin.twist_0[:3], kin.twist_0[3:]
-        integrate = not self._was_saturated
-
-        error_p = target.p_0 - kin.p_0
-        a_motion = np.empty(6)
-        a_motion[3:] = g.orientation_kp * rotation_error(target.R_0, R) - g.orientation_kd * w_0
-
+        error = np.empty(6)  # per tool axis: m, rad, or N and N m on the force axes
+        error[:3] = (target.p_0 - kin.p_0) @ R  # R^T e: the position error in tool axes
+        error[3:] = rotation_error(target.R_0, R)
+        rate_ref = np.zeros(6)
+        rate_ref[:3] = target.v_0 @ R
+        accel = np.zeros(6)
+        accel[:3] = target.a_0 @ R
+        wrench_d = np.zeros(6)
         if wrench_S is None:
-            if integrate:
-                self._accumulate_position(error_p)
-            a_motion[:3] = (
-                target.a_0 + g.position_kp * error_p + g.position_kd * (target.v_0 - v_0)
-                + self._integral_p_m_s2
-            )  # fmt: skip
-            accel = a_motion
-            wrench_d_0 = np.zeros(6)
+            gains = self._motion_gains
         else:
-            Omega = motion_selection(R)
-            tangent_error_p = Omega[:3, :3] @ error_p
-            if integrate:
-                self._accumulate_position(tangent_error_p)
-                self._accumulate_force(wrench_S, force_n)
-            a_motion[:3] = (
-                target.a_0 + g.position_kp * tangent_error_p + g.position_kd * (target.v_0 - v_0)
-                + self._integral_p_m_s2
-            )  # fmt: skip
-            a_force = self._force_accel(wrench_S, force_n, R, v_0, w_0)
-            accel = a_force + Omega @ (a_motion - a_force)  # Omega a_m + (I - Omega) a_f
-            wrench_d_0 = np.zeros(6)
-            wrench_d_0[:3] = force_n * R[:, 2]  # Omega_bar f_d: the set point along tool z
+            gains = self._hybrid_gains
+            error[FORCE_AXIS] = force_n - wrench_S[FORCE_AXIS]
+            error[MOMENT_AXES] = -wrench_S[MOMENT_AXES]
+            rate_ref *= SIGMA_MOTION  # the force loops regulate to rest
+            accel *= SIGMA_MOTION
+            wrench_d[FORCE_AXIS] = force_n  # Sf_d of Eq. 13: the set point along tool z
+        if not self._was_saturated:  # anti-windup: no integration while a torque is saturated
+            grown = self._integral + (gains.ki * self.dt_s) * error
+            limit = gains.integral_limit
+            self._integral = np.minimum(np.maximum(grown, -limit), limit)
+        accel += gains.kp * error + gains.kd * (rate_ref - kin.twist_tool) + self._integral
 
-        J = kin.J_0
-        tau = J.T @ (task.Lambda @ (accel - kin.Jdot_qdot_0) + wrench_d_0) + dyn.bias_q
+        task = task_dynamics(dyn.M, kin.J_tool, self.gains.singular_damping)
+        J = kin.J_tool
+        tau = J.T @ (task.Lambda @ (accel - kin.Jdot_qdot_tool) + wrench_d) + dyn.bias_q
         if task.null_T is not None:
+            g = self.gains
             posture_accel = g.posture_kp * (self.posture_q_rad - state.q_rad) - (
                 g.posture_kd * state.qdot_rad_s
             )
             tau += task.null_T @ (dyn.M @ posture_accel)
-        tau_limited = np.minimum(np.maximum(tau, -self.torque_limit_nm), self.torque_limit_nm)
-        self._was_saturated = bool(np.any(tau_limited != tau))
+        tau_limited = tau.clip(self._torque_floor_nm, self.torque_limit_nm)
+        self._was_saturated = tau_limited.tolist() != tau.tolist()  # cheaper than NumPy on n values
         return ControlOutput(tau_limited, self._was_saturated)
-
-    def _force_accel(
-        self, wrench_S: np.ndarray, force_n: float, R: np.ndarray, v_0: np.ndarray, w_0: np.ndarray
-    ) -> np.ndarray:
-        """``a_f``: PID on the normal force and on the moments about tool x, y (Fig. 2)."""
-        g = self.gains
-        z = R[:, 2]
-        R_xy = R[:, :2]
-        accel_z = (
-            g.force_kp * (force_n - wrench_S[2]) + self._integral_f_m_s2
-            - g.force_kd * float(z @ v_0)
-        )  # fmt: skip
-        accel_xy = (
-            -g.moment_kp * wrench_S[3:5] + self._integral_m_rad_s2 - g.moment_kd * (R_xy.T @ w_0)
-        )
-        a_f = np.empty(6)
-        a_f[:3] = accel_z * z
-        a_f[3:] = R_xy @ accel_xy
-        return a_f
-
-    def _accumulate_position(self, error_p: np.ndarray) -> None:
-        limit = self.gains.position_integral_limit_m_s2
-        grown = self._integral_p_m_s2 + self.gains.position_ki * self.dt_s * error_p
-        self._integral_p_m_s2 = _clamp(grown, limit)
-
-    def _accumulate_force(self, wrench_S: np.ndarray, force_n: float) -> None:
-        g = self.gains
-        grown_f = self._integral_f_m_s2 + g.force_ki * self.dt_s * (force_n - float(wrench_S[2]))
-        limit_f = g.force_integral_limit_m_s2
-        self._integral_f_m_s2 = min(max(grown_f, -limit_f), limit_f)
-        grown_m = self._integral_m_rad_s2 - g.moment_ki * self.dt_s * wrench_S[3:5]
-        self._integral_m_rad_s2 = _clamp(grown_m, g.moment_integral_limit_rad_s2)
-
-
-def _clamp(values: np.ndarray, limit: float) -> np.ndarray:
-    """Anti-windup: each component within +-limit (cheaper than np.clip on tiny arrays)."""
-    return np.minimum(np.maximum(values, -limit), limit)

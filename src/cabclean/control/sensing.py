@@ -3,41 +3,51 @@
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 from scipy.signal import butter
 
-from cabclean.control.frames import (
-    applied_wrench_from_reading,
-    gravity_wrench_F,
-    shift_wrench,
-)
+from cabclean.control.frames import applied_wrench_from_reading, gravity_map_F, shift_transform
 from cabclean.control.tool import ToolModel
 
 TARE_AVERAGE_S = 0.1  # zeroing takes the estimate's running mean over about this long
 
 
 class LowPass:
-    """Second-order Butterworth low-pass on a vector signal, one sample per call."""
+    """Second-order Butterworth low-pass on a vector signal, one sample per call.
+
+    Transposed direct form II, its two states and the input stacked so that one step is one
+    (3, 3) by (3, size) product: ``[y; s1'; s2'] = step @ [x; s1; s2]``.
+    """
 
     def __init__(self, cutoff_hz: float, dt_s: float, size: int) -> None:
-        b, a = butter(2, cutoff_hz, fs=1.0 / dt_s)
-        self._b = [float(c) for c in b]
-        self._a = [float(c) for c in a]
-        self._s1 = np.zeros(size)  # the transposed direct form II's two states
-        self._s2 = np.zeros(size)
+        (b0, b1, b2), (_, a1, a2) = butter(2, cutoff_hz, fs=1.0 / dt_s)
+        self._b1_a1, self._b2_a2 = float(b1 - a1), float(b2 - a2)
+        self._step = np.array(
+            [[b0, 1.0, 0.0], [b1 - a1 * b0, -a1, 1.0], [b2 - a2 * b0, -a2, 0.0]]
+        )  # y = b0 x + s1;  s1' = b1 x - a1 y + s2;  s2' = b2 x - a2 y
+        self._stack = np.zeros((3, size))  # [x; s1; s2]
         self._primed = False
 
     def __call__(self, x: np.ndarray) -> np.ndarray:
-        (b0, b1, b2), (_, a1, a2) = self._b, self._a
+        stack = self._stack
         if not self._primed:  # start at rest on the first sample: no step from zero
-            self._s2 = (b2 - a2) * x
-            self._s1 = (b1 - a1) * x + self._s2
+            stack[2] = self._b2_a2 * x
+            stack[1] = self._b1_a1 * x + stack[2]
             self._primed = True
-        y = b0 * x + self._s1
-        self._s1 = b1 * x - a1 * y + self._s2
-        self._s2 = b2 * x - a2 * y
-        return y
+        stack[0] = x
+        out = self._step @ stack
+        stack[1:] = out[1:]
+        return out[0]
+
+
+class _FramesAtLoad(NamedTuple):
+    """The estimator's fixed maps for one pad load (the sponge's squash moves S and the mass)."""
+
+    force_n: float
+    gravity_map_F: np.ndarray  # (6, 3) R_0F[2] -> the tool's weight wrench about F
+    shift_SF: np.ndarray  # (6, 6) Eq. 10: a wrench about F to the same wrench about S
 
 
 class ContactWrenchEstimator:
@@ -56,6 +66,15 @@ class ContactWrenchEstimator:
         self._mean_S = np.zeros(6)  # a slow running mean of the estimate, for zeroing
         self._mean_rate = dt_s / TARE_AVERAGE_S
         self._stale_steps = 0
+        self._frames = self._frames_at(0.0)
+
+    def _frames_at(self, force_n: float) -> _FramesAtLoad:
+        tool = self.tool
+        return _FramesAtLoad(
+            force_n,
+            gravity_map_F(tool.mass_kg, tool.com_F(force_n)),
+            shift_transform(-tool.p_FS(force_n)),
+        )
 
     def tare(self) -> None:
         """Take the present estimate (its running mean) as zero, as a real F/T sensor is zeroed.
@@ -77,9 +96,10 @@ class ContactWrenchEstimator:
             self._stale_steps += 1
             return self._last
         self._stale_steps = 0
-        gravity_F = gravity_wrench_F(self.tool.mass_kg, self.tool.com_F(force_n), R_0N)
-        applied_F = applied_wrench_from_reading(reading_F, gravity_F)
-        applied_S = shift_wrench(-self.tool.p_FS(force_n), applied_F)
-        self._last = self._filter(applied_S) - self._offset_S
+        if force_n != self._frames.force_n:  # the set point ramps; it then holds for long
+            self._frames = self._frames_at(force_n)
+        frames = self._frames
+        applied_F = applied_wrench_from_reading(reading_F, frames.gravity_map_F @ R_0N[2])
+        self._last = self._filter(frames.shift_SF @ applied_F) - self._offset_S
         self._mean_S += self._mean_rate * (self._last - self._mean_S)
         return self._last
