@@ -330,6 +330,22 @@ def test_tilt_of_a_known_angle() -> None:
     assert alignment["max_tilt_deg"] == pytest.approx(10.0, abs=1e-9)
 
 
+def test_pad_tilt_is_measured_from_the_fitted_plane_normal() -> None:
+    angle_rad = np.radians(np.linspace(0.0, 4.0, 401))
+    tool_axis = np.column_stack([np.sin(angle_rad), np.zeros_like(angle_rad), np.cos(angle_rad)])
+    centre_normal = np.tile([0.0, 0.0, 1.0], (401, 1))
+    pad_normal = tool_axis.copy()  # the pad lies flat on the plane fitted under it
+    log = make_log(
+        401,
+        zx=tool_axis[:, 0], zy=tool_axis[:, 1], zz=tool_axis[:, 2],
+        true_nx=centre_normal[:, 0], true_ny=centre_normal[:, 1], true_nz=centre_normal[:, 2],
+        true_pad_nx=pad_normal[:, 0], true_pad_ny=pad_normal[:, 1], true_pad_nz=pad_normal[:, 2],
+    )  # fmt: skip
+    alignment = score_trial(log)["alignment"]
+    assert alignment["max_tilt_deg"] == pytest.approx(4.0, abs=1e-9)
+    assert alignment["max_pad_tilt_deg"] == pytest.approx(0.0, abs=1e-6)
+
+
 def test_tiny_tilts_are_resolved() -> None:
     angle_rad = 1e-7
     tilt = tilt_rad(np.array([[np.sin(angle_rad), 0.0, np.cos(angle_rad)]]), np.array([[0, 0, 1]]))
@@ -364,7 +380,7 @@ def test_log_without_ground_truth_scores_what_it_can_and_lists_the_rest(
     metrics = score_trial(real_robot_log(ground_truth_flag), wall_time_s=2.0)
     assert metrics["force"]["source"] == "sensor"
     assert metrics["force"]["mean_n"] == pytest.approx(19.5)
-    assert metrics["alignment"] == {"mean_tilt_deg": None, "max_tilt_deg": None}
+    assert set(metrics["alignment"].values()) == {None}
     assert metrics["coverage"]["covered_fraction"] is None
     assert metrics["trajectory"]["mean_projected_error_m"] == pytest.approx(0.0)
     listed = {entry["figure"] for entry in metrics["missing"]}

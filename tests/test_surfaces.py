@@ -214,6 +214,40 @@ def test_normal_0_is_normal_to_the_surface_tangents(kind: str) -> None:
         np.testing.assert_allclose(surface.normal_0(u, v), expected, atol=1e-6)
 
 
+def square_footprint(centres_uv: np.ndarray, half_width_m: float) -> tuple[np.ndarray, ...]:
+    """(rows, 25) plane coordinates of a 5 x 5 grid of cells around each centre."""
+    offsets = np.linspace(-half_width_m, half_width_m, 5)
+    du, dv = (a.ravel() for a in np.meshgrid(offsets, offsets))
+    return centres_uv[:, :1] + du, centres_uv[:, 1:] + dv
+
+
+def test_fitted_normal_on_a_plane_is_the_plane_normal() -> None:
+    surface = build_surface(SurfaceConfig(kind="plane"), tilted_plane())
+    u, v = square_footprint(np.array(PATCH_POINTS_UV_M), 0.05)
+    expected = surface.normal_0(
+        np.array(PATCH_POINTS_UV_M)[:, 0], np.array(PATCH_POINTS_UV_M)[:, 1]
+    )
+    np.testing.assert_allclose(surface.fitted_normal_0(u, v), expected, atol=1e-12)
+
+
+def test_fitted_normal_over_a_tiny_footprint_is_the_normal_there(cab_front: Surface) -> None:
+    centres = np.array(CAB_POINTS_UV_M)
+    u, v = square_footprint(centres, 1e-4)
+    expected = cab_front.normal_0(centres[:, 0], centres[:, 1])
+    np.testing.assert_allclose(cab_front.fitted_normal_0(u, v), expected, atol=1e-6)
+
+
+def test_fitted_normal_over_a_symmetric_dome_centre_is_the_centre_normal(
+    cab_front: Surface,
+) -> None:
+    cab = CabFrontConfig()
+    centre = np.array([[cab.headlight_u_m, cab.headlight_v_m]])
+    u, v = square_footprint(centre, 0.05)
+    centre_normal = cab_front.normal_0(centre[:, 0], centre[:, 1])
+    tilt = np.arccos(np.clip(np.sum(cab_front.fitted_normal_0(u, v) * centre_normal), -1, 1))
+    assert np.degrees(tilt) < 0.5  # only the cab's own slow curvature, not the dome's
+
+
 def test_normal_0_points_into_the_surface_away_from_the_robot(cab_front: Surface) -> None:
     u, v = np.array(CAB_POINTS_UV_M).T
     assert np.all(cab_front.normal_0(u, v) @ cab_front.plane.normal > 0.0)

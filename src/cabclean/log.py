@@ -11,12 +11,14 @@ Columns, by group (frames as in DESIGN.md; S is the contact frame on the compres
 - ``setpoint_n``: the (ramped) normal force set point
 - ``sensor_f{x,y,z}_n``, ``sensor_m{x,y,z}_nm``: the filtered F/T reading as the wrench the tool
   applies on the surface, in frame S (tool axes), tool weight removed
-- ``p{x,y,z}_m``: origin of S in the world; ``z{x,y,z}``: the tool axis in the world
+- ``p{x,y,z}_m``: origin of S in the world; ``z{x,y,z}``: the tool axis in the world;
+  ``x{x,y,z}``: the tool x axis in the world (it orients the square pad)
 - ``ref_u_m``, ``ref_v_m``: the 2-D raster reference on the reference plane
 - ``pos_u_m``, ``pos_v_m``, ``pos_depth_m``: origin of S in plane coordinates
 - ``true_f{x,y,z}_n``: the net contact force of the tool on the surface (world);
   ``true_n{x,y,z}``: the true surface normal (into the surface) under the pad centre;
-  ``true_force_n``: the net force along that normal
+  ``true_force_n``: the net force along that normal;
+  ``true_pad_n{x,y,z}``: the normal of the plane that best fits the surface under the pad's cells
 - ``q{i}_rad``, ``tau{i}_nm``: joint angles and commanded torques
 """
 
@@ -37,9 +39,10 @@ PHASES: tuple[str, ...] = ("move", "approach", "contact", "sweep", "retract", "d
 BASE_COLUMNS: tuple[str, ...] = (
     "t_s", "phase", "pass_index", "setpoint_n",
     "sensor_fx_n", "sensor_fy_n", "sensor_fz_n", "sensor_mx_nm", "sensor_my_nm", "sensor_mz_nm",
-    "px_m", "py_m", "pz_m", "zx", "zy", "zz",
+    "px_m", "py_m", "pz_m", "zx", "zy", "zz", "xx", "xy", "xz",
     "ref_u_m", "ref_v_m", "pos_u_m", "pos_v_m", "pos_depth_m",
     "true_force_n", "true_nx", "true_ny", "true_nz", "true_fx_n", "true_fy_n", "true_fz_n",
+    "true_pad_nx", "true_pad_ny", "true_pad_nz",
 )  # fmt: skip
 
 

@@ -141,20 +141,32 @@ def trajectory_block(log: TrialLog, sweep: np.ndarray) -> tuple[Block, list[Miss
 
 
 def alignment_block(log: TrialLog, sweep: np.ndarray) -> tuple[Block, list[Missing]]:
-    """Mean and max tilt of the tool axis from the true surface normal over the sweep, degrees."""
-    block: Block = {"mean_tilt_deg": None, "max_tilt_deg": None}
+    """Mean and max tilt of the tool axis over the sweep, degrees, from two true normals.
+
+    ``*_tilt_deg``: from the surface normal under the pad centre. ``*_pad_tilt_deg``: from the
+    normal of the plane fitted to the surface under the pad's cells, the plane a flat pad can lie
+    on; the two differ where the surface curves within the pad's width (a headlight's rim).
+    """
+    block: Block = dict.fromkeys(
+        ("mean_tilt_deg", "max_tilt_deg", "mean_pad_tilt_deg", "max_pad_tilt_deg")
+    )
     if not sweep.any():
         return block, [_missing("alignment", _NO_SWEEP)]
-    normal = _ground_truth(log, ("true_nx", "true_ny", "true_nz"), sweep)
-    if normal is None:
-        return block, [_missing("alignment", "no ground-truth surface normal (true_n*)")]
-    tilt_deg = np.degrees(tilt_rad(log.stack("zx", "zy", "zz")[sweep], normal))
-    tilt_deg = tilt_deg[np.isfinite(tilt_deg)]
-    if tilt_deg.size == 0:
-        return block, [_missing("alignment", "no finite tool axis where the normal is known")]
-    block["mean_tilt_deg"] = float(np.mean(tilt_deg))
-    block["max_tilt_deg"] = float(np.max(tilt_deg))
-    return block, []
+    missing: list[Missing] = []
+    tool_axis = log.stack("zx", "zy", "zz")[sweep]
+    for prefix, columns in (("", "true_n"), ("pad_", "true_pad_n")):
+        normal = _ground_truth(log, (f"{columns}x", f"{columns}y", f"{columns}z"), sweep)
+        if normal is None:
+            missing.append(_missing("alignment", f"no ground-truth surface normal ({columns}*)"))
+            continue
+        tilt_deg = np.degrees(tilt_rad(tool_axis, normal))
+        tilt_deg = tilt_deg[np.isfinite(tilt_deg)]
+        if tilt_deg.size == 0:
+            missing.append(_missing("alignment", "no finite tool axis where the normal is known"))
+            continue
+        block[f"mean_{prefix}tilt_deg"] = float(np.mean(tilt_deg))
+        block[f"max_{prefix}tilt_deg"] = float(np.max(tilt_deg))
+    return block, missing
 
 
 def transition_block(log: TrialLog) -> tuple[Block, list[Missing]]:

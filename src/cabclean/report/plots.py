@@ -243,20 +243,33 @@ def coverage_figure(soil: SoilRecord, log: TrialLog) -> Figure:
 
 
 def tilt_figure(log: TrialLog, tolerances: Tolerances) -> Figure | None:
-    """Tilt of the tool axis from the true normal against time; None without ground truth."""
+    """Tilt of the tool axis from the true normals against time; None without ground truth.
+
+    Two normals: the surface's under the pad centre, and that of the plane fitted to the surface
+    under the pad's cells (when the log has it).
+    """
     normal = log.stack("true_nx", "true_ny", "true_nz")
     if not log.meta.get("ground_truth", True) or not np.isfinite(normal).any():
         return None
-    tilt_deg = np.degrees(tilt_rad(log.stack("zx", "zy", "zz"), normal))
+    tool_axis = log.stack("zx", "zy", "zz")
     figure = _new_figure(11.0, 3.8)
     axes = figure.subplots()
     handles = _shade_phases(axes, phase_segments(log["t_s"], log["phase"]))
-    axes.plot(log["t_s"], tilt_deg, color="#54278f", lw=0.9, label="tilt")
+    axes.plot(
+        log["t_s"], np.degrees(tilt_rad(tool_axis, normal)), color="#54278f", lw=0.9,
+        label="from the normal under the pad centre",
+    )  # fmt: skip
+    if "true_pad_nx" in log.columns:
+        pad_normal = log.stack("true_pad_nx", "true_pad_ny", "true_pad_nz")
+        axes.plot(
+            log["t_s"], np.degrees(tilt_rad(tool_axis, pad_normal)), color="#f16913", lw=0.9,
+            label="from the plane fitted under the pad",
+        )  # fmt: skip
     axes.axhline(tolerances.mean_tilt_deg, color="#08519c", ls=":", lw=1, label="mean bound")
     axes.axhline(tolerances.max_tilt_deg, color="#cb181d", ls=":", lw=1, label="max bound")
     axes.set_xlabel("time (s)")
     axes.set_ylabel("tilt (deg)")
-    axes.set_title("Tilt of the tool axis from the true surface normal")
+    axes.set_title("Tilt of the tool axis from the true surface")
     _legend_outside(axes, handles)
     return figure
 

@@ -115,6 +115,23 @@ class Surface:
         normal_P /= np.linalg.norm(normal_P, axis=-1, keepdims=True)
         return normal_P @ self.plane.R_0P.T
 
+    def fitted_normal_0(self, u: FloatArray, v: FloatArray) -> FloatArray:
+        """Unit normal of the least-squares plane through the surface over each row's points.
+
+        ``u``, ``v`` are (rows, points) plane coordinates (a flat pad's footprint, say); the
+        plane ``d = c0 + c1 u + c2 v`` fits the depths there. Shape (rows, 3), into the surface.
+        """
+        du = u - u.mean(axis=1, keepdims=True)  # centred on each row: a well-conditioned fit
+        dv = v - v.mean(axis=1, keepdims=True)
+        design = np.stack([np.ones_like(du), du, dv], axis=-1)
+        depth = self.field.depth(u, v)
+        normal_eq = np.einsum("rki,rkj->rij", design, design)
+        rhs = np.einsum("rki,rk->ri", design, depth)
+        _, d_u, d_v = np.linalg.solve(normal_eq, rhs[..., None])[..., 0].T
+        normal_P = np.stack([-d_u, -d_v, np.ones_like(d_u)], axis=-1)
+        normal_P /= np.linalg.norm(normal_P, axis=-1, keepdims=True)
+        return normal_P @ self.plane.R_0P.T
+
 
 def _broadcast(u: npt.ArrayLike, v: npt.ArrayLike) -> tuple[FloatArray, FloatArray]:
     u_m, v_m = np.broadcast_arrays(np.asarray(u, dtype=float), np.asarray(v, dtype=float))

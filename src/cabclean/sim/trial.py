@@ -171,7 +171,7 @@ class TrialLoop:
         self.steps += 1
         touch_n = d.sensordata[cell.touch_adr]
         self._update_soil(touch_n)
-        return self._fill_row(command, wrench_S, kin.p_0, kin.R_0[:, 2], state, output)
+        return self._fill_row(command, wrench_S, kin.p_0, kin.R_0, state, output)
 
     def _on_phase(self, phase: Phase, t_s: float) -> None:
         if phase != self.phase:
@@ -194,7 +194,7 @@ class TrialLoop:
         command: Command,
         wrench_S: np.ndarray,
         p_0S: np.ndarray,
-        z_0: np.ndarray,
+        R_0S: np.ndarray,
         state: RobotState,
         output: ControlOutput,
     ) -> np.ndarray:
@@ -206,7 +206,8 @@ class TrialLoop:
         row[c["setpoint_n"]] = self.force_n
         row[c["sensor_fx_n"] : c["sensor_fx_n"] + 6] = wrench_S
         row[c["px_m"] : c["px_m"] + 3] = p_0S
-        row[c["zx"] : c["zx"] + 3] = z_0
+        row[c["zx"] : c["zx"] + 3] = R_0S[:, 2]
+        row[c["xx"] : c["xx"] + 3] = R_0S[:, 0]
         row[c["ref_u_m"] : c["ref_u_m"] + 2] = command.ref_uv_m
         row[c["pos_u_m"] : c["pos_u_m"] + 3] = self.cell.prior.plane.to_plane(p_0S)
         adr = self.cell.contact_force_adr
@@ -217,16 +218,38 @@ class TrialLoop:
         return row
 
     def ground_truth(self, block: np.ndarray) -> None:
-        """Fill a block's true surface normal under the pad centre and the normal contact force.
+        """Fill a block's true surface normals and the normal contact force.
 
-        The normal force is the tool's net contact force on the surface along that normal: on a
-        steep edge, a cell pressing on a wall pushes sideways and does not count in full.
+        The normal force is the tool's net contact force on the surface along the normal under
+        the pad centre: on a steep edge, a cell pressing on a wall pushes sideways and does not
+        count in full. The pad's normal is that of the plane fitted to the surface under the
+        pad's cells: where the surface curves within the pad's width, the one a flat pad can lie
+        on.
         """
         c = self._col
-        normals = self.cell.surface.normal_0(block[:, c["pos_u_m"]], block[:, c["pos_v_m"]])
+        surface = self.cell.surface
+        normals = surface.normal_0(block[:, c["pos_u_m"]], block[:, c["pos_v_m"]])
         block[:, c["true_nx"] : c["true_nx"] + 3] = normals
         net_force = block[:, c["true_fx_n"] : c["true_fx_n"] + 3]
         block[:, c["true_force_n"]] = np.einsum("ij,ij->i", net_force, normals)
+        footprint_uv = self._pad_footprint_uv(block)
+        block[:, c["true_pad_nx"] : c["true_pad_nx"] + 3] = surface.fitted_normal_0(
+            footprint_uv[..., 0], footprint_uv[..., 1]
+        )
+
+    def _pad_footprint_uv(self, block: np.ndarray) -> np.ndarray:
+        """Plane coordinates (rows, cells, 2) of the pad's cell centres in each logged pose."""
+        c = self._col
+        p_0S = block[:, c["px_m"] : c["px_m"] + 3]
+        z_0 = block[:, c["zx"] : c["zx"] + 3]
+        x_0 = block[:, c["xx"] : c["xx"] + 3]
+        y_0 = np.cross(z_0, x_0)
+        offsets = self.cell.pad.centres_xy_m  # (cells, 2) in tool x, y
+        cells_0 = (
+            p_0S[:, None, :] + offsets[None, :, :1] * x_0[:, None, :]
+            + offsets[None, :, 1:] * y_0[:, None, :]
+        )  # fmt: skip
+        return self.cell.prior.plane.to_plane(cells_0)[..., :2]
 
 
 def run_trial(
