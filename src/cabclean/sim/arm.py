@@ -141,6 +141,13 @@ def mujoco_reading(data: mujoco.MjData, force_adr: int, torque_adr: int) -> np.n
     return -np.concatenate([s[force_adr : force_adr + 3], s[torque_adr : torque_adr + 3]])
 
 
+def _block(addresses: np.ndarray) -> slice | np.ndarray:
+    """A slice when the addresses are contiguous (cheaper to index with), else the addresses."""
+    first = int(addresses[0])
+    contiguous = bool(np.all(np.diff(addresses) == 1))
+    return slice(first, first + len(addresses)) if contiguous else addresses
+
+
 class MujocoArm:
     """The ``Robot`` protocol served from a MuJoCo simulation.
 
@@ -154,11 +161,9 @@ class MujocoArm:
         self.index = index
         n = len(index.dof_adr)
         self._dofs = index.dof_adr
-        contiguous = bool(np.all(np.diff(index.dof_adr) == 1))
-        first = int(index.dof_adr[0])
-        self._dof_block: slice | np.ndarray = (
-            slice(first, first + len(index.dof_adr)) if contiguous else index.dof_adr
-        )
+        self._dof_block = _block(index.dof_adr)
+        self._qpos_block = _block(index.qpos_adr)
+        self._actuator_block = _block(index.actuator_ids)
         self._M_full = np.zeros((model.nv, model.nv))
         self._jac = np.zeros((6, model.nv))
         self._jac_dot = np.zeros((6, model.nv))
@@ -188,7 +193,7 @@ class MujocoArm:
     def state(self) -> RobotState:
         d = self.data
         return RobotState(
-            float(d.time), d.qpos[self.index.qpos_adr].copy(), d.qvel[self._dofs].copy(),
+            float(d.time), d.qpos[self._qpos_block].copy(), d.qvel[self._dof_block].copy(),
             self._reading_F,
         )  # fmt: skip
 
@@ -216,4 +221,4 @@ class MujocoArm:
         )
 
     def apply_torque(self, tau_nm: np.ndarray) -> None:
-        self.data.ctrl[self.index.actuator_ids] = tau_nm
+        self.data.ctrl[self._actuator_block] = tau_nm

@@ -32,7 +32,7 @@ from cabclean.sim.render import ImageRecorder
 from cabclean.sim.scene import Cell, build_cell
 from cabclean.sim.soil import SoilMap
 
-SOIL_EVERY = 5  # steps between soil updates (the slide is summed over them)
+SOIL_EVERY = 5  # steps between soil updates
 
 
 class TrialResult(NamedTuple):
@@ -120,7 +120,6 @@ class TrialLoop:
         self.phase = Phase.MOVE
         self.steps = 0
         self._cells_uv_prev = self._cells_uv()
-        self._slide_m = np.zeros(len(cell.touch_adr))
         columns = log_columns(cell.arm.qpos_adr.size)
         self._col = {name: i for i, name in enumerate(columns)}
         self._row = np.full(len(columns), np.nan)
@@ -169,8 +168,7 @@ class TrialLoop:
         self.robot.apply_torque(self.torque_delay(output.tau_nm))
         mujoco.mj_step2(m, d)
         self.steps += 1
-        touch_n = d.sensordata[cell.touch_adr]
-        self._update_soil(touch_n)
+        self._update_soil()
         return self._fill_row(command, wrench_S, kin.p_0, kin.R_0, state, output)
 
     def _on_phase(self, phase: Phase, t_s: float) -> None:
@@ -179,15 +177,21 @@ class TrialLoop:
                 self.sensor_faults.sweep_started(t_s)
             self.phase = phase
 
-    def _update_soil(self, touch_n: np.ndarray) -> None:
+    def _update_soil(self) -> None:
+        """Every ``SOIL_EVERY`` steps, wipe with the cells' pressure and their slide since the last.
+
+        The slide is the chord between the two samples: 0.5 mm at 0.1 m/s, where the path's
+        curvature leaves it equal to the arc.
+        """
+        if self.steps % SOIL_EVERY != 0:
+            return
         cells_uv = self._cells_uv()
-        self._slide_m += np.linalg.norm(cells_uv - self._cells_uv_prev, axis=1)
+        slide_m = np.sqrt(np.square(cells_uv - self._cells_uv_prev).sum(axis=1))
         self._cells_uv_prev = cells_uv
-        if self.steps % SOIL_EVERY == 0:
-            self.soil.apply_pad(
-                cells_uv, touch_n / self._cell_area_m2, self._slide_m, self.cell.pad.cell_side_m
-            )
-            self._slide_m[:] = 0.0
+        touch_n = self.data.sensordata[self.cell.touch_adr]
+        self.soil.apply_pad(
+            cells_uv, touch_n / self._cell_area_m2, slide_m, self.cell.pad.cell_side_m
+        )
 
     def _fill_row(
         self,
