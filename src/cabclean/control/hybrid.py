@@ -61,29 +61,29 @@ class AxisGains(NamedTuple):
     """
 
     kp: np.ndarray  # (6,)
-    ki: np.ndarray  # (6,)
+    ki_dt: np.ndarray  # (6,) the integral gain times the control step
     kd: np.ndarray  # (6,)
     integral_limit: np.ndarray  # (6,) anti-windup clamp, in the units of the acceleration
 
     @classmethod
-    def motion(cls, g: ControlConfig) -> AxisGains:
+    def motion(cls, g: ControlConfig, dt_s: float) -> AxisGains:
         """Pure 6-D motion control of S (free space)."""
         return cls(
             np.array([g.position_kp] * 3 + [g.orientation_kp] * 3),
-            np.array([g.position_ki] * 3 + [0.0] * 3),
+            np.array([g.position_ki] * 3 + [0.0] * 3) * dt_s,
             np.array([g.position_kd] * 3 + [g.orientation_kd] * 3),
             np.array([g.position_integral_limit_m_s2] * 3 + [0.0] * 3),
         )
 
     @classmethod
-    def hybrid(cls, g: ControlConfig) -> AxisGains:
+    def hybrid(cls, g: ControlConfig, dt_s: float) -> AxisGains:
         """Motion on x, y, rz and force on z, rx, ry (``Sigma`` of Eq. 15)."""
         p_lim = g.position_integral_limit_m_s2
         f_lim = g.force_integral_limit_m_s2
         m_lim = g.moment_integral_limit_rad_s2
         return cls(
             np.array([g.position_kp] * 2 + [g.force_kp] + [g.moment_kp] * 2 + [g.orientation_kp]),
-            np.array([g.position_ki] * 2 + [g.force_ki] + [g.moment_ki] * 2 + [0.0]),
+            np.array([g.position_ki] * 2 + [g.force_ki] + [g.moment_ki] * 2 + [0.0]) * dt_s,
             np.array([g.position_kd] * 2 + [g.force_kd] + [g.moment_kd] * 2 + [g.orientation_kd]),
             np.array([p_lim, p_lim, f_lim, m_lim, m_lim, 0.0]),
         )
@@ -120,8 +120,8 @@ class HybridController:
         self._torque_floor_nm = -self.torque_limit_nm
         self.posture_q_rad = np.asarray(posture_q_rad, dtype=float)
         self.dt_s = dt_s
-        self._motion_gains = AxisGains.motion(gains)
-        self._hybrid_gains = AxisGains.hybrid(gains)
+        self._motion_gains = AxisGains.motion(gains, dt_s)
+        self._hybrid_gains = AxisGains.hybrid(gains, dt_s)
         self._integral = np.zeros(6)  # the loops' integral terms, tool axes
         self._was_saturated = False
 
@@ -158,32 +158,26 @@ class HybridController:
         control of S.
         """
         R = kin.R_0
+        gains = self._motion_gains if wrench_S is None else self._hybrid_gains
         error = np.empty(6)  # per tool axis: m, rad, or N and N m on the force axes
         error[:3] = (target.p_0 - kin.p_0) @ R  # R^T e: the position error in tool axes
         error[3:] = rotation_error(target.R_0, R)
-        rate_ref = np.zeros(6)
-        rate_ref[:3] = target.v_0 @ R
-        accel = np.zeros(6)
-        accel[:3] = target.a_0 @ R
-        wrench_d = np.zeros(6)
-        if wrench_S is None:
-            gains = self._motion_gains
-        else:
-            gains = self._hybrid_gains
+        accel = np.zeros(6)  # the reference's own motion fed forward, a_ref + kd v_ref
+        accel[:3] = (target.a_0 + self.gains.position_kd * target.v_0) @ R
+        if wrench_S is not None:
             error[FORCE_AXIS] = force_n - wrench_S[FORCE_AXIS]
             error[MOMENT_AXES] = -wrench_S[MOMENT_AXES]
-            rate_ref *= SIGMA_MOTION  # the force loops regulate to rest
-            accel *= SIGMA_MOTION
-            wrench_d[FORCE_AXIS] = force_n  # Sf_d of Eq. 13: the set point along tool z
+            accel[FORCE_AXIS] = 0.0  # along z the force loop rules; moments regulate to rest
         if not self._was_saturated:  # anti-windup: no integration while a torque is saturated
-            grown = self._integral + (gains.ki * self.dt_s) * error
             limit = gains.integral_limit
-            self._integral = np.minimum(np.maximum(grown, -limit), limit)
-        accel += gains.kp * error + gains.kd * (rate_ref - kin.twist_tool) + self._integral
+            self._integral = (self._integral + gains.ki_dt * error).clip(-limit, limit)
+        accel += gains.kp * error - gains.kd * kin.twist_tool + self._integral
 
         task = task_dynamics(dyn.M, kin.J_tool, self.gains.singular_damping)
         J = kin.J_tool
-        tau = J.T @ (task.Lambda @ (accel - kin.Jdot_qdot_tool) + wrench_d) + dyn.bias_q
+        tau = J.T @ (task.Lambda @ (accel - kin.Jdot_qdot_tool)) + dyn.bias_q
+        if wrench_S is not None:
+            tau += force_n * J[FORCE_AXIS]  # J^T Sf_d, Eq. 13: the set point along tool z
         if task.null_T is not None:
             g = self.gains
             posture_accel = g.posture_kp * (self.posture_q_rad - state.q_rad) - (
