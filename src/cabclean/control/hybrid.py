@@ -77,15 +77,26 @@ class AxisGains(NamedTuple):
 
     @classmethod
     def hybrid(cls, g: ControlConfig, dt_s: float) -> AxisGains:
-        """Motion on x, y, rz and force on z, rx, ry (``Sigma`` of Eq. 15)."""
-        p_lim = g.position_integral_limit_m_s2
-        f_lim = g.force_integral_limit_m_s2
-        m_lim = g.moment_integral_limit_rad_s2
+        """Motion loops on the axes ``Sigma`` (Eq. 15) gives to motion, force loops elsewhere.
+
+        Each loop is linear in its own error, so ``Sigma a_m + (I - Sigma) a_f`` is the same
+        selection applied to the gains.
+        """
+        motion = cls.motion(g, dt_s)
+        force = cls(
+            np.array([0.0, 0.0, g.force_kp, g.moment_kp, g.moment_kp, 0.0]),
+            np.array([0.0, 0.0, g.force_ki, g.moment_ki, g.moment_ki, 0.0]) * dt_s,
+            np.array([0.0, 0.0, g.force_kd, g.moment_kd, g.moment_kd, 0.0]),
+            np.array(
+                [0.0, 0.0, g.force_integral_limit_m_s2]
+                + [g.moment_integral_limit_rad_s2] * 2 + [0.0]
+            ),
+        )  # fmt: skip
         return cls(
-            np.array([g.position_kp] * 2 + [g.force_kp] + [g.moment_kp] * 2 + [g.orientation_kp]),
-            np.array([g.position_ki] * 2 + [g.force_ki] + [g.moment_ki] * 2 + [0.0]) * dt_s,
-            np.array([g.position_kd] * 2 + [g.force_kd] + [g.moment_kd] * 2 + [g.orientation_kd]),
-            np.array([p_lim, p_lim, f_lim, m_lim, m_lim, 0.0]),
+            *(
+                SIGMA_MOTION * of_motion + (1.0 - SIGMA_MOTION) * of_force
+                for of_motion, of_force in zip(motion, force, strict=True)
+            )
         )
 
 
@@ -167,7 +178,7 @@ class HybridController:
         if wrench_S is not None:
             error[FORCE_AXIS] = force_n - wrench_S[FORCE_AXIS]
             error[MOMENT_AXES] = -wrench_S[MOMENT_AXES]
-            accel[FORCE_AXIS] = 0.0  # along z the force loop rules; moments regulate to rest
+            accel *= SIGMA_MOTION  # the reference drives the motion axes only
         if not self._was_saturated:  # anti-windup: no integration while a torque is saturated
             limit = gains.integral_limit
             self._integral = (self._integral + gains.ki_dt * error).clip(-limit, limit)
