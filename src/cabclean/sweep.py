@@ -78,6 +78,7 @@ COLUMNS = (
     Column("force.max_n", "force.max_n"),
     Column("trajectory.mean_projected_error_m", "trajectory.mean_projected_error_m"),
     Column("alignment.mean_tilt_deg", "alignment.mean_tilt_deg"),
+    Column("alignment.max_pad_tilt_deg", "alignment.max_pad_tilt_deg"),
     Column("coverage.covered_fraction", "coverage.covered_fraction"),
     Column("cleanliness.removed_fraction", "cleanliness.removed_fraction"),
     Column("timing.sim_time_s", "timing.sim_time_s"),
