@@ -237,6 +237,14 @@ def test_fitted_normal_over_a_tiny_footprint_is_the_normal_there(cab_front: Surf
     np.testing.assert_allclose(cab_front.fitted_normal_0(u, v), expected, atol=1e-6)
 
 
+def test_fitted_normal_of_points_on_a_line_is_nan_not_an_error(cab_front: Surface) -> None:
+    u = np.array([[0.30, 0.31, 0.32, 0.33], [0.30, 0.31, 0.30, 0.31]])
+    v = np.array([[1.20, 1.20, 1.20, 1.20], [1.20, 1.20, 1.21, 1.21]])
+    normals = cab_front.fitted_normal_0(u, v)
+    assert np.isnan(normals[0]).all()
+    assert np.isfinite(normals[1]).all()
+
+
 def test_fitted_normal_over_a_symmetric_dome_centre_is_the_centre_normal(
     cab_front: Surface,
 ) -> None:

@@ -119,15 +119,19 @@ class Surface:
         """Unit normal of the least-squares plane through the surface over each row's points.
 
         ``u``, ``v`` are (rows, points) plane coordinates (a flat pad's footprint, say); the
-        plane ``d = c0 + c1 u + c2 v`` fits the depths there. Shape (rows, 3), into the surface.
+        plane ``d = c0 + c_u u + c_v v`` fits the depths there. Shape (rows, 3), into the
+        surface; NaN for a row whose points lie on a line (no plane to fit).
         """
-        du = u - u.mean(axis=1, keepdims=True)  # centred on each row: a well-conditioned fit
+        du = u - u.mean(axis=1, keepdims=True)  # centred: the slopes decouple from c0
         dv = v - v.mean(axis=1, keepdims=True)
-        design = np.stack([np.ones_like(du), du, dv], axis=-1)
         depth = self.field.depth(u, v)
-        normal_eq = np.einsum("rki,rkj->rij", design, design)
-        rhs = np.einsum("rki,rk->ri", design, depth)
-        _, d_u, d_v = np.linalg.solve(normal_eq, rhs[..., None])[..., 0].T
+        s_uu, s_vv, s_uv = (du * du).sum(1), (dv * dv).sum(1), (du * dv).sum(1)
+        s_ud, s_vd = (du * depth).sum(1), (dv * depth).sum(1)
+        det = s_uu * s_vv - s_uv * s_uv
+        with np.errstate(divide="ignore", invalid="ignore"):
+            flat = det <= 1e-12 * (s_uu + s_vv) ** 2
+            d_u = np.where(flat, np.nan, (s_vv * s_ud - s_uv * s_vd) / det)
+            d_v = np.where(flat, np.nan, (s_uu * s_vd - s_uv * s_ud) / det)
         normal_P = np.stack([-d_u, -d_v, np.ones_like(d_u)], axis=-1)
         normal_P /= np.linalg.norm(normal_P, axis=-1, keepdims=True)
         return normal_P @ self.plane.R_0P.T
