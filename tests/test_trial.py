@@ -11,6 +11,7 @@ import time
 from pathlib import Path
 
 import imageio.v2 as imageio
+import numpy as np
 import pytest
 
 from cabclean.cli import load_trial_config
@@ -76,6 +77,16 @@ def test_pad_stays_flat_on_the_plane(plane_trial) -> None:
     alignment = plane_trial.metrics["alignment"]
     assert alignment["mean_tilt_deg"] <= 1.0
     assert alignment["max_tilt_deg"] <= 3.0
+
+
+def test_on_a_plane_the_fitted_plane_under_the_pad_is_the_plane(plane_trial) -> None:
+    log = read_log(plane_trial.out_dir / "trial.parquet")
+    sweep = log["phase"] == PHASES.index("sweep")
+    centre = log.stack("true_nx", "true_ny", "true_nz")[sweep]
+    fitted = log.stack("true_pad_nx", "true_pad_ny", "true_pad_nz")[sweep]
+    assert np.abs(fitted - centre).max() < 1e-9
+    alignment = plane_trial.metrics["alignment"]
+    assert alignment["max_pad_tilt_deg"] == pytest.approx(alignment["max_tilt_deg"], abs=1e-6)
 
 
 def test_grid_and_image_coverage_agree_within_one_point(plane_trial) -> None:
