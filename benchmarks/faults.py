@@ -3,7 +3,7 @@
 Prints a table: fault, completed or aborted (and why), true force mean and spread over the
 sweep, the largest true normal force of the trial against the safety limit, and coverage.
 
-    python benchmarks/faults.py [--workers 2] [--out runs/faults]
+    python benchmarks/faults.py [--workers 2] [--out runs/faults] [--set key=value ...]
 """
 
 from __future__ import annotations
@@ -33,8 +33,8 @@ FAULTS: tuple[tuple[str, tuple[str, ...]], ...] = (
 )
 
 
-def run_one(name: str, overrides: tuple[str, ...], out: Path) -> dict:
-    config = load_config(None, [*overrides, "output.report=false", "output.images=false"])
+def run_one(name: str, overrides: tuple[str, ...], out: Path, base: tuple[str, ...] = ()) -> dict:
+    config = load_config(None, [*base, *overrides, "output.report=false", "output.images=false"])
     folder = out / name.replace(" ", "_").replace(",", "").replace("/", "_per_")
     result = run_trial(config, folder, progress=False)
     m = result.metrics
@@ -60,9 +60,14 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--out", type=Path, default=Path("runs/faults"))
+    parser.add_argument(
+        "--set", action="append", default=[], metavar="KEY=VALUE",
+        help="a configuration override for every trial (a variant to judge), repeatable",
+    )  # fmt: skip
     args = parser.parse_args()
+    base = tuple(args.set)
     with ProcessPoolExecutor(args.workers) as pool:
-        futures = [pool.submit(run_one, name, extra, args.out) for name, extra in FAULTS]
+        futures = [pool.submit(run_one, name, extra, args.out, base) for name, extra in FAULTS]
         rows = [f.result() for f in futures]
     print("| fault | result | force mean | spread | max force / limit | coverage |")
     print("|---|---|---|---|---|---|")
