@@ -130,7 +130,6 @@ class HybridController:
         self.torque_limit_nm = np.asarray(torque_limit_nm, dtype=float)
         self._torque_floor_nm = -self.torque_limit_nm
         self.posture_q_rad = np.asarray(posture_q_rad, dtype=float)
-        self.dt_s = dt_s
         self._motion_gains = AxisGains.motion(gains, dt_s)
         self._hybrid_gains = AxisGains.hybrid(gains, dt_s)
         self._integral = np.zeros(6)  # the loops' integral terms, tool axes
