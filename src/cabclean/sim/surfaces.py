@@ -111,9 +111,7 @@ class Surface:
         """World unit normals pointing into the surface (away from the robot), shape (..., 3)."""
         u_m, v_m = _broadcast(u, v)
         d_u, d_v = self.field.gradient(u_m, v_m)
-        normal_P = np.stack([-d_u, -d_v, np.ones_like(d_u)], axis=-1)
-        normal_P /= np.linalg.norm(normal_P, axis=-1, keepdims=True)
-        return normal_P @ self.plane.R_0P.T
+        return self._normal_from_slopes(d_u, d_v)
 
     def fitted_normal_0(self, u: FloatArray, v: FloatArray) -> FloatArray:
         """Unit normal of the least-squares plane through the surface over each row's points.
@@ -132,6 +130,10 @@ class Surface:
             flat = det <= 1e-12 * (s_uu + s_vv) ** 2
             d_u = np.where(flat, np.nan, (s_vv * s_ud - s_uv * s_vd) / det)
             d_v = np.where(flat, np.nan, (s_uu * s_vd - s_uv * s_ud) / det)
+        return self._normal_from_slopes(d_u, d_v)
+
+    def _normal_from_slopes(self, d_u: FloatArray, d_v: FloatArray) -> FloatArray:
+        """World unit normal of a depth with slopes ``d_u``, ``d_v``, into the surface."""
         normal_P = np.stack([-d_u, -d_v, np.ones_like(d_u)], axis=-1)
         normal_P /= np.linalg.norm(normal_P, axis=-1, keepdims=True)
         return normal_P @ self.plane.R_0P.T
