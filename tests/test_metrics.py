@@ -21,6 +21,7 @@ from cabclean.metrics import (
     covered_fraction,
     distance_to_polyline_m,
     force_stats,
+    limit_stats,
     load_soil,
     per_pass_force_stats,
     read_metrics,
@@ -87,7 +88,7 @@ def assert_every_none_explained(metrics: dict[str, Any]) -> None:
 
 def test_constant_force_has_zero_spread_and_exact_mean() -> None:
     force = np.full(500, 21.5)
-    stats = force_stats(force, np.full(500, SETPOINT_N))
+    stats = force_stats(force, SETPOINT_N)
     assert stats is not None
     assert stats.mean_n == pytest.approx(21.5, abs=1e-12)
     assert stats.std_n == pytest.approx(0.0, abs=1e-12)
@@ -117,7 +118,7 @@ def test_sinusoidal_force_has_std_amplitude_over_root_two() -> None:
 def test_per_pass_figures_split_by_pass_index() -> None:
     pass_index = np.repeat([0.0, 1.0, 2.0], 100)
     force = np.repeat([18.0, 20.0, 23.0], 100)
-    passes = per_pass_force_stats(force, np.full(300, SETPOINT_N), pass_index)
+    passes = per_pass_force_stats(force, SETPOINT_N, pass_index)
     assert [p.pass_index for p in passes] == [0, 1, 2]
     assert [p.stats.mean_n for p in passes] == pytest.approx([18.0, 20.0, 23.0])
     assert [p.stats.rms_error_n for p in passes] == pytest.approx([2.0, 0.0, 3.0])
@@ -131,10 +132,31 @@ def test_force_figures_come_from_the_sweep_only() -> None:
     assert metrics["force"]["samples"] == 200
 
 
+def test_lost_contact_counts_against_the_task_set_point_not_the_command() -> None:
+    # 1000 sweep rows: 800 at 20 N, then 100 with contact lost (no force, no force commanded)
+    # and 100 re-acquired, the command ramping 0 -> 20 N while the force follows it.
+    force = np.r_[np.full(800, SETPOINT_N), np.zeros(100), np.linspace(0.0, SETPOINT_N, 100)]
+    command = np.r_[np.full(800, SETPOINT_N), np.zeros(100), np.linspace(0.0, SETPOINT_N, 100)]
+    metrics = score_trial(make_log(1000, true_force_n=force, setpoint_n=command))["force"]
+    ramp_error = SETPOINT_N - np.linspace(0.0, SETPOINT_N, 100)
+    expected_rms = math.sqrt((100 * SETPOINT_N**2 + float(np.sum(ramp_error**2))) / 1000)
+    assert metrics["setpoint_n"] == SETPOINT_N
+    assert metrics["rms_error_n"] == pytest.approx(expected_rms, rel=1e-12)
+    assert expected_rms > 6.0  # about a third of the set point, where the command gave 0
+    assert metrics["mean_n"] == pytest.approx((800 * SETPOINT_N + 50 * SETPOINT_N) / 1000)
+
+
+def test_set_point_of_the_figures_is_the_tasks_whatever_was_commanded() -> None:
+    command = np.linspace(10.0, 30.0, 500)  # a command that wanders about the task's 20 N
+    metrics = score_trial(make_log(500, true_force_n=command.copy(), setpoint_n=command))
+    assert metrics["force"]["setpoint_n"] == SETPOINT_N
+    assert metrics["force"]["rms_error_n"] == pytest.approx(float(np.std(command)), rel=1e-12)
+
+
 def test_sensor_dropout_samples_are_left_out() -> None:
     sensor = np.full(100, 19.0)
     sensor[40:60] = np.nan
-    stats = force_stats(sensor, np.full(100, SETPOINT_N))
+    stats = force_stats(sensor, SETPOINT_N)
     assert stats is not None
     assert stats.samples == 80
     assert stats.mean_n == 19.0
@@ -485,3 +507,40 @@ def test_score_run_dir_reads_the_saved_run(tmp_path: Path) -> None:
     assert metrics["force"]["mean_n"] == pytest.approx(20.0)
     assert metrics["coverage"]["image_covered_fraction"] is None
     assert metrics["timing"]["control_steps"] == 300
+
+
+# --- safety (the true force against the limit, the whole trial) -------------------------------
+
+
+def test_limit_stats_time_a_pulse_over_the_limit() -> None:
+    force = np.full(1000, 20.0)
+    force[100:109] = 34.5  # a 9 ms snag
+    force[500:503] = 31.0  # and a 3 ms one
+    stats = limit_stats(force, 30.0, DT_S)
+    assert stats is not None
+    assert stats.max_n == 34.5
+    assert stats.max_fraction == pytest.approx(34.5 / 30.0)
+    assert stats.over_limit_s == pytest.approx(0.012)
+    assert stats.longest_over_limit_s == pytest.approx(0.009)
+
+
+def test_safety_block_takes_the_magnitude_of_the_net_contact_force() -> None:
+    # 16 N along the normal and 12 N sideways: 20 N in all, under a 25 N limit; the normal part
+    # alone would hide a 36 N snag that is mostly sideways.
+    n = 200
+    fx = np.full(n, 16.0)
+    fy = np.full(n, 12.0)
+    fy[50:60] = 34.0
+    log = make_log(
+        n,
+        meta={"force_limit_n": 25.0},
+        true_fx_n=fx, true_fy_n=fy, true_fz_n=np.zeros(n), true_force_n=fx,
+        sensor_fx_n=np.zeros(n), sensor_fy_n=np.zeros(n), sensor_fz_n=fx,
+    )  # fmt: skip
+    safety = score_trial(log)["safety"]
+    assert safety["limit_n"] == 25.0
+    assert safety["total"]["max_n"] == pytest.approx(math.hypot(16.0, 34.0))
+    assert safety["total"]["over_limit_s"] == pytest.approx(10 * DT_S)
+    assert safety["normal"]["max_n"] == 16.0
+    assert safety["normal"]["over_limit_s"] == 0.0
+    assert safety["sensor"]["max_n"] == 16.0

@@ -22,6 +22,7 @@ from cabclean.metrics.image import (
     mask_from_image,
     otsu_threshold,
 )
+from cabclean.metrics.safety import LimitStats, limit_stats
 from cabclean.metrics.score import (
     read_metrics,
     score_run_dir,
@@ -37,6 +38,7 @@ __all__ = [
     "Criterion",
     "ForceStats",
     "ImagePair",
+    "LimitStats",
     "SoilRecord",
     "Tolerances",
     "TransitionStats",
@@ -46,6 +48,7 @@ __all__ = [
     "force_stats",
     "image_covered_fraction",
     "ink_index",
+    "limit_stats",
     "load_images",
     "load_soil",
     "mask_from_image",

@@ -30,6 +30,7 @@ from cabclean.metrics.coverage import (
 )
 from cabclean.metrics.force import force_stats, per_pass_force_stats
 from cabclean.metrics.image import ImagePair, image_covered_fraction, load_images
+from cabclean.metrics.safety import limit_stats
 from cabclean.metrics.trajectory import distance_to_polyline_m, error_stats, tracking_error_m
 from cabclean.metrics.transition import (
     SETTLE_BAND_FRACTION,
@@ -87,11 +88,11 @@ def nominal_setpoint_n(log: TrialLog) -> float:
 def _force_block(log: TrialLog, column: str, sweep: np.ndarray, source: str) -> Block:
     """Force figures of one signal over the sweep, turns included, and per pass (Sec. 4)."""
     force_n = _column(log, column)[sweep]
-    setpoint_n = _column(log, "setpoint_n")[sweep]
+    setpoint_n = nominal_setpoint_n(log)
     stats = force_stats(force_n, setpoint_n)
     per_pass = per_pass_force_stats(force_n, setpoint_n, _column(log, "pass_index")[sweep])
     block: Block = dict.fromkeys(_FORCE_KEYS)
-    block["setpoint_n"] = nominal_setpoint_n(log)
+    block["setpoint_n"] = setpoint_n
     if stats is not None:
         block.update({key: getattr(stats, key) for key in _FORCE_KEYS})
     block["samples"] = 0 if stats is None else stats.samples
@@ -191,6 +192,44 @@ def transition_block(log: TrialLog) -> tuple[Block, list[Missing]]:
     return block, [_missing("transition.settle_time_s", reason)]
 
 
+def force_limit_n(log: TrialLog) -> float:
+    """The safety limit on the contact force: ``meta["force_limit_n"]``, else 1.5 x set point."""
+    return float(log.meta.get("force_limit_n", 1.5 * nominal_setpoint_n(log)))
+
+
+def safety_block(log: TrialLog) -> tuple[Block, list[Missing]]:
+    """Peaks of the true total and normal contact force, and the sensor's, against the limit.
+
+    Over the whole trial. ``total_*``: the magnitude of the tool's net contact force, what a
+    snag loads the panel with; ``normal_*``: its part along the true normal under the pad
+    centre; ``sensor_*``: the magnitude of the filtered F/T force that the supervisor judges.
+    """
+    limit = force_limit_n(log)
+    sample_s = float(log.meta.get("timestep_s", 0.001)) * int(log.meta.get("log_every", 1))
+    every = np.ones(len(log), dtype=bool)
+    net = _ground_truth(log, ("true_fx_n", "true_fy_n", "true_fz_n"), every)
+    normal = _ground_truth(log, ("true_force_n",), every)
+    sensor = log.stack("sensor_fx_n", "sensor_fy_n", "sensor_fz_n")
+    signals = {
+        "total": None if net is None else np.linalg.norm(net, axis=1),
+        "normal": None if normal is None else normal[:, 0],
+        "sensor": np.linalg.norm(sensor, axis=1),
+    }
+    reasons = {
+        "total": "no ground-truth net contact force (true_f*)",
+        "normal": "no ground-truth normal contact force (true_force_n)",
+        "sensor": "the F/T reading is never finite",
+    }
+    block: Block = {"limit_n": limit}
+    missing = []
+    for name, force_n in signals.items():
+        stats = None if force_n is None else limit_stats(force_n, limit, sample_s)
+        block[name] = None if stats is None else stats._asdict()
+        if stats is None:
+            missing.append(_missing(f"safety.{name}", reasons[name]))
+    return block, missing
+
+
 def _region(log: TrialLog) -> RegionConfig | None:
     region = log.meta.get("region")
     return None if region is None else RegionConfig(**region)
@@ -278,6 +317,7 @@ def score_trial(
     coverage["image_covered_fraction"], image_missing = image_coverage(images)
     transition, transition_missing = transition_block(log)
     alignment, alignment_missing = alignment_block(log, sweep)
+    safety, safety_missing = safety_block(log)
     timing, timing_missing = timing_block(log, wall_time_s)
     metrics = {
         "format": METRICS_FORMAT,
@@ -290,6 +330,7 @@ def score_trial(
         "cleanliness": cleanliness,
         "transition": transition,
         "alignment": alignment,
+        "safety": safety,
         "timing": timing,
         "missing": missing
         + trajectory_missing
@@ -297,6 +338,7 @@ def score_trial(
         + image_missing
         + transition_missing
         + alignment_missing
+        + safety_missing
         + timing_missing,
     }
     return json_ready(metrics)

@@ -78,6 +78,7 @@ def log_meta(config: TrialConfig, cell: Cell, plan: RasterPlan) -> dict[str, Any
         "wash_line_m": config.surface.wash_line_m,
         "pad_width_m": config.tool.pad_width_m,
         "force_setpoint_n": config.task.force_n,
+        "force_limit_n": config.safety.force_limit_factor * config.task.force_n,
         "speed_m_s": config.task.speed_m_s,
         "raster_uv_m": plan.vertices_uv_m.tolist(),
         "robot": "ur10e" if config.robot.mjcf is None else Path(config.robot.mjcf).stem,
