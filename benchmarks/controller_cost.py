@@ -59,8 +59,9 @@ def _observation(loop: TrialLoop) -> Observation:
     kin = loop.controller.contact_kinematics(state, dyn, loop.force_n)
     wrench = loop.estimator(state.reading_F, dyn.R_0N, loop.force_n)
     return Observation(
-        state.t_s, kin.p_0, kin.R_0, wrench, 0.0, False, state.q_rad, loop.robot.joint_range_rad
-    )
+        state.t_s, kin.p_0, kin.R_0, wrench, loop.estimator.unfiltered_S[:3], 0.0, False,
+        state.q_rad, loop.robot.joint_range_rad,
+    )  # fmt: skip
 
 
 def main() -> None:

@@ -19,8 +19,9 @@ JOINT_RANGE = np.array([[-6.0, 6.0]] * 6)
 def _observation(t_s: float, force_n: float, p_0: np.ndarray, tangential_n: float = 0.0):
     wrench = np.array([tangential_n, 0.0, force_n, 0.0, 0.0, 0.0])
     return Observation(
-        t_s, p_0, facing_orientation(PRIOR), wrench, 0.0, False, np.zeros(6), JOINT_RANGE
-    )
+        t_s, p_0, facing_orientation(PRIOR), wrench, wrench[:3], 0.0, False, np.zeros(6),
+        JOINT_RANGE,
+    )  # fmt: skip
 
 
 @pytest.fixture
@@ -28,11 +29,12 @@ def sweeping() -> tuple[Supervisor, float]:
     """A supervisor driven through move, approach and contact into the sweep."""
     supervisor = Supervisor(PRIOR, plan_for_task(TASK, 0.1), TASK, SafetyConfig())
     t, force = 0.0, 0.0
-    while supervisor.phase != Phase.SWEEP:
+    while supervisor.phase != Phase.SWEEP and supervisor.abort_reason is None:
         command = supervisor.step(_observation(t, force, np.array([0.0, 0.45, 1.15])))
         if command.phase in (Phase.APPROACH, Phase.CONTACT) and t > 1.0:
-            force = TASK.force_n  # the surface is reached
+            force = min(force + 0.2, TASK.force_n)  # the surface is reached: 200 N/s
         t += DT
+    assert supervisor.phase == Phase.SWEEP, supervisor.abort_reason
     return supervisor, t
 
 
@@ -80,6 +82,28 @@ def test_a_sideways_load_counts_against_the_force_limit(sweeping) -> None:
     supervisor.step(_observation(t, TASK.force_n, np.array([0.0, 0.45, 1.15]), 25.0))
     assert supervisor.phase == Phase.ABORT
     assert "above the limit" in (supervisor.abort_reason or "")
+
+
+def test_a_force_rising_fast_aborts_before_it_reaches_the_limit(sweeping) -> None:
+    # 2 N per ms, as on a snag: at 26 N the force would pass the 30 N limit within the 3 ms
+    # a stop takes to act (26 + 2000 N/s x 0.003 s = 32 N).
+    supervisor, t = sweeping
+    p = np.array([0.0, 0.45, 1.15])
+    for k, force_n in enumerate((22.0, 24.0, 26.0)):
+        assert supervisor.phase == Phase.SWEEP
+        supervisor.step(_observation(t + k * DT, 20.0, p, tangential_n=0.0)._replace(
+            force_unfiltered_S=np.array([0.0, 0.0, force_n])
+        ))  # fmt: skip
+    assert supervisor.phase == Phase.ABORT
+    assert "rising at 2000 N/s" in (supervisor.abort_reason or "")
+
+
+def test_a_steady_force_under_the_limit_does_not_abort(sweeping) -> None:
+    supervisor, t = sweeping
+    force_n = np.minimum(np.linspace(20.0, 30.0, 250), 28.0)  # 40 N/s, then a steady 28 N
+    for k, f in enumerate(force_n):
+        supervisor.step(_observation(t + k * DT, float(f), np.array([0.0, 0.45, 1.15])))
+    assert supervisor.phase == Phase.SWEEP
 
 
 def test_crossing_the_wash_line_aborts(sweeping) -> None:

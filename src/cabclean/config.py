@@ -131,6 +131,11 @@ class TaskConfig(_Section):
     overlap: float = Field(0.2, ge=0, lt=0.9, description="fraction of pad width shared")
     max_accel_m_s2: float = Field(0.5, gt=0, description="raster acceleration bound")
     max_jerk_m_s3: float = Field(5.0, gt=0, description="raster jerk bound")
+    surface_depth_m: float | None = Field(
+        None,
+        description="where the robot is told the surface starts along n over the region; "
+        "null: the nearest point of the coarse shape (no headlights, steps or offset)",
+    )
     standoff_m: float = Field(0.05, gt=0, description="approach starts this far off the surface")
     approach_speed_m_s: float = Field(0.04, gt=0, le=0.2, description="approach speed along n")
     contact_threshold_n: float = Field(2.0, gt=0, description="filtered force that is contact")
@@ -171,6 +176,10 @@ class SafetyConfig(_Section):
     sideways_limit_factor: float = Field(
         1.0, gt=0, description="abort when the tangential force passes this x set point (a snag)"
     )
+    reaction_time_s: float = Field(
+        0.003, ge=0, le=0.05,
+        description="the force limit judges the force this far ahead, at its rate of rise",
+    )  # fmt: skip
     sensor_stale_s: float = Field(
         0.1, gt=0, description="abort when the F/T sensor gives no number for this long"
     )

@@ -62,6 +62,7 @@ class ContactWrenchEstimator:
         self.dt_s = dt_s
         self._filter = LowPass(cutoff_hz, dt_s, 6)
         self._last = np.zeros(6)
+        self.unfiltered_S = np.zeros(6)  # the last estimate before the low-pass, for safety
         self._offset_S = np.zeros(6)
         self._mean_S = np.zeros(6)  # a slow running mean of the estimate, for zeroing
         self._mean_rate = dt_s / TARE_AVERAGE_S
@@ -100,6 +101,8 @@ class ContactWrenchEstimator:
             self._frames = self._frames_at(force_n)
         frames = self._frames
         applied_F = applied_wrench_from_reading(reading_F, frames.gravity_map_F @ R_0N[2])
-        self._last = self._filter(frames.shift_SF @ applied_F) - self._offset_S
+        applied_S = frames.shift_SF @ applied_F
+        self.unfiltered_S = applied_S - self._offset_S
+        self._last = self._filter(applied_S) - self._offset_S
         self._mean_S += self._mean_rate * (self._last - self._mean_S)
         return self._last

@@ -14,11 +14,11 @@ from typing import NamedTuple
 import mujoco
 import numpy as np
 
-from cabclean.config import TrialConfig
+from cabclean.config import SurfaceConfig, TrialConfig
 from cabclean.control.tool import ToolModel
 from cabclean.planning.raster import plan_for_task
 from cabclean.planning.supervisor import facing_orientation
-from cabclean.prior import PriorKnowledge, vertical_plane
+from cabclean.prior import PriorKnowledge, ReferencePlane, vertical_plane
 from cabclean.sim.arm import ARM_PREFIX, ArmIndex, load_arm_spec
 from cabclean.sim.placement import PlacementError, solve_ik
 from cabclean.sim.soil import SoilMap, SoilTexture, add_soil_texture
@@ -134,15 +134,38 @@ def build_spec(config: TrialConfig, soil_texture: bool = True) -> _Built:
     )  # fmt: skip
     _add_surroundings(spec, base, config)
 
-    nearest = float(np.min(surface.depth(*_region_grid(config))))
-    prior = PriorKnowledge(plane, region, config.surface.wash_line_m, nearest)
+    prior = PriorKnowledge(
+        plane, region, config.surface.wash_line_m, expected_nearest_depth_m(config, plane)
+    )
     return _Built(spec, surface, prior, pad, texture)
 
 
-def _region_grid(config: TrialConfig) -> tuple[np.ndarray, np.ndarray]:
+def coarse_surface_config(surface: SurfaceConfig) -> SurfaceConfig:
+    """What the robot is told of the surface's shape: its kind and overall form, no details.
+
+    The cab front keeps its plan curve and lean-back but loses its headlights and windscreen
+    step; a wavy surface is its mean plane; no depth offset, step or gap (those are faults the
+    robot is not told of). A depth map or mesh is taken as the user's own model of the surface.
+    """
+    cab = surface.cab_front.model_copy(
+        update={"headlight_bulge_m": 0.0, "windscreen_recess_m": 0.0}
+    )
+    features = {"depth_offset_m": 0.0, "step_m": 0.0, "gap_width_m": 0.0, "wavy_amplitude_m": 0.0}
+    return surface.model_copy(update={**features, "cab_front": cab})
+
+
+def expected_nearest_depth_m(config: TrialConfig, plane: ReferencePlane) -> float:
+    """Where the robot expects the surface to start along n over the region (prior knowledge).
+
+    ``task.surface_depth_m`` when the user gives it, else the nearest point of the coarse
+    shape over the region; never the true surface, which may lie nearer or farther.
+    """
+    if config.task.surface_depth_m is not None:
+        return config.task.surface_depth_m
+    coarse = build_surface(coarse_surface_config(config.surface), plane)
     r = config.task.region
     u, v = np.meshgrid(np.linspace(r.u_min_m, r.u_max_m, 61), np.linspace(r.v_min_m, r.v_max_m, 61))
-    return u, v
+    return float(np.min(coarse.depth(u, v)))
 
 
 def _add_surroundings(spec: mujoco.MjSpec, base: np.ndarray, config: TrialConfig) -> None:

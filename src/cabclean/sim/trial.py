@@ -141,7 +141,8 @@ class TrialLoop:
         wrench_S = self.estimator(reading, dyn.R_0N, self.force_n)
         kin = self.controller.contact_kinematics(state, dyn, self.force_n)
         obs = Observation(
-            state.t_s, kin.p_0, kin.R_0, wrench_S, self.estimator.stale_s,
+            state.t_s, kin.p_0, kin.R_0, wrench_S, self.estimator.unfiltered_S[:3],
+            self.estimator.stale_s,
             self.controller.saturated, state.q_rad, self.robot.joint_range_rad,
         )  # fmt: skip
         if interrupt:
