@@ -185,6 +185,15 @@ def test_texture_is_pure_ink_when_full_and_pure_paint_when_clean() -> None:
     np.testing.assert_array_equal(clean.texture_rgb(12, 8)[4, 6], PAINT_RGB)
 
 
+def test_cleared_copy_is_all_paint_and_leaves_the_map_as_it_was() -> None:
+    soil = SoilMap(REGION, SOIL)
+    single_square(soil, 0.3, 1.2, 0.1, removal=0.4)
+    remaining = soil.remaining.copy()
+    clean = soil.cleared()
+    np.testing.assert_array_equal(clean.texture_rgb(12, 8), np.broadcast_to(PAINT_RGB, (8, 12, 3)))
+    np.testing.assert_array_equal(soil.remaining, remaining)
+
+
 def test_rendered_surface_shows_the_soil_where_the_map_has_it() -> None:
     plane = vertical_plane()
     surface = build_surface(SurfaceConfig(kind="plane"), plane)

@@ -12,6 +12,7 @@ robot's left).
 
 from __future__ import annotations
 
+import copy
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -108,6 +109,13 @@ class SoilMap:
         removal = self.removal_per_pa_m * pressure * np.asarray(slide_m, dtype=float)
         np.add.at(self._removed.reshape(-1), flat, np.repeat(removal, span * span) * weight)
         np.maximum.at(self._pressed.reshape(-1), flat, weight)
+
+    def cleared(self) -> SoilMap:
+        """A copy with all its soil taken off: the panel as clean paint, the images' reference."""
+        clean = copy.copy(self)
+        clean._removed = np.ones_like(self._removed)
+        clean._pressed = np.zeros_like(self._pressed)
+        return clean
 
     def remaining_at(self, u_m: FloatArray, v_m: FloatArray) -> FloatArray:
         """The soil left in the cells that contain points (u, v); 0 off the soil grid."""
