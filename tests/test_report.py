@@ -137,6 +137,9 @@ def write_run(run_dir: Path, log: TrialLog, with_soil: bool = True) -> None:
     iio.imwrite(run_dir / "before.png", before)
     iio.imwrite(run_dir / "after.png", after)
     iio.imwrite(run_dir / "region_mask.png", mask)
+    clean = before.copy()
+    clean[40:120, 40:160] = PAINT_RGB
+    iio.imwrite(run_dir / "clean.png", clean)
 
 
 def test_report_has_every_section_and_saves_every_plot(tmp_path: Path) -> None:

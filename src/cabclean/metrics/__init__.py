@@ -20,7 +20,6 @@ from cabclean.metrics.image import (
     ink_index,
     load_images,
     mask_from_image,
-    otsu_threshold,
 )
 from cabclean.metrics.safety import LimitStats, limit_stats
 from cabclean.metrics.score import (
@@ -52,7 +51,6 @@ __all__ = [
     "load_images",
     "load_soil",
     "mask_from_image",
-    "otsu_threshold",
     "per_pass_force_stats",
     "read_metrics",
     "removed_fraction",

@@ -258,7 +258,11 @@ def image_coverage(images: ImagePair | None) -> tuple[float | None, list[Missing
     figure = "coverage.image_covered_fraction"
     if images is None:
         return None, [_missing(figure, "no before/after images with a region mask")]
-    fraction = image_covered_fraction(images.before_rgb, images.after_rgb, images.mask)
+    if images.clean_rgb is None:
+        return None, [_missing(figure, "no clean reference image (clean.png) to set the threshold")]
+    fraction = image_covered_fraction(
+        images.before_rgb, images.after_rgb, images.mask, clean_rgb=images.clean_rgb
+    )
     if math.isnan(fraction):
         return None, [_missing(figure, "no ink inside the mask of the before image")]
     return fraction, []
