@@ -1,5 +1,7 @@
 """Images of the trial: the inked region before and after (the paper's ink test), and video.
 
+A clean reference image, the same view with all soil gone, sets the judge's ink threshold.
+
 The front camera is orthographic and looks along the plane normal, and only geom group 0 (the
 surface) is drawn, so the arm never hides the ink and a pixel maps linearly to plane coordinates.
 """
@@ -12,6 +14,7 @@ import imageio.v3 as iio
 import mujoco
 import numpy as np
 
+from cabclean.metrics.image import AFTER_FILE, BEFORE_FILE, CLEAN_FILE, MASK_FILE
 from cabclean.sim.scene import FRONT_CAMERA, OVERVIEW_CAMERA, Cell
 from cabclean.sim.soil import SoilMap, SoilTexture, update_soil_texture
 
@@ -65,8 +68,10 @@ class ImageRecorder:
         return inside_v[:, None] & inside_u[None, :]
 
     def save_before(self, out_dir: Path, data: mujoco.MjData, soil: SoilMap) -> None:
-        iio.imwrite(out_dir / "before.png", self.surface_image(data, soil))
-        iio.imwrite(out_dir / "region_mask.png", (self.region_mask() * 255).astype(np.uint8))
+        """Write the clean reference (the panel with no soil), the before image and the mask."""
+        iio.imwrite(out_dir / CLEAN_FILE, self.surface_image(data, soil.cleared()))
+        iio.imwrite(out_dir / BEFORE_FILE, self.surface_image(data, soil))
+        iio.imwrite(out_dir / MASK_FILE, (self.region_mask() * 255).astype(np.uint8))
 
     def save_after(self, out_dir: Path, data: mujoco.MjData, soil: SoilMap) -> None:
-        iio.imwrite(out_dir / "after.png", self.surface_image(data, soil))
+        iio.imwrite(out_dir / AFTER_FILE, self.surface_image(data, soil))
