@@ -97,7 +97,7 @@ def test_grid_and_image_coverage_agree_within_one_point(plane_trial) -> None:
 def test_trial_folder_holds_config_log_soil_images_and_metrics(plane_trial) -> None:
     names = {p.name for p in plane_trial.out_dir.iterdir()}
     expected = {"config.yaml", "trial.parquet", "soil.npz", "metrics.json", "before.png"}
-    assert expected | {"after.png", "region_mask.png"} <= names
+    assert expected | {"after.png", "clean.png", "region_mask.png"} <= names
     saved = json.loads((plane_trial.out_dir / "metrics.json").read_text())
     assert saved["status"] == "completed"
 

@@ -39,6 +39,12 @@ from cabclean.report.plots import (
 
 REPORT_FILE = "report.html"
 IMAGE_FILES = (("before.png", "Before cleaning"), ("after.png", "After cleaning"))
+IMAGES_PROVE = (
+    "The area covered (images) is judged from these pictures against a clean reference. In "
+    "simulation they are renders of the soil map, so its agreement with the soil map's figure "
+    "checks the image pipeline (camera, mask, texture orientation, threshold), not the coverage "
+    "itself; the images are the path for real photographs."
+)
 VIDEO_FILE = "trial.mp4"
 _NONE = "-"  # shown for a figure that is missing
 
@@ -184,7 +190,7 @@ def _images_body(run_dir: Path) -> str:
         for name, title in IMAGE_FILES
         if (run_dir / name).is_file()
     ]
-    body = f'<div class="images">{"".join(figures)}</div>' if figures else ""
+    body = f'<div class="images">{"".join(figures)}</div>{_note(IMAGES_PROVE)}' if figures else ""
     body = body or _note("No before/after images in this run.")
     if (run_dir / VIDEO_FILE).is_file():
         body += f'<p>Video of the trial: <a href="{VIDEO_FILE}">{VIDEO_FILE}</a></p>'
