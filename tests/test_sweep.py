@@ -27,6 +27,7 @@ from cabclean.sweep import (
     plot_summary,
     run_sweep,
     split_finished,
+    summary_row,
 )
 
 # A tiny trial (a 0.12 m x 0.10 m patch of a plane: two passes, a few seconds of sim time)
@@ -38,6 +39,13 @@ output: {images: false}
 """
 GRID = ["task.force_n=15,25"]
 FOLDERS = ["task.force_n=15", "task.force_n=25"]
+# Both tilt definitions, mean and max, as the summary's columns name them (metrics.json paths)
+TILT_COLUMNS = (
+    "alignment.mean_tilt_deg",  # from the true normal under the pad centre
+    "alignment.max_tilt_deg",
+    "alignment.mean_pad_tilt_deg",  # from the plane fitted to the surface under the pad
+    "alignment.max_pad_tilt_deg",
+)
 
 
 def plan(
@@ -209,6 +217,27 @@ def test_plots_over_a_two_dimensional_grid(tmp_path: Path) -> None:
     assert plot_summary(rows[:1], [*axes[:1], *axes], tmp_path / "none") == []
 
 
+# --- the summary's figures ---------------------------------------------------------------------
+def test_summary_gives_each_tilt_figure_its_own_value() -> None:
+    """Four different tilts: a swapped or missing column gives a wrong value in its place."""
+    alignment = {
+        "mean_tilt_deg": 0.54,
+        "max_tilt_deg": 3.9,
+        "mean_pad_tilt_deg": 0.18,
+        "max_pad_tilt_deg": 1.25,
+    }
+    metrics = {"status": "completed", "abort_reason": None, "alignment": alignment}
+    row = summary_row(plan(None, ["task.force_n=20"])[0], metrics)
+    assert [row[column] for column in TILT_COLUMNS] == [0.54, 3.9, 0.18, 1.25]
+
+
+def test_summary_puts_the_four_tilt_columns_side_by_side() -> None:
+    row = summary_row(plan(None, ["task.force_n=20"])[0], {"status": "completed"})
+    names = list(row)
+    first = names.index(TILT_COLUMNS[0])
+    assert tuple(names[first : first + 4]) == TILT_COLUMNS
+
+
 # --- real trials -------------------------------------------------------------------------------
 def test_local_sweep_runs_each_combination_in_its_own_folder(
     local_sweep: tuple[Path, list[Row]],
@@ -228,6 +257,19 @@ def test_local_sweep_runs_each_combination_in_its_own_folder(
         assert row["force.mean_pct"] == pytest.approx(100.0 * mean_n / setpoint_n)
         assert row["force.std_pct"] == pytest.approx(100.0 * row["force.std_n"] / setpoint_n)
     assert rows[0]["force.mean_n"] != rows[1]["force.mean_n"]
+
+
+def test_local_sweep_summary_carries_both_tilts_of_each_trial(
+    local_sweep: tuple[Path, list[Row]],
+) -> None:
+    sweep_dir, rows = local_sweep
+    for row in rows:
+        alignment = json.loads((sweep_dir / row["folder"] / "metrics.json").read_text())[
+            "alignment"
+        ]
+        expected = [alignment[column.removeprefix("alignment.")] for column in TILT_COLUMNS]
+        assert [row[column] for column in TILT_COLUMNS] == expected
+        assert all(value is not None for value in expected)  # the trial reached its sweep
 
 
 def test_dask_cluster_gives_the_same_table(

@@ -77,7 +77,10 @@ COLUMNS = (
     Column("force.rms_error_n", "force.rms_error_n"),
     Column("force.max_n", "force.max_n"),
     Column("trajectory.mean_projected_error_m", "trajectory.mean_projected_error_m"),
+    # the tilt from the true normal under the pad centre, then from the plane fitted under the pad
     Column("alignment.mean_tilt_deg", "alignment.mean_tilt_deg"),
+    Column("alignment.max_tilt_deg", "alignment.max_tilt_deg"),
+    Column("alignment.mean_pad_tilt_deg", "alignment.mean_pad_tilt_deg"),
     Column("alignment.max_pad_tilt_deg", "alignment.max_pad_tilt_deg"),
     Column("coverage.covered_fraction", "coverage.covered_fraction"),
     Column("cleanliness.removed_fraction", "cleanliness.removed_fraction"),
