@@ -34,6 +34,7 @@ from cabclean.metrics import (
     wiped_fraction,
     write_metrics,
 )
+from cabclean.metrics.verdict import CRITERION_LABELS
 
 DT_S = 0.001
 SETPOINT_N = 20.0
@@ -475,6 +476,35 @@ def test_verdict_uses_the_default_tolerances() -> None:
     assert rows["alignment.max_tilt_deg"].passed is True
     assert rows["coverage.covered_fraction"].passed is False  # 25 % covered, at least 99.5 % asked
     assert rows["coverage.image_covered_fraction"].passed is None  # no images: not judged
+
+
+def test_verdict_judges_all_four_tilts_each_on_its_own_figure() -> None:
+    """The cab's dome: 3.9 deg from the centre normal fails the 3 deg bound, 1.25 from the plane
+    passes; four different values, so a figure judged in another's place shows."""
+    alignment = {
+        "mean_tilt_deg": 0.54,
+        "max_tilt_deg": 3.9,
+        "mean_pad_tilt_deg": 1.1,
+        "max_pad_tilt_deg": 1.25,
+    }
+    rows = {row.criterion: row for row in verdict({"alignment": alignment})}
+    judged = [rows[f"alignment.{key}"] for key in alignment]
+    assert [(row.value, row.bound, row.passed) for row in judged] == [
+        (0.54, 1.0, True),
+        (3.9, 3.0, False),
+        (1.1, 1.0, False),
+        (1.25, 3.0, True),
+    ]
+
+
+def test_verdict_labels_name_the_normal_each_tilt_is_measured_from() -> None:
+    labels = [CRITERION_LABELS[f"alignment.{key}"] for key in ("mean_tilt_deg", "max_tilt_deg")]
+    pad_labels = [
+        CRITERION_LABELS[f"alignment.{key}"] for key in ("mean_pad_tilt_deg", "max_pad_tilt_deg")
+    ]
+    assert all("pad centre" in label for label in labels)
+    assert all("plane under the pad" in label for label in pad_labels)
+    assert [label.split()[0] for label in labels + pad_labels] == ["mean", "max", "mean", "max"]
 
 
 def test_metrics_are_strict_json_and_round_trip(tmp_path: Path) -> None:
