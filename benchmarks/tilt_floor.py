@@ -15,10 +15,8 @@ import argparse
 import json
 from pathlib import Path
 
-import numpy as np
-
 from cabclean.log import PHASES, read_log
-from cabclean.metrics import tilt_rad
+from cabclean.metrics import angle_stats, tilt_floor_rad
 
 
 def main() -> None:
@@ -29,13 +27,14 @@ def main() -> None:
     sweep = log["phase"] == PHASES.index("sweep")
     centre = log.stack("true_nx", "true_ny", "true_nz")[sweep]
     fitted = log.stack("true_pad_nx", "true_pad_ny", "true_pad_nz")[sweep]
-    floor_deg = np.degrees(tilt_rad(fitted, centre))
-    worst = int(np.argmax(floor_deg))
-    u_m, v_m = log["pos_u_m"][sweep][worst], log["pos_v_m"][sweep][worst]
+    floor = angle_stats(tilt_floor_rad(centre, fitted))
+    if floor is None:
+        parser.error(f"{args.run_dir}: no finite surface normals along the sweep")
+    u_m, v_m = log["pos_u_m"][sweep][floor.max_index], log["pos_v_m"][sweep][floor.max_index]
     alignment = json.loads((args.run_dir / "metrics.json").read_text())["alignment"]
     print(
-        f"geometric floor of the centre-normal tilt: mean {floor_deg.mean():.2f} deg, "
-        f"max {floor_deg[worst]:.2f} deg at (u, v) = ({u_m:.3f}, {v_m:.3f}) m; "
+        f"geometric floor of the centre-normal tilt: mean {floor.mean_deg:.2f} deg, "
+        f"max {floor.max_deg:.2f} deg at (u, v) = ({u_m:.3f}, {v_m:.3f}) m; "
         f"measured: centre-normal max {alignment['max_tilt_deg']:.2f} deg, "
         f"pad-plane max {alignment['max_pad_tilt_deg']:.2f} deg"
     )

@@ -18,6 +18,7 @@ from cabclean.log import BASE_COLUMNS, PHASES, LogWriter, TrialLog
 from cabclean.metrics import (
     DEFAULT_TOLERANCES,
     SoilRecord,
+    angle_stats,
     covered_fraction,
     distance_to_polyline_m,
     force_stats,
@@ -28,6 +29,7 @@ from cabclean.metrics import (
     removed_fraction,
     score_run_dir,
     score_trial,
+    tilt_floor_rad,
     tilt_rad,
     transition_stats,
     verdict,
@@ -367,6 +369,24 @@ def test_pad_tilt_is_measured_from_the_fitted_plane_normal() -> None:
     alignment = score_trial(log)["alignment"]
     assert alignment["max_tilt_deg"] == pytest.approx(4.0, abs=1e-9)
     assert alignment["max_pad_tilt_deg"] == pytest.approx(0.0, abs=1e-6)
+
+
+def test_tilt_floor_stats_skip_samples_without_a_fitted_plane() -> None:
+    """Centre normals leaning 0, 1, ..., 6 deg from a fitted normal along z; sample 2's fitted
+    normal is NaN (its footprint on a line). Mean of the other six: (0+1+3+4+5+6)/6 = 19/6 deg;
+    the max, 6 deg, is sample 6 counted among all seven."""
+    angle_rad = np.radians(np.arange(7.0))
+    centre = np.column_stack([np.sin(angle_rad), np.zeros(7), np.cos(angle_rad)])
+    fitted = np.tile([0.0, 0.0, 1.0], (7, 1))
+    fitted[2] = np.nan
+    stats = angle_stats(tilt_floor_rad(centre, fitted))
+    assert stats is not None
+    assert (stats.mean_deg, stats.max_deg) == (pytest.approx(19 / 6), pytest.approx(6.0))
+    assert (stats.max_index, stats.samples) == (6, 6)
+
+
+def test_angle_stats_of_no_finite_sample_is_none() -> None:
+    assert angle_stats(np.full(3, np.nan)) is None
 
 
 def test_tiny_tilts_are_resolved() -> None:

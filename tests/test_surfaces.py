@@ -11,8 +11,10 @@ import pytest
 import trimesh
 
 from cabclean.config import CabFrontConfig, RegionConfig, SurfaceConfig
+from cabclean.metrics import angle_stats, tilt_floor_rad
 from cabclean.prior import ReferencePlane, vertical_plane
 from cabclean.sim.surfaces import (
+    DEFECT_EDGE_M,
     SURFACE_GEOM,
     Surface,
     SurfaceError,
@@ -305,6 +307,87 @@ def test_mesh_cast_along_a_tilted_plane_matches_the_analytic_cylinder(tmp_path: 
     cylinder = build_surface(SurfaceConfig(kind="cylinder", depth_offset_m=MESH_NEAREST_M), plane)
     u, v = np.meshgrid(np.linspace(-0.17, 1.41, 30), np.linspace(0.41, 1.79, 25))
     assert np.abs(mesh_surface.depth(u, v) - cylinder.depth(u, v)).max() < 1e-3
+
+
+# --------------------------------------------------------------------------- the tilt's floor
+PAD_HALF_SPAN_M = 0.04  # a 10 cm pad's 5 x 5 cell centres: offsets 0, +-0.02, +-0.04 m
+
+
+def floor_along_u(surface: Surface, u_m: np.ndarray, v_m: float) -> np.ndarray:
+    """The geometric floor (rad) of a 5 x 5-cell pad centred at each (u, v_m)."""
+    centres = np.column_stack([u_m, np.full_like(u_m, v_m)])
+    u, v = square_footprint(centres, PAD_HALF_SPAN_M)
+    return tilt_floor_rad(surface.normal_0(u_m, v_m), surface.fitted_normal_0(u, v))
+
+
+STEP_U_M = 0.62
+STEP_CENTRES_U_M = STEP_U_M + np.array([-0.05, -0.03, -0.01, 0.0, 0.01, 0.03, 0.05])
+
+
+def step_surface() -> Surface:
+    """A plane with a 1 cm step at u = STEP_U_M, edge DEFECT_EDGE_M wide (1 cm)."""
+    assert DEFECT_EDGE_M == 0.01  # the edge width the slopes below are worked out for
+    cfg = SurfaceConfig(kind="plane", step_m=0.01, step_u_m=STEP_U_M)
+    return build_surface(cfg, tilted_plane())
+
+
+def test_tilt_floor_across_a_step_follows_the_fitted_slopes() -> None:
+    """A 1 cm step at u_s on a plane: depth 0 before, s = 0.01 m beyond, a smooth edge w = 1 cm.
+
+    Over a grid footprint the least-squares slope along u is sum(x d) / sum(x^2), x the cells'
+    offsets (0, +-0.02, +-0.04 m: sum(x^2) = 0.004 m^2; the v rows cancel). No cell lies within
+    w/2 of u_s, so a cell has d = s if beyond the step, else 0: the slope is s sum(x beyond) /
+    0.004. Centres at u_s + (-0.05, -0.03, -0.01, 0, 0.01, 0.03, 0.05) m have beyond them the
+    cells x > -offset: none, {0.04}, {0.02, 0.04}, the same (x = 0 weighs nothing),
+    {0, 0.02, 0.04}, {-0.02 .. 0.04}, all five; slopes 0, 0.1, 0.15, 0.15, 0.15, 0.1, 0. The
+    centre normal is flat except on the edge's middle, where the smoothstep's slope is
+    1.5 s / w = 1.5. Both normals lean in the (u, n) plane, so the floor is
+    |atan(centre slope) - atan(fitted slope)|.
+    """
+    fitted_slope = np.array([0.0, 0.1, 0.15, 0.15, 0.15, 0.1, 0.0])
+    centre_slope = np.array([0.0, 0.0, 0.0, 1.5, 0.0, 0.0, 0.0])
+    expected_rad = np.abs(np.arctan(centre_slope) - np.arctan(fitted_slope))
+    floor_rad = floor_along_u(step_surface(), STEP_CENTRES_U_M, 1.10)
+    np.testing.assert_allclose(floor_rad, expected_rad, atol=1e-9)
+
+
+def test_tilt_floor_stats_across_a_step_find_the_edge() -> None:
+    """The same step: the worst floor, atan(1.5) - atan(0.15) = 47.78 deg, is on the edge's
+    middle (sample 3); the mean is that of the seven closed-form values above."""
+    stats = angle_stats(floor_along_u(step_surface(), STEP_CENTRES_U_M, 1.10))
+    assert stats is not None
+    edge_deg = np.degrees(np.arctan(1.5) - np.arctan(0.15))
+    flank_deg = np.degrees(np.arctan([0.1, 0.15, 0.15, 0.1]))
+    assert stats.max_index == 3
+    assert stats.max_deg == pytest.approx(edge_deg, abs=1e-7)
+    assert stats.mean_deg == pytest.approx((edge_deg + flank_deg.sum()) / 7, abs=1e-7)
+
+
+def test_tilt_floor_on_a_wavy_surface_is_the_pads_smoothing_of_the_slope() -> None:
+    """d = A (1 - cos(k x) cos(k y)), x, y from the patch centre; the pad centred at (x0, 0).
+
+    Least squares over the grid footprint (offsets s_i along u, t_j along v, 5 each; sums of
+    s, t and s t vanish, so the slopes decouple): c_u = sum_ij s_i d_ij / (5 sum s^2). With
+    cos(k(x0 + s)) = cos(k x0) cos(k s) - sin(k x0) sin(k s) and sum s cos(k s) = 0 (odd),
+    c_u = g A k sin(k x0), g = [sum s sin(k s) / (k sum s^2)] [sum cos(k t) / 5]: the true
+    slope d_u = A k sin(k x0) scaled by a factor of the pad's size alone. At y = 0 both v
+    slopes vanish (sum t cos(k t) = 0, sin 0 = 0), so the floor is
+    atan(A k |sin k x0|) - atan(g A k |sin k x0|), largest at x0 = wavelength / 4.
+    """
+    cfg = SurfaceConfig(kind="wavy")
+    surface = build_surface(cfg, tilted_plane())
+    k_per_m = 2.0 * np.pi / cfg.wavy_wavelength_m
+    cells_m = np.linspace(-PAD_HALF_SPAN_M, PAD_HALF_SPAN_M, 5)
+    g = (cells_m @ np.sin(k_per_m * cells_m)) / (k_per_m * cells_m @ cells_m)
+    g *= np.cos(k_per_m * cells_m).mean()
+    x0_m = np.linspace(0.0, 0.5 * cfg.wavy_wavelength_m, 41)  # x0 = wavelength / 4 at sample 20
+    true_slope = cfg.wavy_amplitude_m * k_per_m * np.abs(np.sin(k_per_m * x0_m))
+    expected_deg = np.degrees(np.arctan(true_slope) - np.arctan(g * true_slope))
+    stats = angle_stats(floor_along_u(surface, cfg.center_u_m + x0_m, cfg.center_v_m))
+    assert stats is not None
+    assert stats.max_index == 20
+    assert stats.max_deg == pytest.approx(expected_deg[20], abs=1e-9)
+    assert stats.mean_deg == pytest.approx(expected_deg.mean(), abs=1e-9)
 
 
 # --------------------------------------------------------------------------- the cab front

@@ -5,7 +5,7 @@ images), so a real robot's log is scored the same way as a simulated one. This p
 neither ``cabclean.sim`` nor ``cabclean.control``.
 """
 
-from cabclean.metrics.alignment import tilt_rad
+from cabclean.metrics.alignment import AngleStats, angle_stats, tilt_floor_rad, tilt_rad
 from cabclean.metrics.coverage import (
     SoilRecord,
     covered_fraction,
@@ -35,6 +35,7 @@ from cabclean.metrics.verdict import DEFAULT_TOLERANCES, Criterion, Tolerances, 
 
 __all__ = [
     "DEFAULT_TOLERANCES",
+    "AngleStats",
     "Criterion",
     "ForceStats",
     "ImagePair",
@@ -42,6 +43,7 @@ __all__ = [
     "SoilRecord",
     "Tolerances",
     "TransitionStats",
+    "angle_stats",
     "covered_fraction",
     "distance_to_polyline_m",
     "error_stats",
@@ -58,6 +60,7 @@ __all__ = [
     "removed_fraction",
     "score_run_dir",
     "score_trial",
+    "tilt_floor_rad",
     "tilt_rad",
     "tracking_error_m",
     "transition_stats",

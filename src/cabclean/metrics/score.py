@@ -20,7 +20,7 @@ import numpy as np
 
 from cabclean.config import RegionConfig
 from cabclean.log import TrialLog, read_log
-from cabclean.metrics.alignment import tilt_rad
+from cabclean.metrics.alignment import angle_stats, tilt_rad
 from cabclean.metrics.coverage import (
     SoilRecord,
     covered_fraction,
@@ -160,13 +160,12 @@ def alignment_block(log: TrialLog, sweep: np.ndarray) -> tuple[Block, list[Missi
         if normal is None:
             missing.append(_missing("alignment", f"no ground-truth surface normal ({columns}*)"))
             continue
-        tilt_deg = np.degrees(tilt_rad(tool_axis, normal))
-        tilt_deg = tilt_deg[np.isfinite(tilt_deg)]
-        if tilt_deg.size == 0:
+        stats = angle_stats(tilt_rad(tool_axis, normal))
+        if stats is None:
             missing.append(_missing("alignment", "no finite tool axis where the normal is known"))
             continue
-        block[f"mean_{prefix}tilt_deg"] = float(np.mean(tilt_deg))
-        block[f"max_{prefix}tilt_deg"] = float(np.max(tilt_deg))
+        block[f"mean_{prefix}tilt_deg"] = stats.mean_deg
+        block[f"max_{prefix}tilt_deg"] = stats.max_deg
     return block, missing
 
 
