@@ -1,7 +1,11 @@
 """One default trial per fault at a realistic magnitude, and how each ended (issue 7).
 
-Prints a table: fault, completed or aborted (and why), true force mean and spread over the
-sweep, the largest true normal force of the trial against the safety limit, and coverage.
+Prints a Markdown table, one row per fault, from each trial's metrics.json: completed or aborted
+(and why); the true force's mean, spread and RMS error against the set point over the sweep
+(Sec. 4); the peaks of the true total and true normal contact force against the safety limit and
+the longest stretch the total stayed over it (``safety``, whole trial); the tilt from the normal
+under the pad centre and from the plane fitted under the pad, mean and max; coverage and ink
+removed.
 
     python benchmarks/faults.py [--workers 2] [--out runs/faults] [--set key=value ...]
 """
@@ -9,11 +13,16 @@ sweep, the largest true normal force of the trial against the safety limit, and 
 from __future__ import annotations
 
 import argparse
+from collections.abc import Mapping
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
+from typing import Any
 
 from cabclean.config import load_config
+from cabclean.metrics.verdict import figure
 from cabclean.sim.trial import run_trial
+
+Metrics = Mapping[str, Any]
 
 FAULTS: tuple[tuple[str, tuple[str, ...]], ...] = (
     ("none", ()),
@@ -33,27 +42,77 @@ FAULTS: tuple[tuple[str, tuple[str, ...]], ...] = (
 )
 
 
-def run_one(name: str, overrides: tuple[str, ...], out: Path, base: tuple[str, ...] = ()) -> dict:
+HEADERS = (
+    "fault",
+    "result",
+    "force mean",
+    "spread (std / set point)",
+    "RMS error / set point",
+    "peak true total force / limit",
+    "peak true normal force / limit",
+    "longest true total over limit",
+    "tilt from centre normal, mean / max",
+    "tilt from fitted plane, mean / max",
+    "coverage",
+    "ink removed",
+)
+
+
+def run_one(
+    name: str, overrides: tuple[str, ...], out: Path, base: tuple[str, ...] = ()
+) -> dict[str, Any]:
+    """Run one fault's trial; its metrics.json dict."""
     config = load_config(None, [*base, *overrides, "output.report=false", "output.images=false"])
     folder = out / name.replace(" ", "_").replace(",", "").replace("/", "_per_")
-    result = run_trial(config, folder, progress=False)
-    m = result.metrics
-    force = m["force"] or {}
-    peaks = [x for x in (force.get("max_n"), (m["transition"] or {}).get("peak_force_n")) if x]
-    return {
-        "fault": name,
-        "status": result.status,
-        "reason": result.abort_reason or "",
-        "mean_n": force.get("mean_n"),
-        "std_pct": None if not force else 100 * force["std_n"] / config.task.force_n,
-        "max_n": max(peaks) if peaks else None,
-        "limit_n": config.safety.force_limit_factor * config.task.force_n,
-        "coverage_pct": 100 * (m["coverage"]["covered_fraction"] or 0.0),
-    }
+    return run_trial(config, folder, progress=False).metrics
 
 
-def _cell(value: float | None, fmt: str) -> str:
+def _number(value: float | None, fmt: str) -> str:
     return "-" if value is None else format(value, fmt)
+
+
+def _percent(metrics: Metrics, path: str, whole: float | None, fmt: str = ".1f") -> str:
+    """The figure at ``path`` as a percentage of ``whole`` (the set point, say); "-" if missing."""
+    value = figure(metrics, path)
+    return "-" if value is None or not whole else f"{100.0 * value / whole:{fmt}} %"
+
+
+def _mean_max_deg(metrics: Metrics, prefix: str) -> str:
+    """``mean / max deg`` of the tilt figures ``alignment.{mean,max}_{prefix}tilt_deg``."""
+    mean_deg = figure(metrics, f"alignment.mean_{prefix}tilt_deg")
+    max_deg = figure(metrics, f"alignment.max_{prefix}tilt_deg")
+    return f"{_number(mean_deg, '.2f')} / {_number(max_deg, '.2f')} deg"
+
+
+def _peak(metrics: Metrics, signal: str) -> str:
+    """``peak / limit N`` of a ``safety`` signal (``total`` or ``normal``)."""
+    peak_n = figure(metrics, f"safety.{signal}.max_n")
+    return f"{_number(peak_n, '.1f')} / {_number(figure(metrics, 'safety.limit_n'), '.0f')} N"
+
+
+def table_row(fault: str, metrics: Metrics) -> tuple[str, ...]:
+    """One fault's cells, in the order of HEADERS."""
+    reason = metrics.get("abort_reason")
+    setpoint_n = figure(metrics, "force.setpoint_n")
+    over_limit_s = figure(metrics, "safety.total.longest_over_limit_s")
+    return (
+        fault,
+        metrics["status"] + (f" ({reason})" if reason else ""),
+        _number(figure(metrics, "force.mean_n"), ".2f") + " N",
+        _percent(metrics, "force.std_n", setpoint_n),
+        _percent(metrics, "force.rms_error_n", setpoint_n),
+        _peak(metrics, "total"),
+        _peak(metrics, "normal"),
+        _number(over_limit_s, ".3f") + " s",
+        _mean_max_deg(metrics, ""),
+        _mean_max_deg(metrics, "pad_"),
+        _percent(metrics, "coverage.covered_fraction", 1.0, ".2f"),
+        _percent(metrics, "cleanliness.removed_fraction", 1.0),
+    )
+
+
+def _markdown_line(cells: tuple[str, ...]) -> str:
+    return "| " + " | ".join(cells) + " |"
 
 
 def main() -> None:
@@ -68,16 +127,11 @@ def main() -> None:
     base = tuple(args.set)
     with ProcessPoolExecutor(args.workers) as pool:
         futures = [pool.submit(run_one, name, extra, args.out, base) for name, extra in FAULTS]
-        rows = [f.result() for f in futures]
-    print("| fault | result | force mean | spread | max force / limit | coverage |")
-    print("|---|---|---|---|---|---|")
-    for r in rows:
-        result = r["status"] + (f" ({r['reason']})" if r["reason"] else "")
-        print(
-            f"| {r['fault']} | {result} | {_cell(r['mean_n'], '.2f')} N | "
-            f"{_cell(r['std_pct'], '.1f')} % | {_cell(r['max_n'], '.1f')} / {r['limit_n']:.0f} N "
-            f"| {r['coverage_pct']:.2f} % |"
-        )
+        rows = [table_row(name, f.result()) for (name, _), f in zip(FAULTS, futures, strict=True)]
+    print(_markdown_line(HEADERS))
+    print(_markdown_line(tuple("---" for _ in HEADERS)))
+    for row in rows:
+        print(_markdown_line(row))
 
 
 if __name__ == "__main__":
