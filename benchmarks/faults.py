@@ -67,14 +67,15 @@ def run_one(
     return run_trial(config, folder, progress=False).metrics
 
 
-def _number(value: float | None, fmt: str) -> str:
-    return "-" if value is None else format(value, fmt)
+def _number(value: float | None, fmt: str, unit: str = "") -> str:
+    """``value`` formatted, with its unit; "-" if missing."""
+    return "-" if value is None else f"{value:{fmt}}{unit}"
 
 
 def _percent(metrics: Metrics, path: str, whole: float | None, fmt: str = ".1f") -> str:
     """The figure at ``path`` as a percentage of ``whole`` (the set point, say); "-" if missing."""
     value = figure(metrics, path)
-    return "-" if value is None or not whole else f"{100.0 * value / whole:{fmt}} %"
+    return _number(None if value is None or not whole else 100.0 * value / whole, fmt, " %")
 
 
 def _mean_max_deg(metrics: Metrics, prefix: str) -> str:
@@ -98,12 +99,12 @@ def table_row(fault: str, metrics: Metrics) -> tuple[str, ...]:
     return (
         fault,
         metrics["status"] + (f" ({reason})" if reason else ""),
-        _number(figure(metrics, "force.mean_n"), ".2f") + " N",
+        _number(figure(metrics, "force.mean_n"), ".2f", " N"),
         _percent(metrics, "force.std_n", setpoint_n),
         _percent(metrics, "force.rms_error_n", setpoint_n),
         _peak(metrics, "total"),
         _peak(metrics, "normal"),
-        _number(over_limit_s, ".3f") + " s",
+        _number(over_limit_s, ".3f", " s"),
         _mean_max_deg(metrics, ""),
         _mean_max_deg(metrics, "pad_"),
         _percent(metrics, "coverage.covered_fraction", 1.0, ".2f"),
