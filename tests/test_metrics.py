@@ -18,6 +18,7 @@ from cabclean.log import BASE_COLUMNS, PHASES, LogWriter, TrialLog
 from cabclean.metrics import (
     DEFAULT_TOLERANCES,
     SoilRecord,
+    angle_stats,
     covered_fraction,
     distance_to_polyline_m,
     force_stats,
@@ -28,12 +29,14 @@ from cabclean.metrics import (
     removed_fraction,
     score_run_dir,
     score_trial,
+    tilt_floor_rad,
     tilt_rad,
     transition_stats,
     verdict,
     wiped_fraction,
     write_metrics,
 )
+from cabclean.metrics.verdict import CRITERION_LABELS
 
 DT_S = 0.001
 SETPOINT_N = 20.0
@@ -368,6 +371,24 @@ def test_pad_tilt_is_measured_from_the_fitted_plane_normal() -> None:
     assert alignment["max_pad_tilt_deg"] == pytest.approx(0.0, abs=1e-6)
 
 
+def test_tilt_floor_stats_skip_samples_without_a_fitted_plane() -> None:
+    """Centre normals leaning 0, 1, ..., 6 deg from a fitted normal along z; sample 2's fitted
+    normal is NaN (its footprint on a line). Mean of the other six: (0+1+3+4+5+6)/6 = 19/6 deg;
+    the max, 6 deg, is sample 6 counted among all seven."""
+    angle_rad = np.radians(np.arange(7.0))
+    centre = np.column_stack([np.sin(angle_rad), np.zeros(7), np.cos(angle_rad)])
+    fitted = np.tile([0.0, 0.0, 1.0], (7, 1))
+    fitted[2] = np.nan
+    stats = angle_stats(tilt_floor_rad(centre, fitted))
+    assert stats is not None
+    assert (stats.mean_deg, stats.max_deg) == (pytest.approx(19 / 6), pytest.approx(6.0))
+    assert (stats.max_index, stats.samples) == (6, 6)
+
+
+def test_angle_stats_of_no_finite_sample_is_none() -> None:
+    assert angle_stats(np.full(3, np.nan)) is None
+
+
 def test_tiny_tilts_are_resolved() -> None:
     angle_rad = 1e-7
     tilt = tilt_rad(np.array([[np.sin(angle_rad), 0.0, np.cos(angle_rad)]]), np.array([[0, 0, 1]]))
@@ -475,6 +496,35 @@ def test_verdict_uses_the_default_tolerances() -> None:
     assert rows["alignment.max_tilt_deg"].passed is True
     assert rows["coverage.covered_fraction"].passed is False  # 25 % covered, at least 99.5 % asked
     assert rows["coverage.image_covered_fraction"].passed is None  # no images: not judged
+
+
+def test_verdict_judges_all_four_tilts_each_on_its_own_figure() -> None:
+    """The cab's dome: 3.9 deg from the centre normal fails the 3 deg bound, 1.25 from the plane
+    passes; four different values, so a figure judged in another's place shows."""
+    alignment = {
+        "mean_tilt_deg": 0.54,
+        "max_tilt_deg": 3.9,
+        "mean_pad_tilt_deg": 1.1,
+        "max_pad_tilt_deg": 1.25,
+    }
+    rows = {row.criterion: row for row in verdict({"alignment": alignment})}
+    judged = [rows[f"alignment.{key}"] for key in alignment]
+    assert [(row.value, row.bound, row.passed) for row in judged] == [
+        (0.54, 1.0, True),
+        (3.9, 3.0, False),
+        (1.1, 1.0, False),
+        (1.25, 3.0, True),
+    ]
+
+
+def test_verdict_labels_name_the_normal_each_tilt_is_measured_from() -> None:
+    labels = [CRITERION_LABELS[f"alignment.{key}"] for key in ("mean_tilt_deg", "max_tilt_deg")]
+    pad_labels = [
+        CRITERION_LABELS[f"alignment.{key}"] for key in ("mean_pad_tilt_deg", "max_pad_tilt_deg")
+    ]
+    assert all("pad centre" in label for label in labels)
+    assert all("plane under the pad" in label for label in pad_labels)
+    assert [label.split()[0] for label in labels + pad_labels] == ["mean", "max", "mean", "max"]
 
 
 def test_metrics_are_strict_json_and_round_trip(tmp_path: Path) -> None:
