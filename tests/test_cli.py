@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import shutil
 import subprocess
 import sys
@@ -147,14 +148,14 @@ def test_run_completes_and_writes_its_folder(
     completed_run: tuple[Result, Path], files: Path
 ) -> None:
     result, out = completed_run
-    assert result.exit_code in (0, 1), result.output  # completed or a safety stop
-    metrics = (out / "metrics.json").read_text()
-    status = "completed" if result.exit_code == 0 else "aborted"
-    assert f'"status": "{status}"' in metrics
+    assert result.exit_code == 0, result.output
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert metrics["status"] == "completed"
+    assert metrics["abort_reason"] is None
     assert {"metrics.json", "config.yaml", "trial.parquet"} <= {p.name for p in out.iterdir()}
     assert load_config(out / "config.yaml") == load_trial_config(files / "tiny.yaml", [])
     assert "contact force standard deviation" in result.stdout
-    assert f"status: {status}" in result.stdout
+    assert "status: completed" in result.stdout
 
 
 def test_safety_stop_exits_1_with_the_reason(files: Path, tmp_path: Path) -> None:

@@ -444,7 +444,8 @@ def test_trial_aborted_before_the_sweep_gives_none_figures_without_crashing() ->
     assert metrics["force"]["setpoint_n"] == SETPOINT_N
     assert_every_none_explained(metrics)
     json.dumps(metrics, allow_nan=False)
-    assert all(row.passed is None for row in verdict(metrics))
+    judged = {row.criterion: row.passed for row in verdict(metrics) if row.passed is not None}
+    assert judged == {"safety.normal.max_n": True}  # the whole trial's peak: 0 N, no true_f*
 
 
 def test_an_unknown_status_is_refused() -> None:

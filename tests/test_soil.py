@@ -48,9 +48,10 @@ def stroke(soil: SoilMap, u_from_m: float, u_to_m: float, v_m: float, pressure_p
 
 def single_square(soil: SoilMap, u_m: float, v_m: float, side_m: float, removal: float) -> None:
     """One pad cell, pressing above the threshold, taking ``removal`` off every cell under it."""
-    pressure_pa = 1000.0
+    excess_pa = 700.0
+    pressure_pa = SOIL.pressure_threshold_pa + excess_pa
     soil.apply_pad(
-        [[u_m, v_m]], [pressure_pa], [removal / (SOIL.removal_per_pa_m * pressure_pa)], side_m
+        [[u_m, v_m]], [pressure_pa], [removal / (SOIL.removal_per_pa_m * excess_pa)], side_m
     )
 
 
@@ -90,11 +91,28 @@ def test_only_pad_cells_above_the_threshold_wipe() -> None:
 @pytest.mark.parametrize(
     "pressure_pa, slide_m", [(1000.0, 0.001), (2000.0, 0.001), (1000.0, 0.003)]
 )
-def test_removal_is_preston_times_pressure_times_slide(pressure_pa: float, slide_m: float) -> None:
+def test_removal_is_preston_on_the_pressure_above_adhesion(
+    pressure_pa: float, slide_m: float
+) -> None:
     soil = SoilMap(REGION, SOIL)
     soil.apply_pad([[0.3001 + 0.01, 1.2001 + 0.01]], [pressure_pa], [slide_m], 0.02)
     removed = 1.0 - soil.remaining[soil.wiped]
-    np.testing.assert_allclose(removed, SOIL.removal_per_pa_m * pressure_pa * slide_m, rtol=1e-9)
+    excess_pa = pressure_pa - 300.0  # SOIL's adhesion pressure
+    np.testing.assert_allclose(removed, 1.5e-5 * excess_pa * slide_m, rtol=1e-9)
+
+
+def test_one_stroke_takes_off_the_dose_of_five_cells_sliding_past() -> None:
+    # By hand: the 5 x 5 pad of 20 mm cells slides 0.3 m along +u at 2000 Pa, 1 mm a step, its
+    # trailing edge starting at u = 0.1001 m. A soil cell the whole pad passes over lies under
+    # each of the 5 cells of its row for 20 steps, so it is slid over for 100 mm at 1700 Pa
+    # above adhesion and loses 1.5e-5 x 1700 x 0.1 = 0.00255 of its layer. Column 21, centred
+    # at u = 0.1075 m, starts under the trailing cell [0.1001, 0.1201) and stays under it for
+    # the 8 steps at travel 0..7 mm, 8 mm of slide; no other cell ever reaches it.
+    soil = SoilMap(REGION, SOIL)
+    stroke(soil, u_from_m=0.1501, u_to_m=0.4501, v_m=1.1501, pressure_pa=2000.0)
+    per_m = 1.5e-5 * 1700.0
+    np.testing.assert_allclose(soil.remaining[20:40, 60:80], 1.0 - per_m * 0.1, rtol=1e-9)
+    np.testing.assert_allclose(soil.remaining[20:40, 21], 1.0 - per_m * 0.008, rtol=1e-9)
 
 
 def test_removal_adds_up_over_steps() -> None:
@@ -108,7 +126,7 @@ def test_overlapping_pad_cells_both_remove() -> None:
     soil = SoilMap(REGION, SOIL)
     center = [0.3001 + 0.01, 1.2001 + 0.01]
     soil.apply_pad([center, center], [1000.0, 1000.0], [0.01, 0.01], 0.02)
-    np.testing.assert_allclose(soil.remaining[soil.wiped], 1.0 - 2 * SOIL.removal_per_pa_m * 10.0)
+    np.testing.assert_allclose(soil.remaining[soil.wiped], 1.0 - 2 * 1.5e-5 * 700.0 * 0.01)
 
 
 def test_remaining_soil_never_goes_below_zero() -> None:

@@ -251,7 +251,7 @@ def test_local_sweep_runs_each_combination_in_its_own_folder(
             p.name for p in folder.iterdir()
         }
         assert not (folder / "report.html").exists()  # sweeps skip the report by default
-        assert row["status"] in ("completed", "aborted")  # ran to its end, no crash
+        assert row["status"] == "completed", row["abort_reason"]
         # the grid value reached the trial: it is the set point the trial's log reports
         mean_n, setpoint_n = row["force.mean_n"], row["task.force_n"]
         assert row["force.mean_pct"] == pytest.approx(100.0 * mean_n / setpoint_n)

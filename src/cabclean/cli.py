@@ -183,7 +183,6 @@ UNITS = {"_n": "N", "_m": "m", "_deg": "deg", "_s": "s"}  # by the suffix of a f
 EXTRA_FIGURES = {
     "force.mean_n": "mean contact force",
     "force.max_n": "max contact force",
-    "cleanliness.removed_fraction": "soil removed (fraction)",
 }
 
 

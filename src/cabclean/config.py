@@ -212,13 +212,16 @@ class SimConfig(_Section):
 
 
 class SoilConfig(_Section):
-    """Ink or soil on the target region, removed by a Preston-like law."""
+    """Ink or soil on the target region, removed by Preston's law above an adhesion pressure."""
 
     cell_m: float = Field(0.005, gt=0, le=0.05, description="soil grid cell size")
-    pressure_threshold_pa: float = Field(300.0, ge=0, description="no removal below this")
-    removal_per_pa_m: float = Field(
-        0.05, gt=0, description="fraction of the layer removed per Pa of pressure per m slid"
+    pressure_threshold_pa: float = Field(
+        1000.0, ge=0, description="adhesion: pressure the soil resists without coming off"
     )
+    removal_per_pa_m: float = Field(
+        0.5, gt=0,
+        description="fraction of the layer removed per Pa of pressure above the threshold per m slid",
+    )  # fmt: skip
 
 
 class OutputConfig(_Section):

@@ -2,7 +2,8 @@
 
 The paper names the criteria (force mean and spread, mean projected trajectory error, area
 covered, cleanliness) without bounds; the defaults here are ours. Force bounds are fractions of
-the set point and are judged in newtons. A criterion whose figure is missing is not judged.
+the set point and are judged in newtons; the true force's peaks are judged against the trial's
+own safety limit (``safety.limit_n``). A criterion whose figure is missing is not judged.
 """
 
 from __future__ import annotations
@@ -26,6 +27,7 @@ class Tolerances:
     max_tilt_deg: float = 3.0
     overshoot_fraction: float = 0.10  # of the set point, at the contact transition
     covered_fraction: float = 0.995  # at least, soil map and image alike
+    removed_fraction: float = 0.995  # at least: the soil taken off the region (cleanliness)
 
 
 DEFAULT_TOLERANCES = Tolerances()
@@ -40,7 +42,9 @@ class Criterion(NamedTuple):
     passed: bool | None  # None: the figure is missing, so it is not judged
 
 
-AT_LEAST = frozenset({"coverage.covered_fraction", "coverage.image_covered_fraction"})
+AT_LEAST = frozenset(
+    {"coverage.covered_fraction", "coverage.image_covered_fraction", "cleanliness.removed_fraction"}
+)
 
 CRITERION_LABELS: dict[str, str] = {
     "force.std_n": "contact force standard deviation",
@@ -56,6 +60,9 @@ CRITERION_LABELS: dict[str, str] = {
     "transition.overshoot_fraction": "force overshoot at contact",
     "coverage.covered_fraction": "area covered (soil map)",
     "coverage.image_covered_fraction": "area covered (images)",
+    "cleanliness.removed_fraction": "soil removed (cleanliness)",
+    "safety.total.max_n": "peak true total contact force (the limit)",
+    "safety.normal.max_n": "peak true normal contact force (the limit)",
 }
 
 
@@ -102,5 +109,8 @@ def verdict(
         "transition.overshoot_fraction": tol.overshoot_fraction,
         "coverage.covered_fraction": tol.covered_fraction,
         "coverage.image_covered_fraction": tol.covered_fraction,
+        "cleanliness.removed_fraction": tol.removed_fraction,
+        "safety.total.max_n": figure(metrics, "safety.limit_n"),
+        "safety.normal.max_n": figure(metrics, "safety.limit_n"),
     }
     return [judge(metrics, criterion, bound) for criterion, bound in bounds.items()]

@@ -1,4 +1,15 @@
-"""Ink or soil over the target region, and its removal under the pad (a Preston-like law).
+"""Ink or soil over the target region, and its removal under the pad (Preston's law).
+
+Soil clings to the paint until the pad presses on it harder than an adhesion pressure p0
+(``soil.pressure_threshold_pa``); above it, each metre the pad slides takes off a fraction
+``k (p - p0)`` of the layer (``soil.removal_per_pa_m`` = k), Preston's law of wear on the excess
+pressure. p is the true contact pressure of each sponge cell: the normal force the surface
+carries on that cell (its touch sensor) over the cell's face, the patch of sponge the cell
+stands for (the small sphere that touches in MuJoCo is only its collision proxy). The
+defaults (p0 = 1000 Pa, k = 0.5 / (Pa m)) make the force matter: the 20 N default spreads
+2000 Pa over the 10 cm pad, so a point passed by its five cells loses about 50 layers' worth
+and the edges where the pad starts or stops (slid over only a few millimetres) come clean too,
+while half that force barely exceeds p0 and leaves soil behind.
 
 The soil lives on a grid of square cells in plane coordinates: ``cell_m`` wide (``soil.cell_m``),
 column j centred at ``u0_m + (j + 0.5) cell_m``, row i at ``v0_m + (i + 0.5) cell_m``, anchored at
@@ -33,9 +44,9 @@ COVERED_BELOW = 0.5  # a cell counts as cleaned once less than this much soil re
 class SoilMap:
     """The soil on the target region, removed where the pad presses and slides.
 
-    ``apply_pad`` takes off ``removal_per_pa_m * pressure * slide`` per step from every cell whose
-    centre lies under a pad cell pressing harder than ``pressure_threshold_pa``; what remains is
-    never negative.
+    ``apply_pad`` takes off ``removal_per_pa_m * (pressure - pressure_threshold_pa) * slide`` per
+    step from every cell whose centre lies under a pad cell pressing harder than the threshold;
+    what remains is never negative.
     """
 
     def __init__(self, region: RegionConfig, cfg: SoilConfig) -> None:
@@ -106,7 +117,8 @@ class SoilMap:
         n_cols = self._removed.shape[1]
         flat = (index[:, 1, :, None] * n_cols + index[:, 0, None, :]).astype(np.intp).ravel()
         weight = (under[:, 1, :, None] * under[:, 0, None, :]).ravel()
-        removal = self.removal_per_pa_m * pressure * np.asarray(slide_m, dtype=float)
+        excess_pa = np.maximum(pressure - self.pressure_threshold_pa, 0.0)
+        removal = self.removal_per_pa_m * excess_pa * np.asarray(slide_m, dtype=float)
         np.add.at(self._removed.reshape(-1), flat, np.repeat(removal, span * span) * weight)
         np.maximum.at(self._pressed.reshape(-1), flat, weight)
 
