@@ -220,7 +220,7 @@ class SoilConfig(_Section):
     )
     removal_per_pa_m: float = Field(
         0.5, gt=0,
-        description="fraction of the layer removed per Pa of pressure above the threshold per m slid",
+        description="fraction of the layer removed per Pa above the threshold per m slid",
     )  # fmt: skip
 
 
