@@ -75,7 +75,7 @@ MIN_TRACKING_ERROR_M = 2e-4  # mean tracking error in the sweep: 0.61 to 0.63 mm
 # Logged vs cell-face mean tracking error: <= 1.4e-6 m (the cylinder, where the 0.3 mm of
 # compression along a leaning tool axis shifts the faces seen along x).
 TRACKING_AGREEMENT_M = 5e-6
-MIN_COVERED, MIN_REMOVED = 0.98, 0.95  # 98.73 % and 98.84 % measured at 20 N
+MIN_COVERED, MIN_REMOVED = 0.999, 0.999  # 100 % and 100 % measured at 20 N (issue 11 soil)
 
 
 # ----------------------------------------------------------------------------- geometry

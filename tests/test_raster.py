@@ -79,13 +79,19 @@ def region_from_mm(r: tuple[int, int, int, int]) -> RegionConfig:
 
 @settings(max_examples=60, deadline=None)
 @given(region_mm, pad_mm, overlap_pct)
-def test_pass_count_is_the_closed_form(r: tuple[int, int, int, int], w: int, o: int) -> None:
-    height = r[3]
-    ratio = Fraction(height - w) / (Fraction(w) * (1 - Fraction(o, 100)))
-    expected = math.ceil(ratio) + 1
+def test_pass_count_is_the_fewest_that_keep_the_spacing_in_bound(
+    r: tuple[int, int, int, int], w: int, o: int
+) -> None:
+    # Passes from v_max - w/2 down to v_min + w/2: n passes spread evenly are (H - w) / (n - 1)
+    # apart. The plan must use the smallest n whose spacing is within w (1 - overlap); one pass
+    # fewer would leave a wider gap. Exact in fractions of a millimetre.
+    span = Fraction(r[3] - w)
+    bound = Fraction(w) * (1 - Fraction(o, 100))
     p = plan(region_from_mm(r), w / 1000, o / 100)
-    assert len(levels(p.vertices_uv_m, 1)) == expected
-    assert p.passes == expected
+    n = p.passes
+    assert len(levels(p.vertices_uv_m, 1)) == n
+    assert n >= 2 and span / (n - 1) <= bound  # the regions are taller than the pad
+    assert n <= 2 or span / (n - 2) > bound
 
 
 @settings(max_examples=60, deadline=None)

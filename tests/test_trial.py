@@ -39,44 +39,75 @@ def plane_trial(tmp_path_factory: pytest.TempPathFactory):
     return run_trial(load_config(None, SMALL_PLANE), out, progress=False)
 
 
+# The bounds below are about twice what this trial measured when they were set (issue 11),
+# not the spec's: a regression of the controller shows here long before it breaks the spec.
+# Measured: true force std 0.24 N, RMS error 0.24 N, mean 19.987 N; sensor std 0.24 N; mean /
+# max projected error 0.31 / 2.0 mm; tracking 0.62 mm; tilt 0.14 / 0.59 deg; overshoot 4.5 %;
+# true total force peak 22.0 N; coverage and cleanliness 100 %.
+
+
 def test_short_plane_trial_completes_through_every_phase(plane_trial) -> None:
-    assert plane_trial.status == "completed"
+    assert plane_trial.status == "completed", plane_trial.abort_reason
     phases = set(read_log(plane_trial.out_dir / "trial.parquet")["phase"].astype(int))
     assert {PHASES.index(p) for p in ("move", "approach", "contact", "sweep", "retract")} <= phases
 
 
-def test_sensor_force_holds_the_set_point_within_three_percent(plane_trial) -> None:
+def test_sensor_force_holds_the_set_point(plane_trial) -> None:
     force = plane_trial.metrics["force_sensor"]
-    assert abs(force["mean_n"] - 20.0) < 0.2
-    assert force["std_n"] <= 0.03 * 20.0
+    assert abs(force["mean_n"] - 20.0) < 0.02
+    assert force["std_n"] <= 0.5
 
 
 def test_true_contact_force_mean_is_the_set_point(plane_trial) -> None:
-    assert abs(plane_trial.metrics["force"]["mean_n"] - 20.0) <= 0.02 * 20.0
+    assert abs(plane_trial.metrics["force"]["mean_n"] - 20.0) <= 0.03
 
 
-def test_true_contact_force_spread_is_within_five_percent(plane_trial) -> None:
+def test_true_contact_force_spread_and_rms_error_stay_near_a_percent(plane_trial) -> None:
     force = plane_trial.metrics["force"]
     assert force["source"] == "contact"
-    assert force["std_n"] <= 0.05 * 20.0
-    assert force["rms_error_n"] <= 0.05 * 20.0
+    assert force["std_n"] <= 0.5
+    assert force["rms_error_n"] <= 0.5
 
 
-def test_first_contact_overshoots_the_set_point_by_at_most_ten_percent(plane_trial) -> None:
-    assert plane_trial.metrics["transition"]["overshoot_fraction"] <= 0.10
+def test_first_contact_overshoots_the_set_point_by_under_ten_percent(plane_trial) -> None:
+    assert plane_trial.metrics["transition"]["overshoot_fraction"] <= 0.09
 
 
 def test_projected_path_follows_the_raster_within_a_millimetre(plane_trial) -> None:
     trajectory = plane_trial.metrics["trajectory"]
-    assert trajectory["mean_projected_error_m"] <= 1e-3
-    assert trajectory["max_projected_error_m"] <= 3e-3
-    assert trajectory["mean_tracking_error_m"] <= 2e-3
+    assert trajectory["mean_projected_error_m"] <= 0.6e-3
+    assert trajectory["max_projected_error_m"] <= 3e-3  # twice the measure is over the spec's
+    assert trajectory["mean_tracking_error_m"] <= 1.2e-3
 
 
 def test_pad_stays_flat_on_the_plane(plane_trial) -> None:
     alignment = plane_trial.metrics["alignment"]
-    assert alignment["mean_tilt_deg"] <= 1.0
-    assert alignment["max_tilt_deg"] <= 3.0
+    assert alignment["mean_tilt_deg"] <= 0.3
+    assert alignment["max_tilt_deg"] <= 1.2
+
+
+def test_true_total_force_stays_well_under_the_limit(plane_trial) -> None:
+    safety = plane_trial.metrics["safety"]
+    assert safety["limit_n"] == 30.0
+    assert safety["total"]["max_n"] <= 24.0
+    assert safety["total"]["over_limit_s"] == 0.0
+
+
+def test_the_default_force_cleans_the_whole_region(plane_trial) -> None:
+    assert plane_trial.metrics["coverage"]["covered_fraction"] >= 0.999
+    assert plane_trial.metrics["cleanliness"]["removed_fraction"] >= 0.999
+
+
+def test_half_the_force_leaves_soil_behind(tmp_path: Path) -> None:
+    # 10 N spreads 1000 Pa over the pad, the soil's adhesion pressure: only where the pressure
+    # rises above it (the passes' overlaps, pressure ripple) does soil come off. Measured when
+    # set: 46 % covered, 57 % removed.
+    config = load_config(None, [*SMALL_PLANE, "output.images=false", "task.force_n=10"])
+    result = run_trial(config, tmp_path, progress=False)
+    assert result.status == "completed", result.abort_reason
+    assert result.metrics["force"]["mean_n"] == pytest.approx(10.0, abs=0.05)
+    assert result.metrics["cleanliness"]["removed_fraction"] <= 0.8
+    assert result.metrics["coverage"]["covered_fraction"] <= 0.8
 
 
 def test_on_a_plane_the_fitted_plane_under_the_pad_is_the_plane(plane_trial) -> None:
@@ -172,3 +203,23 @@ def test_video_has_one_frame_per_period_of_sim_time(tmp_path: Path) -> None:
     frames = imageio.get_reader(tmp_path / "trial.mp4").count_frames()
     sim_time_s = result.metrics["timing"]["sim_time_s"]
     assert abs(frames - sim_time_s * 2) <= 1
+
+
+@pytest.mark.parametrize("prior_error_m", [-0.03, 0.03])
+def test_a_wrong_prior_depth_moves_the_approach_not_the_outcome(
+    prior_error_m: float, tmp_path: Path
+) -> None:
+    # The plane lies at depth 0; the robot is told it lies at prior_error_m (-: nearer, +:
+    # farther). The approach must start the stand-off (5 cm) from where it was told, so it
+    # travels 5 cm - prior_error_m to the real surface, and still ends well.
+    told = [f"task.surface_depth_m={prior_error_m}", "output.images=false"]
+    result = run_trial(load_config(None, [*SMALL_PLANE, *told]), tmp_path, progress=False)
+    assert result.status == "completed", result.abort_reason
+    assert result.metrics["safety"]["total"]["max_n"] <= result.metrics["safety"]["limit_n"]
+    log = read_log(tmp_path / "trial.parquet")
+    approach = np.flatnonzero(log["phase"] == PHASES.index("approach"))
+    start_depth_m = log["pos_depth_m"][approach[0]]
+    assert start_depth_m == pytest.approx(prior_error_m - 0.05, abs=2e-3)
+    first_contact = np.flatnonzero(log["phase"] == PHASES.index("contact"))[0]
+    travel_m = log["pos_depth_m"][first_contact] - start_depth_m
+    assert travel_m == pytest.approx(0.05 - prior_error_m, abs=2e-3)  # + a 2 N squash, 0.7 mm
