@@ -186,7 +186,7 @@ def test_in_a_run_folder_the_image_figure_is_the_soil_grids(tmp_path: Path) -> N
     before = soil.texture_rgb(100, 80)
     for column, removed in enumerate([0.55] * 3 + [0.45] * 2 + [1.0]):
         centres_uv_m = [((column + 0.5) * cell_m, 1.0 + (row + 0.5) * cell_m) for row in range(8)]
-        slide_m = removed / (1e-3 * 1000.0)  # at 1000 Pa
+        slide_m = removed / (1e-3 * (1000.0 - 300.0))  # at 1000 Pa, 700 Pa above adhesion
         soil.apply_pad(centres_uv_m, np.full(8, 1000.0), np.full(8, slide_m), cell_m)
     iio.imwrite(tmp_path / "before.png", before)
     iio.imwrite(tmp_path / "after.png", soil.texture_rgb(100, 80))
