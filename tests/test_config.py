@@ -16,6 +16,7 @@ from cabclean.config import (
     ConfigError,
     TrialConfig,
     config_from_dict,
+    configuration_reference,
     dump_config,
     load_config,
     parse_override,
@@ -271,3 +272,13 @@ def test_any_yaml_text_gives_a_config_or_a_config_error(tmp_path: Path, text: st
     except ConfigError:
         return
     assert isinstance(config, TrialConfig)
+
+
+def test_the_configuration_reference_in_docs_lists_every_key_as_it_is() -> None:
+    doc = (Path(__file__).parents[1] / "docs" / "configuration.md").read_text()
+    regenerate = (
+        "docs/configuration.md is stale: python -c 'from cabclean.config import "
+        'configuration_reference as c; print(c(), end="")\' > docs/configuration.md'
+    )
+    assert doc == configuration_reference(), regenerate
+    assert "| `soil.pressure_threshold_pa` | `1000.0` |" in doc  # a key, its default, as set

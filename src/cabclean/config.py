@@ -97,7 +97,9 @@ class CabFrontConfig(_Section):
 class SurfaceConfig(_Section):
     """The true surface (unknown to the controller) and its contact properties."""
 
-    kind: Literal["cab_front", "plane", "cylinder", "wavy", "heightmap", "mesh"] = "cab_front"
+    kind: Literal["cab_front", "plane", "cylinder", "wavy", "heightmap", "mesh"] = Field(
+        "cab_front", description="the true surface's shape: a kind or a user's file"
+    )
     file: Path | None = Field(None, description="depth map (.npy) or mesh (STL/OBJ/PLY)")
     width_m: float = Field(1.6, gt=0, description="extent across (u) of a depth map or patch")
     height_m: float = Field(1.4, gt=0, description="extent up (v) of a depth map or patch")
@@ -326,3 +328,33 @@ def load_config(path: Path | None = None, overrides: list[str] | None = None) ->
 def dump_config(config: TrialConfig) -> str:
     """The resolved configuration as YAML, every key present."""
     return yaml.safe_dump(config.model_dump(mode="json"), sort_keys=False)
+
+
+_REFERENCE_HEADER = """\
+# Configuration keys
+
+Every key, its default and its meaning (from `cabclean.config`; SI units).
+Paths in a YAML file are relative to that file; `robot.mjcf: builtin:arm7` names a model shipped \
+with cabclean.
+Override any key on the command line with `--set key.path=value` (the value is read as YAML).
+
+| key | default | meaning |
+|---|---|---|
+"""
+
+
+def _reference_rows(section: type[BaseModel], prefix: str) -> list[str]:
+    rows = []
+    for name, field in section.model_fields.items():
+        key = f"{prefix}{name}"
+        annotation = field.annotation
+        if isinstance(annotation, type) and issubclass(annotation, BaseModel):
+            rows += _reference_rows(annotation, f"{key}.")
+        else:
+            rows.append(f"| `{key}` | `{field.default}` | {field.description or ''} |")
+    return rows
+
+
+def configuration_reference() -> str:
+    """``docs/configuration.md``: every key with its default and meaning, as Markdown."""
+    return _REFERENCE_HEADER + "\n".join(_reference_rows(TrialConfig, "")) + "\n"
