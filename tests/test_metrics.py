@@ -483,6 +483,9 @@ def good_metrics() -> dict[str, Any]:
         true_nx=np.zeros(n),
         true_ny=np.zeros(n),
         true_nz=np.ones(n),
+        true_pad_nx=np.zeros(n),
+        true_pad_ny=np.zeros(n),
+        true_pad_nz=np.ones(n),
     )
     return score_trial(log, soil=stroke_soil(), wall_time_s=1.0)
 
@@ -494,14 +497,15 @@ def test_verdict_uses_the_default_tolerances() -> None:
     assert rows["force_sensor.std_n"].bound == pytest.approx(0.03 * 20)
     assert rows["trajectory.mean_projected_error_m"].value == pytest.approx(0.0005)
     assert rows["trajectory.mean_projected_error_m"].passed is True
-    assert rows["alignment.max_tilt_deg"].passed is True
+    assert rows["alignment.max_pad_tilt_deg"].passed is True
     assert rows["coverage.covered_fraction"].passed is False  # 25 % covered, at least 99.5 % asked
     assert rows["coverage.image_covered_fraction"].passed is None  # no images: not judged
 
 
-def test_verdict_judges_all_four_tilts_each_on_its_own_figure() -> None:
-    """The cab's dome: 3.9 deg from the centre normal fails the 3 deg bound, 1.25 from the plane
-    passes; four different values, so a figure judged in another's place shows."""
+def test_verdict_shows_both_tilts_and_judges_the_one_from_the_plane_under_the_pad() -> None:
+    """The cab's dome: 3.9 deg from the centre normal is shown, not judged (its geometric floor
+    there is 3.8 deg); 1.1 / 1.25 from the plane under the pad are judged against 1 / 3 deg.
+    Four different values, so a figure shown or judged in another's place shows."""
     alignment = {
         "mean_tilt_deg": 0.54,
         "max_tilt_deg": 3.9,
@@ -511,8 +515,8 @@ def test_verdict_judges_all_four_tilts_each_on_its_own_figure() -> None:
     rows = {row.criterion: row for row in verdict({"alignment": alignment})}
     judged = [rows[f"alignment.{key}"] for key in alignment]
     assert [(row.value, row.bound, row.passed) for row in judged] == [
-        (0.54, 1.0, True),
-        (3.9, 3.0, False),
+        (0.54, None, None),
+        (3.9, None, None),
         (1.1, 1.0, False),
         (1.25, 3.0, True),
     ]

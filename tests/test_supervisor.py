@@ -84,23 +84,18 @@ def test_a_sideways_load_counts_against_the_force_limit(sweeping) -> None:
     assert "above the limit" in (supervisor.abort_reason or "")
 
 
-def test_a_force_rising_fast_aborts_before_it_reaches_the_limit(sweeping) -> None:
-    # 2 N per ms, as on a snag: at 26 N the force would pass the 30 N limit within the 3 ms
-    # a stop takes to act (26 + 2000 N/s x 0.003 s = 32 N).
+def test_the_limits_act_on_the_force_before_its_filter(sweeping) -> None:
+    # The filtered wrench still reads 20 N; the unfiltered force is 31 N: the stop comes now.
     supervisor, t = sweeping
-    p = np.array([0.0, 0.45, 1.15])
-    for k, force_n in enumerate((22.0, 24.0, 26.0)):
-        assert supervisor.phase == Phase.SWEEP
-        supervisor.step(_observation(t + k * DT, 20.0, p, tangential_n=0.0)._replace(
-            force_unfiltered_S=np.array([0.0, 0.0, force_n])
-        ))  # fmt: skip
+    observation = _observation(t, TASK.force_n, np.array([0.0, 0.45, 1.15]))
+    supervisor.step(observation._replace(force_unfiltered_S=np.array([0.0, 0.0, 31.0])))
     assert supervisor.phase == Phase.ABORT
-    assert "rising at 2000 N/s" in (supervisor.abort_reason or "")
+    assert supervisor.abort_reason == "force 31.0 N above the limit 30.0 N"
 
 
-def test_a_steady_force_under_the_limit_does_not_abort(sweeping) -> None:
+def test_a_force_under_the_limit_does_not_abort(sweeping) -> None:
     supervisor, t = sweeping
-    force_n = np.minimum(np.linspace(20.0, 30.0, 250), 28.0)  # 40 N/s, then a steady 28 N
+    force_n = np.minimum(np.linspace(20.0, 30.0, 250), 29.9)  # 40 N/s up to just under 30 N
     for k, f in enumerate(force_n):
         supervisor.step(_observation(t + k * DT, float(f), np.array([0.0, 0.45, 1.15])))
     assert supervisor.phase == Phase.SWEEP

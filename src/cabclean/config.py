@@ -1,10 +1,10 @@
 """Typed, validated trial configuration: YAML in, resolved YAML out.
 
 Every key has a default that runs: ``TrialConfig()`` is the default trial (the built-in UR10e
-cleaning a patch of the simulated cab front). Frames and units follow DESIGN.md: the world frame
-0 has its origin on the reference plane at rail level under the cab centreline, x into the cab
-(away from the robot, the plane normal n), z up; plane coordinates are u = world y (across the
-cab) and v = world z (height above the rail).
+cleaning a patch of the simulated cab front). Frames and units follow docs/design.md: the world
+frame 0 has its origin on the reference plane at rail level under the cab centreline, x into the
+cab (away from the robot, the plane normal n), z up; plane coordinates are u = world y (across
+the cab) and v = world z (height above the rail).
 """
 
 from __future__ import annotations
@@ -178,10 +178,6 @@ class SafetyConfig(_Section):
     sideways_limit_factor: float = Field(
         1.0, gt=0, description="abort when the tangential force passes this x set point (a snag)"
     )
-    reaction_time_s: float = Field(
-        0.003, ge=0, le=0.05,
-        description="the force limit judges the force this far ahead, at its rate of rise",
-    )  # fmt: skip
     sensor_stale_s: float = Field(
         0.1, gt=0, description="abort when the F/T sensor gives no number for this long"
     )

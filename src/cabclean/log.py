@@ -5,7 +5,7 @@ share. Columns are floats, one row per logged step; the metadata is JSON. Ground
 (``true_*``) come from the simulator; a real robot's log fills them with NaN and sets
 ``meta["ground_truth"] = False``.
 
-Columns, by group (frames as in DESIGN.md; S is the contact frame on the compressed pad face):
+Columns, by group (frames as in docs/design.md; S is the contact frame on the compressed pad face):
 
 - ``t_s``: time; ``phase``: index into ``PHASES``; ``pass_index``: raster pass, -1 off the sweep
 - ``setpoint_n``: the (ramped) normal force set point

@@ -1,4 +1,4 @@
-"""The one interface between the controller and the world (DESIGN.md).
+"""The one interface between the controller and the world (docs/design.md).
 
 A robot gives its joint state, the wrist F/T reading and the arm's dynamics terms as arrays and
 takes joint torques. The simulator serves the dynamics from its own step; a hardware driver would

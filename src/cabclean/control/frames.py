@@ -62,7 +62,7 @@ def applied_wrench_from_reading(reading_F: np.ndarray, gravity_F: np.ndarray) ->
     """The wrench the tool applies on the surface, in frame F, from the sensor's reading.
 
     The sensor reads what the tool exerts on it: its weight plus the reaction of the contact.
-    Removing the weight and flipping the sign gives the action on the surface (DESIGN.md: the
+    Removing the weight and flipping the sign gives the action on the surface (docs/design.md: the
     one place where that sign flips).
     """
     return gravity_F - reading_F

@@ -4,7 +4,7 @@ The operational point is the contact frame S, and the law runs in tool axes, whe
 selection of Eq. 15 is a constant diagonal ``Sigma``: motion along tool x, y and about tool z;
 force along tool z, and the moments about tool x, y driven to zero, which keeps the pad flat on
 the surface. Each tool axis has one PID loop of Fig. 2, on motion or on force as ``Sigma`` says.
-With ``J``, ``Lambda`` and the accelerations in tool axes, Eq. 7 in the form DESIGN.md gives is
+With ``J``, ``Lambda`` and the accelerations in tool axes, Eq. 7 in the form docs/design.md gives is
 
     tau = J^T Lambda (Sigma a_m + (I - Sigma) a_f - Jdot qdot) + J^T Sf_d + (C + g)
           + (I - J^T Jbar^T) tau_posture,    Sf_d = [0, 0, F_d, 0, 0, 0]

@@ -14,7 +14,7 @@ class ToolModel:
     """Frames N, F, S of Fig. 3 along the tool axis z, and the mass beyond the sensor.
 
     The contact frame S sits on the pad face compressed by ``force / pad stiffness``: the plane
-    where friction acts and where the moments are nulled (Sec. 3.1, DESIGN.md physics notes).
+    where friction acts and where the moments are nulled (Sec. 3.1, docs/design.md, physics notes).
     """
 
     p_NF: np.ndarray  # (3,) sensor origin on the flange

@@ -1,10 +1,11 @@
 """The force that matters for safety: peaks of the true contact force against the limit.
 
-The supervisor stops a trial when the filtered F/T force passes ``safety.force_limit_factor`` x
-the set point, but what a panel, a sponge or a person feels is the true force at the contact,
-the whole of it: a pad that snags on an edge pushes sideways as well as along the normal. These
-figures say how far the true force went and for how long it stayed above the limit, over the
-whole trial (approach, transition and retract included).
+The supervisor stops a trial when the F/T force it reads (before its low-pass filter) passes
+``safety.force_limit_factor`` x the set point; but what a panel, a sponge or a person feels is
+the true force at the contact, the whole of it: a pad that snags on an edge pushes sideways as
+well as along the normal, and the wrist sees such an impact late. These figures say how far the
+true force went and for how long it stayed above the limit, over the whole trial (approach,
+transition and retract included).
 """
 
 from __future__ import annotations

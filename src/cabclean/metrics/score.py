@@ -199,9 +199,10 @@ def force_limit_n(log: TrialLog) -> float:
 def safety_block(log: TrialLog) -> tuple[Block, list[Missing]]:
     """Peaks of the true total and normal contact force, and the sensor's, against the limit.
 
-    Over the whole trial. ``total_*``: the magnitude of the tool's net contact force, what a
-    snag loads the panel with; ``normal_*``: its part along the true normal under the pad
-    centre; ``sensor_*``: the magnitude of the filtered F/T force that the supervisor judges.
+    Over the whole trial. ``total``: the magnitude of the tool's net contact force, what a
+    snag loads the panel with; ``normal``: its part along the true normal under the pad
+    centre; ``sensor``: the magnitude of the logged (filtered) F/T force, the one the
+    controller used (the supervisor judges the same reading before its low-pass).
     """
     limit = force_limit_n(log)
     sample_s = float(log.meta.get("timestep_s", 0.001)) * int(log.meta.get("log_every", 1))

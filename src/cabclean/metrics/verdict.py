@@ -102,8 +102,10 @@ def verdict(
         "trajectory.mean_projected_error_m": tol.mean_projected_error_m,
         "trajectory.max_projected_error_m": tol.max_projected_error_m,
         "trajectory.mean_tracking_error_m": tol.mean_tracking_error_m,
-        "alignment.mean_tilt_deg": tol.mean_tilt_deg,
-        "alignment.max_tilt_deg": tol.max_tilt_deg,
+        # Shown beside the tilt from the plane under the pad, not judged: where the surface
+        # curves within the pad's width (a headlight's rim) no flat pad meets a bound on it.
+        "alignment.mean_tilt_deg": None,
+        "alignment.max_tilt_deg": None,
         "alignment.mean_pad_tilt_deg": tol.mean_tilt_deg,
         "alignment.max_pad_tilt_deg": tol.max_tilt_deg,
         "transition.overshoot_fraction": tol.overshoot_fraction,

@@ -29,7 +29,6 @@ APPROACH_HOLD_S = 0.4  # the approach first holds the tool still, so the sensor 
 APPROACH_RAMP_S = 0.2  # then ramps up to the approach speed
 TARE_AT_S = 0.35  # zero the sensor this far into the hold, once the move's transient is gone
 SEARCH_DEPTH_M = 0.03  # a lost contact is searched for this far past where it was lost
-FORCE_RATE_WINDOW = 3  # steps over which the force's rate of rise is taken
 
 
 class Phase(IntEnum):
@@ -154,8 +153,6 @@ class Supervisor:
         self._ramp_from_n = 0.0
         self._hold_0 = self.p_start_0
         self._last_t_s: float | None = None
-        self._recent_force_n = np.zeros(FORCE_RATE_WINDOW + 1)  # |f| of the last steps, newest last
-        self._recent_t_s = np.full(FORCE_RATE_WINDOW + 1, -np.inf)
 
     def request_abort(self, reason: str, obs: Observation) -> None:
         """Stop: retract from where the tool is and end the trial with ``reason``."""
@@ -319,38 +316,20 @@ class Supervisor:
         R[:, 2] = z_0
         return R
 
-    def _expected_force_n(self, t_s: float, force_n: float) -> tuple[float, float]:
-        """The force magnitude expected when a stop made now takes effect, and its rate (N/s).
-
-        A snag on an edge raises the force by about 2 N a millisecond, and a stop takes a few
-        steps to pull it back: the force is judged ``safety.reaction_time_s`` ahead, at its
-        rate over the last ``FORCE_RATE_WINDOW`` steps (a rate that falls is not extrapolated).
-        """
-        recent_f, recent_t = self._recent_force_n, self._recent_t_s
-        recent_f[:-1], recent_t[:-1] = recent_f[1:], recent_t[1:]
-        recent_f[-1], recent_t[-1] = force_n, t_s
-        span_s = t_s - recent_t[0]
-        rate_n_s = (force_n - recent_f[0]) / span_s if math.isfinite(span_s) else 0.0
-        return force_n + max(rate_n_s, 0.0) * self.safety.reaction_time_s, rate_n_s
-
     def _check_safety(self, obs: Observation, dt: float) -> None:
         # The limits hold for the whole contact force, not its normal part alone (a pad that
         # snags on an edge or in a gap loads the tool sideways), and act on the force before the
-        # low-pass filter, whose lag would let a snag's force rise unseen for several steps.
+        # low-pass filter: a snag raises the true force by 2 N a millisecond, and the filter's
+        # lag of about 5 ms would let it rise unseen.
         limit_n = self.safety.force_limit_factor * self.task.force_n
         fx, fy, fz = obs.force_unfiltered_S.tolist()
         force_n = math.sqrt(fx * fx + fy * fy + fz * fz)
-        expected_n, rate_n_s = self._expected_force_n(obs.t_s, force_n)
         sideways_n = math.hypot(fx, fy)
         sideways_limit_n = self.safety.sideways_limit_factor * self.task.force_n
         if obs.sensor_stale_s > self.safety.sensor_stale_s:
             self.request_abort(f"non-finite F/T sensor data for {obs.sensor_stale_s:.3f} s", obs)
-        elif expected_n > limit_n:
-            self.request_abort(
-                f"force {force_n:.1f} N, rising at {rate_n_s:.0f} N/s: above the limit "
-                f"{limit_n:.1f} N within {1000 * self.safety.reaction_time_s:.0f} ms",
-                obs,
-            )
+        elif force_n > limit_n:
+            self.request_abort(f"force {force_n:.1f} N above the limit {limit_n:.1f} N", obs)
         elif sideways_n > sideways_limit_n:
             self.request_abort(
                 f"sideways force {sideways_n:.1f} N above {sideways_limit_n:.1f} N "

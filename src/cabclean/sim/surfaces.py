@@ -1,7 +1,7 @@
 """The true surface: a depth map over the reference plane, and its MuJoCo heightfield.
 
-Only the simulator sees this module (DESIGN.md): the controller knows the reference plane, never
-the surface. A surface is a depth map ``d(u, v) >= 0`` along the plane normal n (metres, away
+Only the simulator sees this module (docs/design.md): the controller knows the reference plane,
+never the surface. A surface is a depth map ``d(u, v) >= 0`` along the plane normal n (metres, away
 from the robot) over plane coordinates u (across) and v (up); its points are
 
     P(u, v) = origin + u e_u + v e_v + d(u, v) n,

@@ -2,7 +2,7 @@
 
 Frames of the paper's Fig. 3: the tool body starts at the sensor frame F (site ``ft``); the pad's
 cells hang below the backing plate on spring-damper slide joints along the tool axis z, so the
-sponge is a few kN/m soft although MuJoCo's contacts are stiff (DESIGN.md physics notes).
+sponge is a few kN/m soft although MuJoCo's contacts are stiff (docs/design.md, physics notes).
 """
 
 from __future__ import annotations
