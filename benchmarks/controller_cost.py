@@ -60,7 +60,7 @@ def _observation(loop: TrialLoop) -> Observation:
     wrench = loop.estimator(state.reading_F, dyn.R_0N, loop.force_n)
     return Observation(
         state.t_s, kin.p_0, kin.R_0, wrench, loop.estimator.unfiltered_S[:3], 0.0, False,
-        state.q_rad, loop.robot.joint_range_rad,
+        state.q_rad, state.qdot_rad_s, loop.robot.joint_range_rad,
     )  # fmt: skip
 
 

@@ -7,27 +7,34 @@ import pytest
 
 from cabclean.config import RegionConfig, SafetyConfig, TaskConfig
 from cabclean.planning.raster import plan_for_task
-from cabclean.planning.supervisor import Observation, Phase, Supervisor, facing_orientation
+from cabclean.planning.supervisor import (
+    ArmLimits,
+    Observation,
+    Phase,
+    Supervisor,
+    facing_orientation,
+)
 from cabclean.prior import PriorKnowledge, vertical_plane
 
 DT = 0.001
 TASK = TaskConfig(region=RegionConfig(u_min_m=0.4, u_max_m=0.8, v_min_m=1.0, v_max_m=1.2))
 PRIOR = PriorKnowledge(vertical_plane(), TASK.region, wash_line_m=2.0, nearest_depth_m=0.0)
 JOINT_RANGE = np.array([[-6.0, 6.0]] * 6)
+ARM = ArmLimits(("shoulder", "upper", "elbow", "wrist_1", "wrist_2", "wrist_3"), 3.0)
 
 
 def _observation(t_s: float, force_n: float, p_0: np.ndarray, tangential_n: float = 0.0):
     wrench = np.array([tangential_n, 0.0, force_n, 0.0, 0.0, 0.0])
     return Observation(
         t_s, p_0, facing_orientation(PRIOR), wrench, wrench[:3], 0.0, False, np.zeros(6),
-        JOINT_RANGE,
+        np.zeros(6), JOINT_RANGE,
     )  # fmt: skip
 
 
 @pytest.fixture
 def sweeping() -> tuple[Supervisor, float]:
     """A supervisor driven through move, approach and contact into the sweep."""
-    supervisor = Supervisor(PRIOR, plan_for_task(TASK, 0.1), TASK, SafetyConfig())
+    supervisor = Supervisor(PRIOR, plan_for_task(TASK, 0.1), TASK, SafetyConfig(), ARM)
     t, force = 0.0, 0.0
     while supervisor.phase != Phase.SWEEP and supervisor.abort_reason is None:
         command = supervisor.step(_observation(t, force, np.array([0.0, 0.45, 1.15])))
@@ -105,3 +112,26 @@ def test_crossing_the_wash_line_aborts(sweeping) -> None:
     supervisor, t = sweeping
     supervisor.step(_observation(t, TASK.force_n, np.array([0.0, 0.45, 2.05])))
     assert supervisor.abort_reason is not None and "wash line" in supervisor.abort_reason
+
+
+def test_a_joint_at_its_limit_is_named_in_the_stop(sweeping) -> None:
+    supervisor, t = sweeping
+    q_rad = np.zeros(6)
+    q_rad[4] = 5.99  # 0.01 rad from the end of wrist_2's range
+    observation = _observation(t, TASK.force_n, np.array([0.0, 0.45, 1.15]))
+    supervisor.step(observation._replace(q_rad=q_rad))
+    assert (
+        supervisor.abort_reason
+        == "joint wrist_2 at its position limit (5.990 rad in [-6.000, 6.000])"
+    )
+
+
+def test_a_joint_faster_than_the_speed_limit_stops_the_trial(sweeping) -> None:
+    supervisor, t = sweeping
+    qdot_rad_s = np.array([0.0, 0.0, -3.5, 0.0, 0.0, 0.0])
+    observation = _observation(t, TASK.force_n, np.array([0.0, 0.45, 1.15]))
+    supervisor.step(observation._replace(qdot_rad_s=qdot_rad_s))
+    assert supervisor.phase == Phase.ABORT
+    assert supervisor.abort_reason == (
+        "joint elbow at 3.50 rad/s, above robot.max_joint_speed_rad_s = 3.0"
+    )

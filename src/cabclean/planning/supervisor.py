@@ -54,7 +54,15 @@ class Observation(NamedTuple):
     sensor_stale_s: float  # how long the F/T sensor has given no finite value
     saturated: bool
     q_rad: np.ndarray
+    qdot_rad_s: np.ndarray
     joint_range_rad: np.ndarray  # (n, 2)
+
+
+class ArmLimits(NamedTuple):
+    """What the safety monitor knows of the arm: its joints' names and their top speed."""
+
+    joint_names: tuple[str, ...]
+    max_joint_speed_rad_s: float
 
 
 class Command(NamedTuple):
@@ -126,9 +134,15 @@ class Supervisor:
     """Turns the plan and the robot's signals into one command per control step."""
 
     def __init__(
-        self, prior: PriorKnowledge, plan: RasterPlan, task: TaskConfig, safety: SafetyConfig
+        self,
+        prior: PriorKnowledge,
+        plan: RasterPlan,
+        task: TaskConfig,
+        safety: SafetyConfig,
+        arm: ArmLimits,
     ) -> None:
         self.prior = prior
+        self.arm = arm
         self.plan = plan
         self.task = task
         self.safety = safety
@@ -344,7 +358,20 @@ class Supervisor:
             (obs.q_rad < low + JOINT_LIMIT_MARGIN_RAD) | (obs.q_rad > high - JOINT_LIMIT_MARGIN_RAD)
         )
         if near.size:
-            self.request_abort(f"joint {int(near[0])} at its position limit", obs)
+            j = int(near[0])
+            self.request_abort(
+                f"joint {self.arm.joint_names[j]} at its position limit ({obs.q_rad[j]:.3f} rad "
+                f"in [{low[j]:.3f}, {high[j]:.3f}])",
+                obs,
+            )
+        fast = np.flatnonzero(np.abs(obs.qdot_rad_s) > self.arm.max_joint_speed_rad_s)
+        if fast.size:
+            j = int(fast[0])
+            self.request_abort(
+                f"joint {self.arm.joint_names[j]} at {abs(obs.qdot_rad_s[j]):.2f} rad/s, above "
+                f"robot.max_joint_speed_rad_s = {self.arm.max_joint_speed_rad_s}",
+                obs,
+            )
         if self.phase == Phase.SWEEP:
             self._check_contact_and_region(obs, dt)
 

@@ -24,7 +24,7 @@ from cabclean.control.sensing import ContactWrenchEstimator
 from cabclean.log import LogWriter, log_columns
 from cabclean.metrics.score import LOG_FILE, SOIL_FILE, score_run_dir, write_metrics
 from cabclean.planning.raster import RasterPlan, plan_for_task
-from cabclean.planning.supervisor import Command, Observation, Phase, Supervisor
+from cabclean.planning.supervisor import ArmLimits, Command, Observation, Phase, Supervisor
 from cabclean.robot import RobotState
 from cabclean.sim.arm import MujocoArm, mujoco_reading
 from cabclean.sim.faults import Delay, SensorFaults
@@ -104,7 +104,8 @@ class TrialLoop:
         dt = config.sim.timestep_s
         self.robot = MujocoArm(self.model, self.data, cell.arm)
         self.plan = plan_for_task(config.task, config.tool.pad_width_m)
-        self.supervisor = Supervisor(cell.prior, self.plan, config.task, config.safety)
+        arm_limits = ArmLimits(tuple(cell.arm.joint_names), config.robot.max_joint_speed_rad_s)
+        self.supervisor = Supervisor(cell.prior, self.plan, config.task, config.safety, arm_limits)
         self.controller = HybridController(
             config.control, cell.tool,
             cell.arm.torque_limit_nm * config.safety.torque_limit_fraction,
@@ -143,7 +144,7 @@ class TrialLoop:
         obs = Observation(
             state.t_s, kin.p_0, kin.R_0, wrench_S, self.estimator.unfiltered_S[:3],
             self.estimator.stale_s,
-            self.controller.saturated, state.q_rad, self.robot.joint_range_rad,
+            self.controller.saturated, state.q_rad, state.qdot_rad_s, self.robot.joint_range_rad,
         )  # fmt: skip
         if interrupt:
             self.supervisor.request_abort("interrupted", obs)
