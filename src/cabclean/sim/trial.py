@@ -26,7 +26,7 @@ from cabclean.metrics.score import LOG_FILE, SOIL_FILE, score_run_dir, write_met
 from cabclean.planning.raster import RasterPlan, plan_for_task
 from cabclean.planning.supervisor import ArmLimits, Command, Observation, Phase, Supervisor
 from cabclean.robot import RobotState
-from cabclean.sim.arm import MujocoArm, mujoco_reading
+from cabclean.sim.arm import ARM_PREFIX, MujocoArm, mujoco_reading
 from cabclean.sim.faults import Delay, SensorFaults
 from cabclean.sim.render import ImageRecorder
 from cabclean.sim.scene import Cell, build_cell
@@ -104,7 +104,8 @@ class TrialLoop:
         dt = config.sim.timestep_s
         self.robot = MujocoArm(self.model, self.data, cell.arm)
         self.plan = plan_for_task(config.task, config.tool.pad_width_m)
-        arm_limits = ArmLimits(tuple(cell.arm.joint_names), config.robot.max_joint_speed_rad_s)
+        names = tuple(name.removeprefix(ARM_PREFIX) for name in cell.arm.joint_names)
+        arm_limits = ArmLimits(names, config.robot.max_joint_speed_rad_s)
         self.supervisor = Supervisor(cell.prior, self.plan, config.task, config.safety, arm_limits)
         self.controller = HybridController(
             config.control, cell.tool,
