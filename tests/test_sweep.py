@@ -12,7 +12,7 @@ from typing import Any
 import pytest
 from typer.testing import CliRunner
 
-from cabclean.cli import app, load_trial_config
+from cabclean.cli import app, load_trial_config, summary_table
 from cabclean.config import ConfigError
 from cabclean.sweep import (
     DEFAULT_RULE,
@@ -346,3 +346,20 @@ def test_crashing_trials_are_recorded_and_the_sweep_goes_on(tmp_path: Path) -> N
         assert row["force.std_n"] == ""
     assert json.loads((tmp_path / "best.json").read_text())["best"] is None
     assert "none qualifies" in result.stdout
+
+
+def test_console_summary_shows_both_max_tilts_side_by_side() -> None:
+    from rich.console import Console
+
+    row = {
+        "task.speed_m_s": 0.2, "status": "completed", "abort_reason": None,
+        "force.std_pct": 1.9, "alignment.max_tilt_deg": 3.52,
+        "alignment.max_pad_tilt_deg": 1.77, "coverage.covered_fraction": 1.0,
+        "cleanliness.removed_fraction": 0.9999, "timing.sim_time_s": 23.65,
+    }  # fmt: skip
+    console = Console(width=200, record=True)
+    console.print(summary_table([row], ["task.speed_m_s"]))
+    text = console.export_text()
+    header = next(line for line in text.splitlines() if "status" in line)
+    assert header.index("max tilt, centre deg") < header.index("max tilt, pad deg")
+    assert "3.52" in text and "1.77" in text

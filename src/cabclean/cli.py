@@ -276,9 +276,11 @@ def _check_display() -> None:
 
 # --- sweep ---------------------------------------------------------------------------------------
 def summary_table(rows: list[Row], keys: list[str]) -> Table:
-    """The sweep's rows: grid values, outcome, force spread, coverage, cleanliness, duration."""
+    """The sweep's rows: grid values, outcome, force spread, tilts, coverage, cleanliness, time."""
     figures = {
         "force std %": "force.std_pct",
+        "max tilt, centre deg": "alignment.max_tilt_deg",
+        "max tilt, pad deg": "alignment.max_pad_tilt_deg",
         "coverage": "coverage.covered_fraction",
         "removed": "cleanliness.removed_fraction",
         "sim s": "timing.sim_time_s",
