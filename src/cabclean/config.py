@@ -11,10 +11,14 @@ from __future__ import annotations
 
 import copy
 from pathlib import Path
-from typing import Any, Literal
+from typing import Any, Literal, get_args
 
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+
+from cabclean.rail import distance_from_rail_m, rail_travel_m
+
+RAIL_TOLERANCE_M = 0.001  # how far robot.base_pos_m may lie off the rail
 
 
 class ConfigError(ValueError):
@@ -23,6 +27,33 @@ class ConfigError(ValueError):
 
 class _Section(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+class RailConfig(_Section):
+    """A linear axis under the arm's base; the base's yaw stays ``robot.base_yaw_deg``.
+
+    The base moves on the straight segment from ``start_m`` to ``end_m``, driven by a position
+    servo (a PD law on the carriage: stiffness and damping). The defaults suit the built-in
+    UR10e (34 kg with its tool) on the default carriage: about 8 Hz, critically damped.
+    """
+
+    start_m: tuple[float, float, float] = Field(
+        (-0.80, -1.50, 1.02), description="world position of the base at the start of its travel"
+    )
+    end_m: tuple[float, float, float] = Field(
+        (-0.80, 1.50, 1.02), description="world position of the base at the end of its travel"
+    )
+    max_speed_m_s: float = Field(0.5, gt=0, description="speed bound of the rail's moves")
+    max_accel_m_s2: float = Field(0.5, gt=0, description="acceleration bound of the rail's moves")
+    carriage_mass_kg: float = Field(15.0, gt=0, description="the carriage (pedestal and plate)")
+    servo_stiffness_n_m: float = Field(1.2e5, gt=0, description="position servo: kp")
+    servo_damping_ns_m: float = Field(5.0e3, ge=0, description="position servo: kv")
+
+    @model_validator(mode="after")
+    def _has_travel(self) -> RailConfig:
+        if rail_travel_m(self) < RAIL_TOLERANCE_M:
+            raise ValueError("end_m coincides with start_m: the rail has no travel")
+        return self
 
 
 class RobotConfig(_Section):
@@ -40,6 +71,22 @@ class RobotConfig(_Section):
         None, description="initial joint angles (rad); null = the model's 'home' keyframe"
     )
     max_joint_speed_rad_s: float = Field(3.0, gt=0, description="safety limit on joint speed")
+    rail: RailConfig | None = Field(
+        None,
+        description="a linear axis under the base (null: the base is fixed); with a rail, "
+        "base_pos_m is where the base starts and must lie on the rail within 1 mm",
+    )
+
+    @model_validator(mode="after")
+    def _base_on_rail(self) -> RobotConfig:
+        if self.rail is not None:
+            off_m = distance_from_rail_m(self.rail, self.base_pos_m)
+            if off_m > RAIL_TOLERANCE_M:
+                raise ValueError(
+                    f"base_pos_m lies {1000 * off_m:.1f} mm off the rail from rail.start_m to "
+                    "rail.end_m (at most 1 mm): the base starts on the rail"
+                )
+        return self
 
 
 class ToolConfig(_Section):
@@ -339,15 +386,24 @@ Override any key on the command line with `--set key.path=value` (the value is r
 """
 
 
+def _section_type(annotation: Any) -> type[BaseModel] | None:
+    """The section a field holds: a section, or an optional one (``Section | None``)."""
+    for candidate in (annotation, *get_args(annotation)):
+        if isinstance(candidate, type) and issubclass(candidate, BaseModel):
+            return candidate
+    return None
+
+
 def _reference_rows(section: type[BaseModel], prefix: str) -> list[str]:
+    """One row per key; an optional section gets its own row, then its keys' defaults."""
     rows = []
     for name, field in section.model_fields.items():
         key = f"{prefix}{name}"
-        annotation = field.annotation
-        if isinstance(annotation, type) and issubclass(annotation, BaseModel):
-            rows += _reference_rows(annotation, f"{key}.")
-        else:
+        inner = _section_type(field.annotation)
+        if inner is None or field.default is None:
             rows.append(f"| `{key}` | `{field.default}` | {field.description or ''} |")
+        if inner is not None:
+            rows += _reference_rows(inner, f"{key}.")
     return rows
 
 
