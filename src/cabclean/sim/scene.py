@@ -21,6 +21,7 @@ from cabclean.planning.supervisor import facing_orientation
 from cabclean.prior import PriorKnowledge, ReferencePlane, vertical_plane
 from cabclean.sim.arm import ARM_PREFIX, ArmIndex, load_arm_spec
 from cabclean.sim.placement import PlacementError, solve_ik
+from cabclean.sim.rail import RailIndex, add_rail
 from cabclean.sim.soil import SoilMap, SoilTexture, add_soil_texture
 from cabclean.sim.surfaces import (
     SURFACE_GEOM,
@@ -67,6 +68,7 @@ class Cell:
     contact_force_adr: int  # sensordata address of the tool's net contact force (3,)
     start_q_rad: np.ndarray  # the arm's starting configuration
     soil_texture: SoilTexture
+    rail: RailIndex | None  # the base's rail, or None for a fixed base
 
 
 class _Built(NamedTuple):
@@ -120,19 +122,14 @@ def build_spec(config: TrialConfig, soil_texture: bool = True) -> _Built:
         arm_spec, arm_spec.body(mount.body_name), mount.pos, mount.quat, tool_cfg,
         payload_kg=scale.payload_kg,
     )  # fmt: skip
-    base = np.array(config.robot.base_pos_m)
-    yaw = math.radians(config.robot.base_yaw_deg)
-    frame = spec.worldbody.add_frame(
-        pos=base.tolist(), quat=[math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2)]
-    )
-    spec.attach(arm_spec, prefix=ARM_PREFIX, frame=frame)
+    spec.attach(arm_spec, prefix=ARM_PREFIX, frame=_base_frame(spec, config))
     spec.add_sensor(
         name=CONTACT_SENSOR, type=mujoco.mjtSensor.mjSENS_CONTACT,
         objtype=mujoco.mjtObj.mjOBJ_XBODY, objname=ARM_PREFIX + TOOL_BODY,
         reftype=mujoco.mjtObj.mjOBJ_GEOM, refname=SURFACE_GEOM,
         intprm=[CONTACT_DATA_FORCE, CONTACT_REDUCE_NETFORCE, 1],
     )  # fmt: skip
-    _add_surroundings(spec, base, config)
+    _add_surroundings(spec, config)
 
     prior = PriorKnowledge(
         plane, region, config.surface.wash_line_m, expected_nearest_depth_m(config, plane)
@@ -168,15 +165,37 @@ def expected_nearest_depth_m(config: TrialConfig, plane: ReferencePlane) -> floa
     return float(np.min(coarse.depth(u, v)))
 
 
-def _add_surroundings(spec: mujoco.MjSpec, base: np.ndarray, config: TrialConfig) -> None:
-    """Pedestal, rail-level floor, lights and cameras (none of them collide)."""
+def _base_frame(spec: mujoco.MjSpec, config: TrialConfig) -> mujoco.MjsFrame:
+    """The frame the arm's base attaches to, on its pedestal: fixed, or on the rail's carriage.
+
+    Either way the frame is at ``robot.base_pos_m`` in the initial configuration, turned by
+    ``robot.base_yaw_deg`` about world z.
+    """
+    base = np.array(config.robot.base_pos_m)
+    yaw = math.radians(config.robot.base_yaw_deg)
+    quat = [math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2)]
+    if config.robot.rail is None:
+        _add_pedestal(spec.worldbody, base, base[2])
+        return spec.worldbody.add_frame(pos=base.tolist(), quat=quat)
+    carriage = add_rail(spec, config.robot.rail, base)
+    _add_pedestal(carriage, np.zeros(3), base[2])
+    return carriage.add_frame(quat=quat)
+
+
+def _add_pedestal(body: mujoco.MjsBody, top_m: np.ndarray, height_m: float) -> None:
+    """A visual column of ``height_m`` under the point ``top_m`` of ``body``'s frame."""
+    if height_m > 0.05:
+        body.add_geom(
+            name="pedestal", type=mujoco.mjtGeom.mjGEOM_BOX, size=[0.12, 0.12, 0.5 * height_m],
+            pos=[top_m[0], top_m[1], top_m[2] - 0.5 * height_m], rgba=PEDESTAL_RGBA, group=1,
+            contype=0, conaffinity=0,
+        )  # fmt: skip
+
+
+def _add_surroundings(spec: mujoco.MjSpec, config: TrialConfig) -> None:
+    """Rail-level floor, lights and cameras (none of them collide)."""
     world = spec.worldbody
     visual = {"contype": 0, "conaffinity": 0}
-    if base[2] > 0.05:
-        world.add_geom(
-            name="pedestal", type=mujoco.mjtGeom.mjGEOM_BOX, size=[0.12, 0.12, 0.5 * base[2]],
-            pos=[base[0], base[1], 0.5 * base[2]], rgba=PEDESTAL_RGBA, group=1, **visual,
-        )  # fmt: skip
     world.add_geom(
         name="floor", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[4, 4, 0.05], pos=[-1.0, 0.6, 0.0],
         rgba=(0.25, 0.25, 0.27, 1.0), group=1, **visual,
@@ -229,7 +248,7 @@ def build_cell(config: TrialConfig) -> Cell:
     return Cell(
         model, config, surface, prior, arm, tool, pad, int(sensor[ARM_PREFIX + FORCE_SENSOR]),
         int(sensor[ARM_PREFIX + TORQUE_SENSOR]), touch_adr, touch_sites,
-        int(sensor[CONTACT_SENSOR]), start_q, texture,
+        int(sensor[CONTACT_SENSOR]), start_q, texture, RailIndex.from_model(model),
     )  # fmt: skip
 
 

@@ -28,6 +28,7 @@ from cabclean.planning.supervisor import ArmLimits, Command, Observation, Phase,
 from cabclean.robot import RobotState
 from cabclean.sim.arm import ARM_PREFIX, MujocoArm, mujoco_reading
 from cabclean.sim.faults import Delay, SensorFaults
+from cabclean.sim.rail import RailServo
 from cabclean.sim.render import ImageRecorder
 from cabclean.sim.scene import Cell, build_cell
 from cabclean.sim.soil import SoilMap
@@ -103,6 +104,13 @@ class TrialLoop:
         mujoco.mj_forward(self.model, self.data)
         dt = config.sim.timestep_s
         self.robot = MujocoArm(self.model, self.data, cell.arm)
+        rail = config.robot.rail
+        # One station per trial: the rail holds the base where it starts.
+        self.rail = (
+            RailServo(self.model, self.data, cell.rail, rail)
+            if cell.rail is not None and rail is not None
+            else None
+        )
         self.plan = plan_for_task(config.task, config.tool.pad_width_m)
         names = tuple(name.removeprefix(ARM_PREFIX) for name in cell.arm.joint_names)
         arm_limits = ArmLimits(names, config.robot.max_joint_speed_rad_s)
@@ -170,6 +178,8 @@ class TrialLoop:
         )  # fmt: skip
         self.force_n = 0.0 if force_n is None else force_n
         self.robot.apply_torque(self.torque_delay(output.tau_nm))
+        if self.rail is not None:
+            self.rail.update(d.time)
         mujoco.mj_step2(m, d)
         self.steps += 1
         self._update_soil()
