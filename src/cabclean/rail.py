@@ -77,14 +77,15 @@ class TrapezoidMove:
         cruise_time = length / peak - accel_time if peak > 0 else 0.0
         return cls(distance_m, peak, max_accel_m_s2, accel_time, 2 * accel_time + cruise_time)
 
-    def at(self, t_s: float) -> tuple[float, float]:
-        """Distance covered and speed (both signed) at ``t_s`` after the start."""
+    def at(self, t_s: float) -> tuple[float, float, float]:
+        """Distance covered, speed and acceleration (all signed) at ``t_s`` after the start."""
         sign = math.copysign(1.0, self.distance_m)
-        t = min(max(t_s, 0.0), self.duration_s)
+        if not 0.0 <= t_s < self.duration_s:
+            return (self.distance_m if t_s > 0 else 0.0), 0.0, 0.0
         a, t_a, peak = self.accel_m_s2, self.accel_time_s, self.peak_speed_m_s
-        if t < t_a:
-            return sign * 0.5 * a * t**2, sign * a * t
-        to_go = self.duration_s - t
+        if t_s < t_a:
+            return sign * 0.5 * a * t_s**2, sign * a * t_s, sign * a
+        to_go = self.duration_s - t_s
         if to_go < t_a:
-            return sign * (abs(self.distance_m) - 0.5 * a * to_go**2), sign * a * to_go
-        return sign * (0.5 * a * t_a**2 + peak * (t - t_a)), sign * peak
+            return sign * (abs(self.distance_m) - 0.5 * a * to_go**2), sign * a * to_go, -sign * a
+        return sign * (0.5 * a * t_a**2 + peak * (t_s - t_a)), sign * peak, 0.0

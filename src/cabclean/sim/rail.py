@@ -3,8 +3,10 @@
 The slide joint's value is the rail coordinate ``s_m`` itself (its ``ref`` is the start's
 coordinate, so the model's initial configuration has the base at ``robot.base_pos_m``). The
 servo is MuJoCo's position actuator, ``force = kp (ctrl - s) - kv s_dot``; ``RailServo`` feeds
-it the trapezoidal reference with ``kv / kp`` times the reference speed added, so the PD law
-acts on the position and speed errors alike and the carriage does not lag in the cruise.
+it the trapezoidal reference plus ``(kv v_ref + m a_ref) / kp``, so the PD law acts on the
+position and speed errors alike and the moving mass m (carriage, arm and tool) gets the force
+its reference acceleration needs: the carriage neither lags in the cruise nor overshoots the
+acceleration bound where the profile's acceleration steps.
 """
 
 from __future__ import annotations
@@ -67,6 +69,7 @@ class RailIndex:
     dof_adr: int
     actuator_id: int
     travel_m: float
+    moving_mass_kg: float  # the carriage and everything on it
 
     @classmethod
     def from_model(cls, model: mujoco.MjModel) -> RailIndex | None:
@@ -78,6 +81,7 @@ class RailIndex:
             int(model.jnt_qposadr[joint]), int(model.jnt_dofadr[joint]),
             mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_ACTUATOR, RAIL_ACTUATOR),
             float(model.jnt_range[joint, 1]),
+            float(model.body_subtreemass[model.jnt_bodyid[joint]]),
         )  # fmt: skip
 
 
@@ -100,7 +104,8 @@ class RailServo:
         self.rail = rail
         self.config = config
         a = rail.actuator_id
-        self._lead_s = float(-model.actuator_biasprm[a, 2] / model.actuator_gainprm[a, 0])
+        self._kp_n_m = float(model.actuator_gainprm[a, 0])
+        self._kv_ns_m = float(-model.actuator_biasprm[a, 2])
         self._from_m = rail_position_m(data, rail)
         self._move = TrapezoidMove.plan(0.0, config.max_speed_m_s, config.max_accel_m_s2)
         self._start_s = 0.0
@@ -133,12 +138,13 @@ class RailServo:
         self._start_s = t_s
         return self.arrival_s()
 
-    def reference(self, t_s: float) -> tuple[float, float]:
-        """The reference rail coordinate and speed at ``t_s``."""
-        covered_m, speed_m_s = self._move.at(t_s - self._start_s)
-        return self._from_m + covered_m, speed_m_s
+    def reference(self, t_s: float) -> tuple[float, float, float]:
+        """The reference rail coordinate, speed and acceleration at ``t_s``."""
+        covered_m, speed_m_s, accel_m_s2 = self._move.at(t_s - self._start_s)
+        return self._from_m + covered_m, speed_m_s, accel_m_s2
 
     def update(self, t_s: float) -> None:
         """Set the servo's control for time ``t_s``."""
-        s_m, speed_m_s = self.reference(t_s)
-        self.data.ctrl[self.rail.actuator_id] = s_m + self._lead_s * speed_m_s
+        s_m, speed_m_s, accel_m_s2 = self.reference(t_s)
+        force_n = self._kv_ns_m * speed_m_s + self.rail.moving_mass_kg * accel_m_s2
+        self.data.ctrl[self.rail.actuator_id] = s_m + force_n / self._kp_n_m
