@@ -148,6 +148,35 @@ class TaskConfig(_Section):
     retract_m: float = Field(0.08, gt=0, description="lift-off distance along -n")
 
 
+class PriorConfig(_Section):
+    """What the robot is told of the whole cab front (Sec. 3.2), kept apart from ``surface``.
+
+    The cab's outline on the reference plane (centred on u = 0, from its bottom edge up) and a
+    coarse shape: a plan circle across u and a lean-back above a height, with no headlights or
+    windscreen step. The defaults are the default cab's coarse numbers; the true surface may
+    differ. The wash line stays ``surface.wash_line_m``: a rule of the depot, told to the robot
+    as it is, so one key holds it. Only the station planner (``cabclean plan``) reads this
+    section; the single-patch trial keeps its ``task.region``.
+    """
+
+    width_m: float = Field(2.70, gt=0, description="width of the cab's outline, centred on u = 0")
+    bottom_m: float = Field(0.45, ge=0, description="height of the front's bottom edge")
+    plan_radius_m: float | None = Field(
+        3.5, gt=0, description="radius of the coarse plan circle across u; null: flat across"
+    )
+    slope_start_m: float = Field(1.45, description="height where the coarse front leans back")
+    slope_deg: float = Field(12.0, ge=0, lt=60, description="coarse lean-back above slope_start_m")
+    edge_margin_m: float = Field(
+        0.05, ge=0, description="the target area keeps this far inside the sides and bottom edge"
+    )
+
+    @model_validator(mode="after")
+    def _radius_spans_the_width(self) -> PriorConfig:
+        if self.plan_radius_m is not None and self.plan_radius_m <= 0.5 * self.width_m:
+            raise ValueError("plan_radius_m must exceed half of width_m")
+        return self
+
+
 class ControlConfig(_Section):
     """Gains of the PID loops of Fig. 2 (accelerations per unit error)."""
 
@@ -236,6 +265,7 @@ class TrialConfig(_Section):
     tool: ToolConfig = ToolConfig()
     surface: SurfaceConfig = SurfaceConfig()
     task: TaskConfig = TaskConfig()
+    prior: PriorConfig = PriorConfig()
     control: ControlConfig = ControlConfig()
     safety: SafetyConfig = SafetyConfig()
     faults: FaultConfig = FaultConfig()

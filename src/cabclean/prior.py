@@ -1,16 +1,20 @@
 """Prior knowledge: what the robot is told about the cab front, kept apart from the true surface.
 
 The planner and the controller see only this (Sec. 3.2): the reference plane's pose, the
-rectangle to clean on it, the wash line and roughly where the surface starts along the normal.
+rectangle to clean on it, the wash line and roughly where the surface starts along the normal;
+for the whole front, its outline and a coarse shape (``FrontPrior``, ``coarse_point``).
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
+import numpy.typing as npt
 
-from cabclean.config import RegionConfig
+from cabclean.config import RegionConfig, TrialConfig
 
 
 @dataclass(frozen=True)
@@ -51,3 +55,63 @@ class PriorKnowledge:
     region: RegionConfig
     wash_line_m: float
     nearest_depth_m: float  # the surface is known to start no nearer than this along n
+
+
+@dataclass(frozen=True)
+class FrontPrior:
+    """What the robot is told of the whole front (Sec. 3.2: "surface height and width").
+
+    The outline on the cab's reference plane ``plane`` (u in +-width/2, v from ``bottom_m``),
+    the wash line, and the coarse shape of ``coarse_point``. The target area keeps
+    ``edge_margin_m`` inside the outline's sides and bottom edge.
+    """
+
+    plane: ReferencePlane
+    width_m: float
+    bottom_m: float
+    wash_line_m: float
+    plan_radius_m: float | None  # None: flat across u
+    slope_start_m: float
+    slope_deg: float
+    edge_margin_m: float
+
+
+def front_prior(config: TrialConfig) -> FrontPrior:
+    """The whole front's prior from ``prior.*`` and ``surface.wash_line_m``, on the world plane."""
+    p = config.prior
+    return FrontPrior(
+        vertical_plane(), p.width_m, p.bottom_m, config.surface.wash_line_m, p.plan_radius_m,
+        p.slope_start_m, p.slope_deg, p.edge_margin_m,
+    )  # fmt: skip
+
+
+class CoarsePoint(NamedTuple):
+    """The coarse shape at plane coordinates (u, v); arrays of the inputs' broadcast shape."""
+
+    depth_m: np.ndarray  # along the reference plane's n
+    point_0: np.ndarray  # (..., 3) world point
+    normal_0: np.ndarray  # (..., 3) world unit normal, into the surface (away from the robot)
+
+
+def coarse_point(front: FrontPrior, u_m: npt.ArrayLike, v_m: npt.ArrayLike) -> CoarsePoint:
+    """The coarse front in closed form: a plan circle across u plus a lean-back above a height.
+
+    ``d(u, v) = R - sqrt(R^2 - u^2) + tan(lean) max(v - v_lean, 0)``, with slopes
+    ``d_u = u / sqrt(R^2 - u^2)`` and ``d_v = tan(lean)`` above ``v_lean`` (0 below); the normal
+    into the surface is ``normalize(n - d_u e_u - d_v e_v)``. Both terms are convex, so the shape
+    lies behind every one of its tangent planes.
+    """
+    u, v = np.broadcast_arrays(np.asarray(u_m, dtype=float), np.asarray(v_m, dtype=float))
+    if front.plan_radius_m is None:
+        plan_m, slope_u = np.zeros_like(u), np.zeros_like(u)
+    else:
+        root = np.sqrt(front.plan_radius_m**2 - u**2)
+        plan_m, slope_u = front.plan_radius_m - root, u / root
+    tan_lean = math.tan(math.radians(front.slope_deg))
+    rise_m = np.maximum(v - front.slope_start_m, 0.0)
+    depth_m = plan_m + tan_lean * rise_m
+    slope_v = np.where(rise_m > 0.0, tan_lean, 0.0)
+    normal_P = np.stack([-slope_u, -slope_v, np.ones_like(u)], axis=-1)
+    normal_P /= np.linalg.norm(normal_P, axis=-1, keepdims=True)
+    point_0 = front.plane.origin_m + np.stack([u, v, depth_m], axis=-1) @ front.plane.R_0P.T
+    return CoarsePoint(depth_m, point_0, normal_P @ front.plane.R_0P.T)

@@ -29,6 +29,8 @@ APPROACH_HOLD_S = 0.4  # the approach first holds the tool still, so the sensor 
 APPROACH_RAMP_S = 0.2  # then ramps up to the approach speed
 TARE_AT_S = 0.35  # zero the sensor this far into the hold, once the move's transient is gone
 SEARCH_DEPTH_M = 0.03  # a lost contact is searched for this far past where it was lost
+MIN_MOVE_S = 0.5  # the shortest free move
+MINIMUM_JERK_PEAK = 1.875  # peak over mean speed of a minimum-jerk line
 
 
 class Phase(IntEnum):
@@ -72,6 +74,11 @@ class Command(NamedTuple):
     pass_index: int
     ref_uv_m: np.ndarray  # (2,) the raster reference (the start point outside the sweep)
     tare: bool = False  # zero the F/T estimate now (the tool is at rest, facing the surface)
+
+
+def move_duration_s(distance_m: float, move_speed_m_s: float) -> float:
+    """Duration of a free minimum-jerk move whose peak speed is ``move_speed_m_s``."""
+    return max(MINIMUM_JERK_PEAK * distance_m / move_speed_m_s, MIN_MOVE_S)
 
 
 def smoothstep(x: float) -> float:
@@ -194,7 +201,7 @@ class Supervisor:
     def _move(self, obs: Observation) -> Command:
         if self._line is None:
             distance_m = float(np.linalg.norm(self.p_start_0 - obs.p_0S))
-            duration_s = max(1.875 * distance_m / self.task.move_speed_m_s, 0.5)
+            duration_s = move_duration_s(distance_m, self.task.move_speed_m_s)
             self._line = _Line(obs.p_0S.copy(), self.p_start_0, obs.t_s, duration_s)
             self._R_from = obs.R_0S.copy()
         p, v, a, done = self._line.at(obs.t_s)
