@@ -1,0 +1,507 @@
+"""The whole front's global plan from prior knowledge: patches, stations on a rail (Sec. 3.2).
+
+The paper's global plan gives "the motion boundaries and global motion directions" and uses
+prior knowledge of "surface height and width" to cover the whole surface. Here that prior is a
+``FrontPrior``: the outline, the wash line and a coarse shape. From it alone:
+
+- **Target area**: on the cab's reference plane, u within the outline's sides less
+  ``edge_margin_m``, v from the bottom edge plus ``edge_margin_m`` up to
+  ``WASH_LINE_CLEARANCE_M`` below the wash line.
+- **Patches**: the target area split into equal columns (u) and rows (v); neighbours share a
+  seam as wide as two neighbouring raster passes share (``task.overlap`` x the pad width), so
+  seams are cleaned. The counts are the fewest whose rasters' regions fit ``PatchLimits``.
+- **A patch's own plane**, tangent to the coarse shape at the centre of its area (see
+  ``tangent_plane``); its raster region is the bounding box, in that plane's coordinates, of its
+  area put on the coarse shape; its raster is ``plan_raster``'s. The region's top is capped so a
+  raster vertex's height plus half a pad stays below the wash line.
+- **Stations**: one per column, the base on the rail where its u is the column centre's; each
+  column is washed top to bottom (the dirty water runs onto what is still to clean), the
+  stations in order along the rail.
+- **Times**: per patch a free move, the transitions of Sec. 3.3 (approach, contact, force ramp,
+  settle, lift-off) and the raster's sweep; between stations a trapezoidal rail move.
+
+The coarse shape is convex (``coarse_point``), so it lies behind each tangent plane: every
+patch's nearest point along its own normal is its plane's origin (depth 0). A caller checks
+each patch's reachability afterwards and asks again with smaller ``PatchLimits`` if needed.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import asdict, dataclass
+from typing import Any, NamedTuple
+
+import numpy as np
+
+from cabclean.config import ConfigError, RegionConfig, TaskConfig
+from cabclean.planning.raster import RasterPlan, plan_for_task
+from cabclean.planning.supervisor import (
+    APPROACH_HOLD_S,
+    APPROACH_RAMP_S,
+    RETRACT_DURATION_S,
+    move_duration_s,
+)
+from cabclean.prior import FrontPrior, ReferencePlane, coarse_point
+
+WASH_LINE_CLEARANCE_M = 0.01  # the target area's top lies this far below the wash line
+COVERAGE_CELL_M = 0.005  # grid step of the measured coverage
+EDGE_SAMPLES = 33  # points per edge of a patch's area put on the coarse shape
+_TOLERANCE_M = 1e-9
+
+
+@dataclass(frozen=True)
+class Rail:
+    """A straight rail the arm's base rides on, from one world point to another (metres).
+
+    ``keys`` name where the two points came from, for the one-line errors.
+    """
+
+    start_m: tuple[float, float, float]
+    end_m: tuple[float, float, float]
+    speed_m_s: float = 0.25
+    accel_m_s2: float = 0.25
+    keys: tuple[str, str] = ("rail.start_m", "rail.end_m")
+
+
+@dataclass(frozen=True)
+class PatchLimits:
+    """The most one base position is asked to serve.
+
+    ``max_width_m`` x ``max_height_m`` bounds each raster's region in its own plane (the default
+    patch of 0.6 m x 0.4 m is reached by the UR10e from a base 0.8 m in front); ``reach_m``
+    bounds the distance of every raster vertex from the station's base, a necessary condition
+    only (the UR10e's 1.3 m reach at the flange, plus its 0.18 m shoulder and the 0.17 m tool).
+    """
+
+    max_width_m: float = 0.6
+    max_height_m: float = 0.4
+    reach_m: float = 1.6
+
+
+class Patch(NamedTuple):
+    """One raster on its own tangent plane."""
+
+    row: int  # 0: the top row
+    column: int  # 0: the column of lowest u
+    area: RegionConfig  # the part of the target area it cleans, on the cab's reference plane
+    plane: ReferencePlane  # tangent to the coarse shape at the area's centre
+    region: RegionConfig  # the raster's region, in the plane's own coordinates
+    raster: RasterPlan
+    move_s: float  # free move to its approach start
+    transition_s: float  # approach, contact, force ramp, settle and lift-off
+
+    @property
+    def sweep_s(self) -> float:
+        return self.raster.duration_s
+
+
+class Station(NamedTuple):
+    """A base position on the rail and the column of patches it serves, top to bottom."""
+
+    column: int
+    base_m: np.ndarray  # (3,) world position of the arm's base
+    rail_position_m: float  # distance along the rail from its start
+    rail_move_s: float  # the rail move from the previous station (0 for the first)
+    patches: tuple[Patch, ...]
+
+
+class PlanTimes(NamedTuple):
+    """The job's estimated time, split by what the arm does."""
+
+    sweep_s: float
+    transition_s: float
+    move_s: float
+    rail_move_s: float
+
+    @property
+    def total_s(self) -> float:
+        return self.sweep_s + self.transition_s + self.move_s + self.rail_move_s
+
+
+class StationPlan(NamedTuple):
+    """The whole front's plan (Sec. 3.2): stations in order, each with its patches."""
+
+    target: RegionConfig  # on the cab's reference plane
+    pad_width_m: float
+    seam_m: float  # the overlap of neighbouring patches' areas
+    speed_m_s: float
+    rail: Rail
+    stations: tuple[Station, ...]
+    times: PlanTimes
+    covered_fraction: float
+
+    @property
+    def patches(self) -> tuple[Patch, ...]:
+        return tuple(patch for station in self.stations for patch in station.patches)
+
+    @property
+    def target_area_m2(self) -> float:
+        return _width(self.target) * _height(self.target)
+
+    @property
+    def covered_area_m2(self) -> float:
+        return self.covered_fraction * self.target_area_m2
+
+
+def _width(region: RegionConfig) -> float:
+    return region.u_max_m - region.u_min_m
+
+
+def _height(region: RegionConfig) -> float:
+    return region.v_max_m - region.v_min_m
+
+
+# --- the target area and its patches -------------------------------------------------------------
+def target_area(front: FrontPrior, pad_width_m: float) -> RegionConfig:
+    """The area to clean on the cab's reference plane (see the module docstring)."""
+    half_m = 0.5 * front.width_m - front.edge_margin_m
+    bottom_m = front.bottom_m + front.edge_margin_m
+    top_m = front.wash_line_m - WASH_LINE_CLEARANCE_M
+    if 2.0 * half_m < pad_width_m:
+        raise ConfigError(
+            f"prior.width_m: the outline ({front.width_m} m) less prior.edge_margin_m at both "
+            f"sides is narrower than the pad (tool.pad_width_m = {pad_width_m} m)"
+        )
+    if top_m - bottom_m < pad_width_m:
+        raise ConfigError(
+            f"surface.wash_line_m: {front.wash_line_m} m leaves less than a pad "
+            f"({pad_width_m} m) above the bottom edge plus its margin ({bottom_m} m)"
+        )
+    return RegionConfig(u_min_m=-half_m, u_max_m=half_m, v_min_m=bottom_m, v_max_m=top_m)
+
+
+def tangent_plane(front: FrontPrior, u_m: float, v_m: float) -> ReferencePlane:
+    """The plane tangent to the coarse shape at (u, v), its axes as near the cab's as can be.
+
+    Origin: the coarse point; n: the coarse normal there; ``e_u = normalize(e_v0 x n)`` is the
+    direction of the plane nearest the cab's u that keeps its height (e_v0 the cab's up), so a
+    horizontal pass stays at one height; ``e_v = n x e_u`` is the plane's steepest way up. On a
+    flat front this is the cab's reference plane moved to the point.
+    """
+    point = coarse_point(front, u_m, v_m)
+    normal_0 = point.normal_0
+    e_u = np.cross(front.plane.R_0P[:, 1], normal_0)
+    e_u /= np.linalg.norm(e_u)
+    e_v = np.cross(normal_0, e_u)
+    return ReferencePlane(origin_m=point.point_0, R_0P=np.column_stack([e_u, e_v, normal_0]))
+
+
+def _height_m(front: FrontPrior, p_0: np.ndarray) -> np.ndarray:
+    """Height of world point(s): v on the cab's reference plane."""
+    return front.plane.to_plane(p_0)[..., 1]
+
+
+def _region_in_plane(
+    front: FrontPrior, plane: ReferencePlane, area: RegionConfig, pad_width_m: float
+) -> RegionConfig:
+    """The bounding box of ``area`` on the coarse shape in ``plane``'s coordinates, top capped.
+
+    A point of the shape has the plane coordinates where the raster puts the reference for the
+    projected pad centre (Sec. 3.2) to lie on it. The cap keeps the top pass's vertices
+    (half a pad below the region's top) at a height plus half a pad no higher than the wash
+    line: heights along the plane grow at ``e_v . e_v0`` per metre of v.
+    """
+    along = np.linspace(0.0, 1.0, EDGE_SAMPLES)
+    u = area.u_min_m + _width(area) * along
+    v = area.v_min_m + _height(area) * along
+    edge_u = np.concatenate([u, u, np.full_like(v, area.u_min_m), np.full_like(v, area.u_max_m)])
+    edge_v = np.concatenate([np.full_like(u, area.v_min_m), np.full_like(u, area.v_max_m), v, v])
+    uv = plane.to_plane(coarse_point(front, edge_u, edge_v).point_0)[:, :2]
+    half_m = 0.5 * pad_width_m
+    rise = float(plane.R_0P[:, 1] @ front.plane.R_0P[:, 1])
+    origin_height_m = float(_height_m(front, plane.origin_m))
+    cap_m = (front.wash_line_m - half_m - origin_height_m) / rise + half_m
+    return RegionConfig(
+        u_min_m=float(uv[:, 0].min()), u_max_m=float(uv[:, 0].max()),
+        v_min_m=float(uv[:, 1].min()), v_max_m=min(float(uv[:, 1].max()), cap_m),
+    )  # fmt: skip
+
+
+def _pieces(low_m: float, high_m: float, count: int, seam_m: float) -> list[tuple[float, float]]:
+    """``count`` equal intervals from ``low`` to ``high``, neighbours sharing ``seam_m``."""
+    size_m = (high_m - low_m + (count - 1) * seam_m) / count
+    return [
+        (low_m + k * (size_m - seam_m), low_m + k * (size_m - seam_m) + size_m)
+        for k in range(count)
+    ]
+
+
+def _fewest(length_m: float, max_m: float, seam_m: float) -> int:
+    """The fewest intervals of at most ``max_m`` sharing ``seam_m`` that span ``length_m``."""
+    return max(1, math.ceil((length_m - seam_m) / (max_m - seam_m) - 1e-9))
+
+
+class _Grid(NamedTuple):
+    """Patches before ordering and timing: (row, column, area, plane, region)."""
+
+    cells: list[tuple[int, int, RegionConfig, ReferencePlane, RegionConfig]]
+    columns: int
+
+
+def _grid(
+    front: FrontPrior, target: RegionConfig, pad_width_m: float, seam_m: float,
+    limits: PatchLimits,
+) -> _Grid:  # fmt: skip
+    """The fewest columns and rows whose regions, in their own planes, fit the limits."""
+    if min(limits.max_width_m, limits.max_height_m) < pad_width_m:
+        raise ValueError("PatchLimits: a patch must be at least as wide and high as the pad")
+    columns = _fewest(_width(target), limits.max_width_m, seam_m)
+    rows = _fewest(_height(target), limits.max_height_m, seam_m)
+    while True:
+        cells = []
+        v_pieces = _pieces(target.v_min_m, target.v_max_m, rows, seam_m)[::-1]
+        u_pieces = _pieces(target.u_min_m, target.u_max_m, columns, seam_m)
+        for row, (v_low, v_high) in enumerate(v_pieces):
+            for column, (u_low, u_high) in enumerate(u_pieces):
+                area = RegionConfig(u_min_m=u_low, u_max_m=u_high, v_min_m=v_low, v_max_m=v_high)
+                plane = tangent_plane(front, 0.5 * (u_low + u_high), 0.5 * (v_low + v_high))
+                region = _region_in_plane(front, plane, area, pad_width_m)
+                cells.append((row, column, area, plane, region))
+        too_wide = max(_width(cell[4]) for cell in cells) > limits.max_width_m + _TOLERANCE_M
+        too_high = max(_height(cell[4]) for cell in cells) > limits.max_height_m + _TOLERANCE_M
+        if not (too_wide or too_high):
+            return _Grid(cells, columns)
+        columns += too_wide
+        rows += too_high
+
+
+# --- stations on the rail ------------------------------------------------------------------------
+def _rail_points_m(rail: Rail) -> tuple[np.ndarray, np.ndarray]:
+    return np.array(rail.start_m, dtype=float), np.array(rail.end_m, dtype=float)
+
+
+def _rail_fractions(front: FrontPrior, rail: Rail, centres_u_m: np.ndarray) -> np.ndarray:
+    """Where along the rail (0: start, 1: end) its u equals each column centre's."""
+    start, end = _rail_points_m(rail)
+    u_start, u_end = front.plane.to_plane(np.stack([start, end]))[:, 0]
+    lowest, highest = float(centres_u_m.min()), float(centres_u_m.max())
+    span = f"the column centres run from u = {lowest:.3f} to {highest:.3f} m"
+    if abs(u_end - u_start) < _TOLERANCE_M:
+        raise ConfigError(f"{rail.keys[1]}: the rail does not run across the cab ({span})")
+    fractions = (centres_u_m - u_start) / (u_end - u_start)
+    if fractions.min() < -_TOLERANCE_M or fractions.max() > 1.0 + _TOLERANCE_M:
+        short_end = rail.keys[0] if fractions.min() < -_TOLERANCE_M else rail.keys[1]
+        raise ConfigError(
+            f"{short_end}: the rail spans u from {min(u_start, u_end):.3f} to "
+            f"{max(u_start, u_end):.3f} m, too short for the outline: {span}"
+        )
+    return np.asarray(fractions)
+
+
+def rail_move_s(distance_m: float, rail: Rail) -> float:
+    """A rest-to-rest rail move: a trapezoid, or a triangle when too short to reach top speed."""
+    if distance_m * rail.accel_m_s2 >= rail.speed_m_s**2:
+        return distance_m / rail.speed_m_s + rail.speed_m_s / rail.accel_m_s2
+    return 2.0 * math.sqrt(distance_m / rail.accel_m_s2)
+
+
+def transition_s(task: TaskConfig) -> float:
+    """One patch's approach, contact, force ramp, settle and lift-off (Sec. 3.3), as planned.
+
+    The approach holds, ramps up (covering half its speed x ``APPROACH_RAMP_S``) and cruises
+    through the standoff; contact is taken where the prior expects it.
+    """
+    approach_s = APPROACH_HOLD_S + 0.5 * APPROACH_RAMP_S + task.standoff_m / task.approach_speed_m_s
+    contact_s = task.contact_debounce_s + task.force_ramp_s + task.settle_s
+    return approach_s + contact_s + RETRACT_DURATION_S
+
+
+def _check_reach(stations: Sequence[Station], rows: int, limits: PatchLimits, rail: Rail) -> None:
+    """Every raster vertex within ``limits.reach_m`` of its station's base, else the key."""
+    for station in stations:
+        for patch in station.patches:
+            vertices = patch.raster.vertices_uv_m
+            points_0 = patch.plane.origin_m + vertices @ patch.plane.R_0P[:, :2].T
+            farthest_m = float(np.linalg.norm(points_0 - station.base_m, axis=1).max())
+            if farthest_m <= limits.reach_m:
+                continue
+            key = {0: "surface.wash_line_m", rows - 1: "prior.bottom_m"}.get(
+                patch.row, rail.keys[0]
+            )
+            raise ConfigError(
+                f"{key}: the patch in row {patch.row + 1} of column {patch.column + 1} reaches "
+                f"{farthest_m:.2f} m from its station on the rail, beyond the arm's "
+                f"{limits.reach_m} m"
+            )
+
+
+def plan_stations(
+    front: FrontPrior,
+    rail: Rail,
+    task: TaskConfig,
+    pad_width_m: float,
+    limits: PatchLimits = PatchLimits(),
+) -> StationPlan:
+    """The whole front's plan from prior knowledge (Sec. 3.2; see the module docstring).
+
+    Raises ConfigError naming the key when the target area cannot be covered: an outline
+    narrower than the pad, a wash line too low or out of reach, a rail too short.
+    """
+    target = target_area(front, pad_width_m)
+    seam_m = task.overlap * pad_width_m
+    grid = _grid(front, target, pad_width_m, seam_m, limits)
+    centres_u_m = np.array(
+        [0.5 * (cell[2].u_min_m + cell[2].u_max_m) for cell in grid.cells[: grid.columns]]
+    )
+    fractions = _rail_fractions(front, rail, centres_u_m)
+    start, end = _rail_points_m(rail)
+    rail_length_m = float(np.linalg.norm(end - start))
+    stations = []
+    previous: tuple[np.ndarray, np.ndarray] | None = None  # base and retract end, world
+    for column in np.argsort(fractions, kind="stable"):
+        base_m = start + fractions[column] * (end - start)
+        rail_s = 0.0 if previous is None else rail_move_s(_distance(base_m, previous[0]), rail)
+        patches = []
+        for row, col, area, plane, region in grid.cells:
+            if col != column:
+                continue
+            raster = plan_for_task(task.model_copy(update={"region": region}), pad_width_m)
+            approach_start = _off_plane_m(plane, raster.vertices_uv_m[0], -task.standoff_m)
+            carried = approach_start if previous is None else previous[1] + base_m - previous[0]
+            move_s = move_duration_s(_distance(approach_start, carried), task.move_speed_m_s)
+            patches.append(Patch(row, col, area, plane, region, raster, move_s, transition_s(task)))
+            previous = (base_m, _off_plane_m(plane, raster.vertices_uv_m[-1], -task.retract_m))
+        position_m = float(fractions[column]) * rail_length_m
+        stations.append(Station(int(column), base_m, position_m, rail_s, tuple(patches)))
+    rows = len(grid.cells) // grid.columns
+    _check_reach(stations, rows, limits, rail)
+    all_patches = [patch for station in stations for patch in station.patches]
+    times = PlanTimes(
+        sweep_s=sum(patch.sweep_s for patch in all_patches),
+        transition_s=sum(patch.transition_s for patch in all_patches),
+        move_s=sum(patch.move_s for patch in all_patches),
+        rail_move_s=sum(station.rail_move_s for station in stations),
+    )
+    covered = covered_fraction(front, target, all_patches, pad_width_m)
+    return StationPlan(
+        target, pad_width_m, seam_m, task.speed_m_s, rail, tuple(stations), times, covered
+    )
+
+
+def _off_plane_m(plane: ReferencePlane, uv_m: np.ndarray, depth_m: float) -> np.ndarray:
+    """World point of plane coordinates ``uv_m`` at ``depth_m`` along n."""
+    return plane.to_world(float(uv_m[0]), float(uv_m[1]), depth_m)
+
+
+def _distance(a_m: np.ndarray, b_m: np.ndarray) -> float:
+    return float(np.linalg.norm(a_m - b_m))
+
+
+# --- coverage ------------------------------------------------------------------------------------
+def covered_fraction(
+    front: FrontPrior,
+    target: RegionConfig,
+    patches: Sequence[Patch],
+    pad_width_m: float,
+    cell_m: float = COVERAGE_CELL_M,
+) -> float:
+    """The fraction of the target area under the union of the patches' swept pads.
+
+    The target area is gridded at ``cell_m`` (cell centres) on the cab's reference plane; each
+    point is put on the coarse shape and into each patch's plane coordinates, where the raster
+    reference sits when the projected pad centre is on it. It is covered when it lies in a
+    segment's swept rectangle: the segment (axis-parallel, as the boustrophedon's are) grown by
+    half the pad width each way, the square pad's axes being the plane's. The pad lies flat on
+    the local surface, not on the patch plane, so its edge falls short of the modelled one by
+    w/2 (1 - cos phi), phi the angle between the two: 0.2 mm across a 0.56 m patch of the 3.5 m
+    plan circle, 1.1 mm where a patch spans the 12 deg lean-back's start (inside the target area,
+    within the 20 mm seams).
+    """
+    u = np.arange(target.u_min_m + 0.5 * cell_m, target.u_max_m, cell_m)
+    v = np.arange(target.v_min_m + 0.5 * cell_m, target.v_max_m, cell_m)
+    u_grid, v_grid = np.meshgrid(u, v)
+    points_0 = coarse_point(front, u_grid.ravel(), v_grid.ravel()).point_0
+    covered = np.zeros(len(points_0), dtype=bool)
+    half_m = 0.5 * pad_width_m
+    for patch in patches:
+        uv = patch.plane.to_plane(points_0)[:, :2]
+        starts, ends = patch.raster.vertices_uv_m[:-1], patch.raster.vertices_uv_m[1:]
+        low, high = np.minimum(starts, ends) - half_m, np.maximum(starts, ends) + half_m
+        for lo, hi in zip(low, high, strict=True):
+            covered |= np.all((uv >= lo - _TOLERANCE_M) & (uv <= hi + _TOLERANCE_M), axis=1)
+    return float(covered.mean())
+
+
+# --- plan.json -----------------------------------------------------------------------------------
+_RASTER_ARRAYS = (
+    "vertices_uv_m", "segment_pass", "segment_start_s", "segment_duration_s",
+    "segment_speed_m_s", "segment_ramp_s",
+)  # fmt: skip
+
+
+def plan_to_dict(plan: StationPlan) -> dict[str, Any]:
+    """The plan as JSON-ready data: every number ``plan_from_dict`` needs to rebuild it."""
+    return {
+        "target": plan.target.model_dump(),
+        "target_area_m2": plan.target_area_m2,
+        "covered_fraction": plan.covered_fraction,
+        "covered_area_m2": plan.covered_area_m2,
+        "pad_width_m": plan.pad_width_m,
+        "seam_m": plan.seam_m,
+        "speed_m_s": plan.speed_m_s,
+        "times_s": {**plan.times._asdict(), "total_s": plan.times.total_s},
+        "rail": asdict(plan.rail),
+        "stations": [_station_to_dict(station) for station in plan.stations],
+    }
+
+
+def _station_to_dict(station: Station) -> dict[str, Any]:
+    return {
+        "column": station.column,
+        "base_m": station.base_m.tolist(),
+        "rail_position_m": station.rail_position_m,
+        "rail_move_s": station.rail_move_s,
+        "patches": [_patch_to_dict(patch) for patch in station.patches],
+    }
+
+
+def _patch_to_dict(patch: Patch) -> dict[str, Any]:
+    return {
+        "row": patch.row,
+        "column": patch.column,
+        "area": patch.area.model_dump(),
+        "plane": {"origin_m": patch.plane.origin_m.tolist(), "R_0P": patch.plane.R_0P.tolist()},
+        "region": patch.region.model_dump(),
+        "raster": {name: getattr(patch.raster, name).tolist() for name in _RASTER_ARRAYS},
+        "times_s": {"move_s": patch.move_s, "transition_s": patch.transition_s,
+                    "sweep_s": patch.sweep_s},
+    }  # fmt: skip
+
+
+def plan_from_dict(tree: dict[str, Any]) -> StationPlan:
+    """The plan ``plan_to_dict`` wrote."""
+    return StationPlan(
+        target=RegionConfig(**tree["target"]),
+        pad_width_m=tree["pad_width_m"],
+        seam_m=tree["seam_m"],
+        speed_m_s=tree["speed_m_s"],
+        rail=_rail_from_dict(tree["rail"]),
+        stations=tuple(_station_from_dict(station) for station in tree["stations"]),
+        times=PlanTimes(**{k: v for k, v in tree["times_s"].items() if k != "total_s"}),
+        covered_fraction=tree["covered_fraction"],
+    )
+
+
+def _rail_from_dict(tree: dict[str, Any]) -> Rail:
+    fields: dict[str, Any] = {
+        key: tuple(value) if isinstance(value, list) else value for key, value in tree.items()
+    }
+    return Rail(**fields)
+
+
+def _station_from_dict(tree: dict[str, Any]) -> Station:
+    return Station(
+        tree["column"], np.array(tree["base_m"]), tree["rail_position_m"], tree["rail_move_s"],
+        tuple(_patch_from_dict(patch) for patch in tree["patches"]),
+    )  # fmt: skip
+
+
+def _patch_from_dict(tree: dict[str, Any]) -> Patch:
+    plane = ReferencePlane(np.array(tree["plane"]["origin_m"]), np.array(tree["plane"]["R_0P"]))
+    raster = RasterPlan(**{name: np.array(tree["raster"][name]) for name in _RASTER_ARRAYS})
+    times = tree["times_s"]
+    return Patch(
+        tree["row"], tree["column"], RegionConfig(**tree["area"]), plane,
+        RegionConfig(**tree["region"]), raster, times["move_s"], times["transition_s"],
+    )  # fmt: skip
