@@ -1,4 +1,4 @@
-"""The ``cabclean`` command line: run | sweep | report | scene | view.
+"""The ``cabclean`` command line: run | sweep | plan | report | scene | view.
 
 Exit statuses: 0 completed; 1 aborted by a safety stop (``run``, ``view``) or a trial that crashed
 (``sweep``); 2 invalid input, with one line on stderr that names the key or file at fault and no
@@ -16,6 +16,7 @@ The commands import the simulator, the sweep machinery and the report when they 
 
 from __future__ import annotations
 
+import json
 import os
 import sys
 from collections.abc import Iterator
@@ -26,6 +27,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Annotated, Any, NoReturn
 
 import typer
+from rich import box
 from rich.console import Console
 from rich.markup import escape
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
@@ -35,6 +37,7 @@ import cabclean.sim
 from cabclean.config import ConfigError, TrialConfig, load_config, parse_override
 
 if TYPE_CHECKING:
+    from cabclean.planning.stations import StationPlan
     from cabclean.sweep import Row, SweepPoint
 
 PATH_KEYS = ("robot.mjcf", "surface.file")
@@ -393,6 +396,100 @@ def _sweep_with_progress(
         return run_sweep(
             points, sweep_dir, workers, scheduler, on_row=lambda row: progress.advance(task)
         )
+
+
+# --- plan ----------------------------------------------------------------------------------------
+PLAN_JSON = "plan.json"
+PLAN_PNG = "plan.png"
+PointOption = tuple[float, float, float] | None
+
+
+def plan_table(plan: StationPlan) -> Table:
+    """Per station: where on the rail, its patches and their raster sizes, and its times."""
+    title = f"plan at {plan.speed_m_s} m/s: n patches per station, times in s"
+    table = Table(title=title, box=box.SIMPLE, pad_edge=False)
+    headers = ("station", "u m", "n", "w x h m", "sweep", "trans.", "moves", "rail", "total")
+    for header in headers:
+        table.add_column(header, justify="right", no_wrap=True, min_width=len(header))
+    for number, station in enumerate(plan.stations, 1):
+        widths = [patch.region.u_max_m - patch.region.u_min_m for patch in station.patches]
+        heights = [patch.region.v_max_m - patch.region.v_min_m for patch in station.patches]
+        sweep_s = sum(patch.sweep_s for patch in station.patches)
+        transition_s = sum(patch.transition_s for patch in station.patches)
+        move_s = sum(patch.move_s for patch in station.patches)
+        total_s = sweep_s + transition_s + move_s + station.rail_move_s
+        table.add_row(
+            f"S{number}", f"{station.base_m[1]:.3f}", str(len(station.patches)),
+            f"{max(widths):.3f}x{max(heights):.3f}",
+            *(f"{value:.0f}" for value in (sweep_s, transition_s, move_s, station.rail_move_s,
+                                           total_s)),
+        )  # fmt: skip
+    times = plan.times
+    table.add_row(
+        "all", "", str(len(plan.patches)), "",
+        *(f"{value:.0f}" for value in (*times, times.total_s)), style="bold",
+    )  # fmt: skip
+    return table
+
+
+@app.command()
+def plan(
+    config: ConfigArg = None,
+    overrides: SetOption = None,
+    out: OutOption = None,
+    rail_start: Annotated[
+        PointOption,
+        typer.Option(
+            "--rail-start", metavar="X Y Z",
+            help="World point of the arm's base at the rail's start; default: robot.base_pos_m "
+            "moved across to the outline's side at u = -prior.width_m / 2.",
+            show_default=False,
+        ),
+    ] = None,
+    rail_end: Annotated[
+        PointOption,
+        typer.Option(
+            "--rail-end", metavar="X Y Z",
+            help="World point of the arm's base at the rail's end; default: at u = "
+            "+prior.width_m / 2.",
+            show_default=False,
+        ),
+    ] = None,
+) -> None:  # fmt: skip
+    """Plan the whole front below the wash line from prior knowledge alone (no physics).
+
+    Splits the target area (prior.*, surface.wash_line_m) into overlapping patches, each with
+    its own plane tangent to the coarse shape and its raster, and gives one station on the rail
+    per column of patches, washed top to bottom. Writes plan.json and plan.png (a front view) and
+    prints the stations and the estimated job time at task.speed_m_s. Exit status: 0 planned,
+    2 invalid input or a target area the plan cannot cover (the line names the key).
+    """
+    from cabclean.planning.stations import Rail, plan_stations, plan_to_dict
+    from cabclean.prior import front_prior
+    from cabclean.report.plan import plan_figure
+    from cabclean.report.plots import png_bytes
+
+    out_dir = out or _default_out("plan-")
+    with _invalid_input_exits():
+        trial = load_trial_config(config, overrides or [])
+        front = front_prior(trial)
+        x_m, _, z_m = trial.robot.base_pos_m
+        half_m = 0.5 * trial.prior.width_m
+        rail = Rail(
+            rail_start or (x_m, -half_m, z_m), rail_end or (x_m, half_m, z_m),
+            keys=("--rail-start", "--rail-end"),
+        )  # fmt: skip
+        job = plan_stations(front, rail, trial.task, trial.tool.pad_width_m)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    (out_dir / PLAN_JSON).write_text(json.dumps(plan_to_dict(job), indent=1) + "\n")
+    (out_dir / PLAN_PNG).write_bytes(png_bytes(plan_figure(job, front)))
+    console.print(plan_table(job))
+    target = job.target
+    console.print(
+        f"covered {100 * job.covered_fraction:.2f} % of the target area "
+        f"{target.u_max_m - target.u_min_m:.2f} m x {target.v_max_m - target.v_min_m:.2f} m; "
+        f"job {job.times.total_s / 60:.1f} min; in {escape(str(out_dir))}"
+    )
 
 
 # --- report and scene ----------------------------------------------------------------------------
