@@ -441,7 +441,10 @@ def plan_to_dict(plan: StationPlan) -> dict[str, Any]:
         "seam_m": plan.seam_m,
         "speed_m_s": plan.speed_m_s,
         "times_s": {**plan.times._asdict(), "total_s": plan.times.total_s},
-        "rail": asdict(plan.rail),
+        "rail": {
+            key: list(value) if isinstance(value, tuple) else value
+            for key, value in asdict(plan.rail).items()
+        },
         "stations": [_station_to_dict(station) for station in plan.stations],
     }
 

@@ -1,0 +1,197 @@
+"""The station planner (Sec. 3.2): hand counts on a plane, tangent planes on the cab, coverage."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+
+import numpy as np
+import pytest
+
+from cabclean.config import ConfigError, TaskConfig, TrialConfig
+from cabclean.planning.stations import (
+    WASH_LINE_CLEARANCE_M,
+    Patch,
+    PatchLimits,
+    Rail,
+    StationPlan,
+    plan_from_dict,
+    plan_stations,
+    plan_to_dict,
+    rail_move_s,
+)
+from cabclean.prior import FrontPrior, front_prior, vertical_plane
+
+TASK = TaskConfig()
+PAD_M = 0.10
+SEAM_M = TASK.overlap * PAD_M  # 0.02 m
+CAB = front_prior(TrialConfig())
+RAIL = Rail((-0.8, -1.35, 1.02), (-0.8, 1.35, 1.02))
+FLAT = dataclasses.replace(CAB, width_m=2.0, plan_radius_m=None, slope_deg=0.0)
+
+
+def _points_0(patch: Patch) -> np.ndarray:
+    """The raster's vertices as world points on the patch's plane."""
+    return patch.plane.origin_m + patch.raster.vertices_uv_m @ patch.plane.R_0P[:, :2].T
+
+
+@pytest.fixture(scope="module")
+def flat_plan() -> StationPlan:
+    return plan_stations(FLAT, RAIL, TASK, PAD_M)
+
+
+@pytest.fixture(scope="module")
+def cab_plan() -> StationPlan:
+    return plan_stations(CAB, RAIL, TASK, PAD_M)
+
+
+# --- on a plane ----------------------------------------------------------------------------------
+def test_patches_on_a_plane_match_the_hand_count(flat_plan: StationPlan) -> None:
+    # Target: u in +-(1.0 - 0.05) = 1.90 m wide; v from 0.45 + 0.05 = 0.50 to 2.00 - 0.01 = 1.99,
+    # 1.49 m high. n pieces of at most L sharing a seam s = 0.2 x 0.1 = 0.02 m span
+    # n L - (n - 1) s, so n = ceil((length - s) / (L - s)):
+    # columns ceil((1.90 - 0.02) / (0.60 - 0.02)) = ceil(3.24) = 4,
+    # rows    ceil((1.49 - 0.02) / (0.40 - 0.02)) = ceil(3.87) = 4: 16 patches in 4 stations.
+    # Each piece: width (1.90 + 3 x 0.02) / 4 = 0.49 m, height (1.49 + 3 x 0.02) / 4 = 0.3875 m.
+    assert len(flat_plan.stations) == 4
+    assert [len(station.patches) for station in flat_plan.stations] == [4, 4, 4, 4]
+    target = flat_plan.target
+    assert (target.u_min_m, target.u_max_m) == pytest.approx((-0.95, 0.95))
+    assert (target.v_min_m, target.v_max_m) == pytest.approx((0.50, 2.0 - WASH_LINE_CLEARANCE_M))
+    for patch in flat_plan.patches:
+        assert patch.region.u_max_m - patch.region.u_min_m == pytest.approx(0.49)
+        assert patch.region.v_max_m - patch.region.v_min_m == pytest.approx(0.3875)
+
+
+def test_neighbours_overlap_by_at_least_the_seam(flat_plan: StationPlan) -> None:
+    areas = {(patch.row, patch.column): patch.area for patch in flat_plan.patches}
+    for (row, column), area in areas.items():
+        if (row, column + 1) in areas:
+            assert area.u_max_m - areas[row, column + 1].u_min_m >= SEAM_M - 1e-12
+        if (row + 1, column) in areas:  # row + 1 lies below
+            assert areas[row + 1, column].v_max_m - area.v_min_m >= SEAM_M - 1e-12
+
+
+def test_every_tangent_plane_on_a_plane_is_the_reference_plane(flat_plan: StationPlan) -> None:
+    reference = vertical_plane()
+    for patch in flat_plan.patches:
+        np.testing.assert_allclose(patch.plane.R_0P, reference.R_0P, atol=1e-12)
+        centre_u = 0.5 * (patch.area.u_min_m + patch.area.u_max_m)
+        centre_v = 0.5 * (patch.area.v_min_m + patch.area.v_max_m)
+        np.testing.assert_allclose(patch.plane.origin_m, [0.0, centre_u, centre_v], atol=1e-12)
+        assert patch.region.u_min_m == pytest.approx(patch.area.u_min_m - centre_u)
+        assert patch.region.v_max_m == pytest.approx(patch.area.v_max_m - centre_v)
+
+
+def test_a_plane_is_covered_completely(flat_plan: StationPlan) -> None:
+    assert flat_plan.covered_fraction == 1.0
+
+
+def test_smaller_limits_give_more_and_smaller_patches(flat_plan: StationPlan) -> None:
+    # columns ceil((1.90 - 0.02) / (0.40 - 0.02)) = ceil(4.95) = 5,
+    # rows    ceil((1.49 - 0.02) / (0.30 - 0.02)) = ceil(5.25) = 6.
+    smaller = plan_stations(FLAT, RAIL, TASK, PAD_M, PatchLimits(0.4, 0.3))
+    assert len(smaller.stations) == 5
+    assert {len(station.patches) for station in smaller.stations} == {6}
+    assert smaller.covered_fraction == 1.0
+
+
+# --- on the default cab --------------------------------------------------------------------------
+def _closed_form(u_m: float, v_m: float) -> tuple[np.ndarray, np.ndarray]:
+    """The default cab's coarse point and normal, world x y z: circle 3.5 m, 12 deg above 1.45 m."""
+    radius_m, tan_lean = 3.5, math.tan(math.radians(12.0))
+    root = math.sqrt(radius_m**2 - u_m**2)
+    lean = v_m > 1.45
+    depth_m = radius_m - root + (tan_lean * (v_m - 1.45) if lean else 0.0)
+    normal = np.array([1.0, -u_m / root, -tan_lean if lean else 0.0])
+    return np.array([depth_m, u_m, v_m]), normal / np.linalg.norm(normal)
+
+
+def test_the_default_prior_is_the_default_cab_without_its_details() -> None:
+    cab = TrialConfig().surface.cab_front
+    assert (CAB.width_m, CAB.bottom_m) == (cab.width_m, cab.bottom_m)
+    assert (CAB.plan_radius_m, CAB.slope_start_m, CAB.slope_deg) == (
+        cab.plan_radius_m, cab.slope_start_m, cab.slope_deg,
+    )  # fmt: skip
+    assert CAB.wash_line_m == TrialConfig().surface.wash_line_m
+
+
+def test_each_plane_is_tangent_to_the_coarse_shape_at_its_centre(cab_plan: StationPlan) -> None:
+    for patch in cab_plan.patches:
+        centre_u = 0.5 * (patch.area.u_min_m + patch.area.u_max_m)
+        centre_v = 0.5 * (patch.area.v_min_m + patch.area.v_max_m)
+        point, normal = _closed_form(centre_u, centre_v)
+        np.testing.assert_allclose(patch.plane.origin_m, point, atol=1e-12)
+        np.testing.assert_allclose(patch.plane.normal, normal, atol=1e-12)
+        e_u, e_v = patch.plane.R_0P[:, 0], patch.plane.R_0P[:, 1]
+        assert e_u[2] == pytest.approx(0.0, abs=1e-12)  # passes keep their height
+        assert e_u[1] > 0.9 and e_v[2] > 0.9
+        np.testing.assert_allclose(patch.plane.R_0P.T @ patch.plane.R_0P, np.eye(3), atol=1e-12)
+        assert np.linalg.det(patch.plane.R_0P) == pytest.approx(1.0)
+
+
+def test_the_default_cab_is_covered_within_the_limits(cab_plan: StationPlan) -> None:
+    assert cab_plan.covered_fraction == 1.0
+    assert cab_plan.covered_area_m2 == pytest.approx(2.60 * 1.49)
+    limits = PatchLimits()
+    for patch in cab_plan.patches:
+        assert patch.region.u_max_m - patch.region.u_min_m <= limits.max_width_m
+        assert patch.region.v_max_m - patch.region.v_min_m <= limits.max_height_m
+
+
+def test_no_raster_crosses_the_wash_line(cab_plan: StationPlan) -> None:
+    for patch in cab_plan.patches:
+        assert _points_0(patch)[:, 2].max() + 0.5 * PAD_M < CAB.wash_line_m
+
+
+def test_one_station_per_column_in_order_along_the_rail(cab_plan: StationPlan) -> None:
+    bases_u = [station.base_m[1] for station in cab_plan.stations]
+    assert bases_u == sorted(bases_u)
+    for station in cab_plan.stations:
+        assert [patch.row for patch in station.patches] == sorted(p.row for p in station.patches)
+        for patch in station.patches:
+            centre_u = 0.5 * (patch.area.u_min_m + patch.area.u_max_m)
+            assert station.base_m[1] == pytest.approx(centre_u)
+        np.testing.assert_allclose(station.base_m[[0, 2]], [-0.8, 1.02])
+    reversed_rail = dataclasses.replace(RAIL, start_m=RAIL.end_m, end_m=RAIL.start_m)
+    backwards = plan_stations(CAB, reversed_rail, TASK, PAD_M)
+    assert [s.base_m[1] for s in backwards.stations] == pytest.approx(bases_u[::-1])
+
+
+def test_the_job_time_adds_up(cab_plan: StationPlan) -> None:
+    times = cab_plan.times
+    patches = cab_plan.patches
+    assert times.sweep_s == pytest.approx(sum(patch.raster.duration_s for patch in patches))
+    # approach 0.4 + 0.2 / 2 + 0.05 / 0.04, debounce 0.005, ramp 0.6, settle 0.4, lift-off 1.0
+    assert times.transition_s == pytest.approx(len(patches) * 3.755)
+    # 0.516 m between stations: 0.516 / 0.25 + 0.25 / 0.25 = 3.064 s, four moves
+    pitch_m = cab_plan.stations[1].base_m[1] - cab_plan.stations[0].base_m[1]
+    assert rail_move_s(pitch_m, RAIL) == pytest.approx(pitch_m / 0.25 + 1.0)
+    assert times.rail_move_s == pytest.approx(4 * rail_move_s(pitch_m, RAIL))
+    assert rail_move_s(0.04, RAIL) == pytest.approx(2 * math.sqrt(0.04 / 0.25))  # a triangle
+    faster = plan_stations(CAB, RAIL, TASK.model_copy(update={"speed_m_s": 0.2}), PAD_M)
+    assert faster.times.sweep_s < 0.7 * times.sweep_s  # the ramps take their share
+    assert times.total_s == pytest.approx(sum(times))
+
+
+def test_the_plan_round_trips_through_json(cab_plan: StationPlan) -> None:
+    tree = json.loads(json.dumps(plan_to_dict(cab_plan)))
+    assert plan_to_dict(plan_from_dict(tree)) == tree
+
+
+# --- a target area the plan cannot cover ---------------------------------------------------------
+@pytest.mark.parametrize(
+    ("front", "rail", "key"),
+    [
+        (CAB, Rail((-0.8, -0.5, 1.02), (-0.8, 1.35, 1.02)), "rail.start_m: the rail spans u"),
+        (CAB, Rail((-0.8, -1.35, 1.02), (-0.8, 0.9, 1.02)), "rail.end_m: the rail spans u"),
+        (CAB, Rail((-0.8, 0.0, 1.02), (-0.8, 0.0, 2.0)), "rail.end_m: the rail does not run"),
+        (dataclasses.replace(CAB, wash_line_m=3.0), RAIL, "surface.wash_line_m: the patch"),
+        (dataclasses.replace(CAB, wash_line_m=0.55), RAIL, "surface.wash_line_m: 0.55 m leaves"),
+        (dataclasses.replace(CAB, width_m=0.15), RAIL, "prior.width_m: the outline"),
+    ],
+)
+def test_an_uncoverable_target_names_the_key(front: FrontPrior, rail: Rail, key: str) -> None:
+    with pytest.raises(ConfigError, match=key):
+        plan_stations(front, rail, TASK, PAD_M)
