@@ -15,6 +15,7 @@ from typer.testing import CliRunner
 
 from cabclean.cli import app, load_trial_config
 from cabclean.config import load_config
+from cabclean.planning.stations import plan_from_dict, plan_to_dict
 
 CONFIGS_DIR = Path(__file__).parents[1] / "configs"
 TINY = """\
@@ -56,6 +57,7 @@ OPTIONS = {
     "run": ["CONFIG", "--set", "--out"],
     "view": ["CONFIG", "--set", "--out"],
     "sweep": ["CONFIG", "--set", "--grid", "--out", "--workers", "--scheduler", "--best"],
+    "plan": ["CONFIG", "--set", "--out", "--rail-start", "--rail-end"],
     "report": ["RUN_DIR"],
     "scene": ["CONFIG", "--set", "--out"],
 }
@@ -108,6 +110,10 @@ BAD_INPUT = [
     (["sweep", "--grid", "task.force_n=10", "--best", "quickest"], "--best quickest: expected"),
     (["scene", "--out", "s.xml", "--set", "surface.kind=sphere"], "surface.kind: Input should be"),
     (["report", "{files}"], "{files}: not a run folder (no metrics.json)"),
+    (["plan", "--rail-end", "-0.8", "0.9", "1.02"], "--rail-end: the rail spans u from -1.350"),
+    (["plan", "--set", "surface.wash_line_m=3.0"], "surface.wash_line_m: the patch in row 1"),
+    (["plan", "--set", "prior.width_m=0.15"], "prior.width_m: the outline (0.15 m)"),
+    (["plan", "--set", "prior.plan_radius_m=1.0"], "prior: Value error, plan_radius_m must"),
 ]
 
 
@@ -190,3 +196,17 @@ def test_scene_writes_a_loadable_model(files: Path, tmp_path: Path) -> None:
     assert result.exit_code == 0, result.output
     model = mujoco.MjModel.from_xml_path(str(path))
     assert model.nu == 7  # the 7-DoF arm's motors
+
+
+# --- plan ----------------------------------------------------------------------------------------
+def test_plan_writes_its_files_and_the_table(tmp_path: Path) -> None:
+    out = tmp_path / "plan"
+    result = invoke("plan", "--set", "task.speed_m_s=0.2", "--out", out)
+    assert result.exit_code == 0, result.output
+    assert "plan at 0.2 m/s" in result.stdout
+    assert "covered 100.00 %" in result.stdout
+    tree = json.loads((out / "plan.json").read_text())
+    assert len(tree["stations"]) == 5
+    assert tree["covered_fraction"] == 1.0
+    assert plan_to_dict(plan_from_dict(tree)) == tree
+    assert (out / "plan.png").read_bytes().startswith(b"\x89PNG")
