@@ -57,7 +57,7 @@ OPTIONS = {
     "run": ["CONFIG", "--set", "--out"],
     "view": ["CONFIG", "--set", "--out"],
     "sweep": ["CONFIG", "--set", "--grid", "--out", "--workers", "--scheduler", "--best"],
-    "plan": ["CONFIG", "--set", "--out", "--rail-start", "--rail-end"],
+    "plan": ["CONFIG", "--set", "--out"],
     "report": ["RUN_DIR"],
     "scene": ["CONFIG", "--set", "--out"],
 }
@@ -110,7 +110,10 @@ BAD_INPUT = [
     (["sweep", "--grid", "task.force_n=10", "--best", "quickest"], "--best quickest: expected"),
     (["scene", "--out", "s.xml", "--set", "surface.kind=sphere"], "surface.kind: Input should be"),
     (["report", "{files}"], "{files}: not a run folder (no metrics.json)"),
-    (["plan", "--rail-end", "-0.8", "0.9", "1.02"], "--rail-end: the rail spans u from -1.350"),
+    (
+        ["plan", "--set", "robot.rail.end_m=[-0.8, 0.9, 1.02]"],
+        "robot.rail.end_m: the rail spans u from -1.500",
+    ),
     (["plan", "--set", "surface.wash_line_m=3.0"], "surface.wash_line_m: the patch in row 1"),
     (["plan", "--set", "prior.width_m=0.15"], "prior.width_m: the outline (0.15 m)"),
     (["plan", "--set", "prior.plan_radius_m=1.0"], "prior: Value error, plan_radius_m must"),

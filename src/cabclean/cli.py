@@ -34,7 +34,7 @@ from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, T
 from rich.table import Table
 
 import cabclean.sim
-from cabclean.config import ConfigError, TrialConfig, load_config, parse_override
+from cabclean.config import ConfigError, RailConfig, TrialConfig, load_config, parse_override
 
 if TYPE_CHECKING:
     from cabclean.planning.stations import StationPlan
@@ -403,7 +403,6 @@ def _sweep_with_progress(
 # --- plan ----------------------------------------------------------------------------------------
 PLAN_JSON = "plan.json"
 PLAN_PNG = "plan.png"
-PointOption = tuple[float, float, float] | None
 
 
 def plan_table(plan: StationPlan) -> Table:
@@ -439,25 +438,7 @@ def plan(
     config: ConfigArg = None,
     overrides: SetOption = None,
     out: OutOption = None,
-    rail_start: Annotated[
-        PointOption,
-        typer.Option(
-            "--rail-start", metavar="X Y Z",
-            help="World point of the arm's base at the rail's start; default: robot.base_pos_m "
-            "moved across to the outline's side at u = -prior.width_m / 2.",
-            show_default=False,
-        ),
-    ] = None,
-    rail_end: Annotated[
-        PointOption,
-        typer.Option(
-            "--rail-end", metavar="X Y Z",
-            help="World point of the arm's base at the rail's end; default: at u = "
-            "+prior.width_m / 2.",
-            show_default=False,
-        ),
-    ] = None,
-) -> None:  # fmt: skip
+) -> None:
     """Plan the whole front below the wash line from prior knowledge alone (no physics).
 
     Splits the target area (prior.*, surface.wash_line_m) into overlapping patches, each with
@@ -475,11 +456,10 @@ def plan(
     with _invalid_input_exits():
         trial = load_trial_config(config, overrides or [])
         front = front_prior(trial)
-        x_m, _, z_m = trial.robot.base_pos_m
-        half_m = 0.5 * trial.prior.width_m
+        rail_config = trial.robot.rail or RailConfig()  # a fixed base plans on the default rail
         rail = Rail(
-            rail_start or (x_m, -half_m, z_m), rail_end or (x_m, half_m, z_m),
-            keys=("--rail-start", "--rail-end"),
+            rail_config.start_m, rail_config.end_m, rail_config.max_speed_m_s,
+            rail_config.max_accel_m_s2, keys=("robot.rail.start_m", "robot.rail.end_m"),
         )  # fmt: skip
         job = plan_stations(front, rail, trial.task, trial.tool.pad_width_m)
     out_dir.mkdir(parents=True, exist_ok=True)

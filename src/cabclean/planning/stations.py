@@ -43,6 +43,7 @@ from cabclean.planning.supervisor import (
     move_duration_s,
 )
 from cabclean.prior import FrontPrior, ReferencePlane, coarse_point
+from cabclean.rail import TrapezoidMove
 
 WASH_LINE_CLEARANCE_M = 0.01  # the target area's top lies this far below the wash line
 COVERAGE_CELL_M = 0.005  # grid step of the measured coverage
@@ -291,9 +292,7 @@ def _rail_fractions(front: FrontPrior, rail: Rail, centres_u_m: np.ndarray) -> n
 
 def rail_move_s(distance_m: float, rail: Rail) -> float:
     """A rest-to-rest rail move: a trapezoid, or a triangle when too short to reach top speed."""
-    if distance_m * rail.accel_m_s2 >= rail.speed_m_s**2:
-        return distance_m / rail.speed_m_s + rail.speed_m_s / rail.accel_m_s2
-    return 2.0 * math.sqrt(distance_m / rail.accel_m_s2)
+    return TrapezoidMove.plan(distance_m, rail.speed_m_s, rail.accel_m_s2).duration_s
 
 
 def transition_s(task: TaskConfig) -> float:
