@@ -24,7 +24,7 @@ from cabclean.control.opspace import PointKinematics
 from cabclean.control.sensing import ContactWrenchEstimator
 from cabclean.planning.supervisor import facing_orientation, smoothstep
 from cabclean.sim.arm import MujocoArm, mujoco_reading
-from cabclean.sim.placement import solve_ik
+from cabclean.sim.placement import ToolPose, solve_ik
 from cabclean.sim.scene import Cell, build_cell
 
 ARM7_XML = Path(__file__).resolve().parents[1] / "src/cabclean/sim/robots/arm7.xml"
@@ -212,7 +212,9 @@ def static_push(robot: str, tilt_deg: float) -> PushRun:
     region = config.task.region
     u_c, v_c = 0.5 * (region.u_min_m + region.u_max_m), 0.5 * (region.v_min_m + region.v_max_m)
     start = plane.to_world(u_c, v_c, cell.prior.nearest_depth_m - APPROACH_GAP_M)
-    ik = solve_ik(cell.model, cell.arm, start, R_start, cell.tool.p_NS(0.0), cell.start_q_rad)
+    ik = solve_ik(
+        cell.model, cell.arm, start, ToolPose(cell.tool.p_NS(0.0), R_start), cell.start_q_rad
+    )
     assert ik.converged, f"{robot}: no configuration with the pad at the approach start"
     rig = Rig(robot, ik.q_rad)
 

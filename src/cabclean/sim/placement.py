@@ -1,21 +1,59 @@
-"""Putting the arm where it can work: inverse kinematics for its starting configuration.
+"""Putting the arm where it can work: its start pose and its reach along a patch's raster.
 
 This is the simulator setting up the cell (the paper's Sec. 3.3: the arm starts facing the
 surface), not the controller: it may use the world's model freely.
+
+Joint limits are a cost here, never a clip. The inverse kinematics weights a joint's motion
+more heavily as it nears a limit, pushes it away in the task's null space (arms with more than
+six joints) and shortens any step that would cross a limit, so a solution stays strictly inside
+the ranges or does not converge. Margins are in radians (a hinge's range is in radians too, and
+``MIN_JOINT_MARGIN_RAD`` is one figure for every joint); an unlimited joint's margin is inf.
 """
 
 from __future__ import annotations
 
+import itertools
+import math
+from dataclasses import dataclass
 from typing import NamedTuple
 
 import mujoco
 import numpy as np
 
-from cabclean.sim.arm import ArmIndex
+from cabclean.planning.supervisor import SEARCH_DEPTH_M
+from cabclean.prior import ReferencePlane
+from cabclean.sim.arm import ARM_PREFIX, ArmIndex
+
+MIN_JOINT_MARGIN_RAD = 0.2  # every joint stays this far from its limits along the whole raster
+LIMIT_BAND_RAD = 0.5  # within this of a limit the limit cost acts
+LIMIT_WEIGHT = 50.0  # a joint's weight rises from 1 to 1 + this as it reaches its limit
+NULL_GAIN = 1.0  # null-space step (rad) per radian into the band (stable below 2)
+SEED_INSET_RAD = 1e-3  # a seed outside the ranges starts this far inside them
+NULL_SPACE_RANK_TOL = 1e-6  # singular values below this fraction of the largest count as zero
+SETTLED_STEP_RAD = 1e-4  # on target, a step this small ends the search
+MAX_STEP_RAD = 0.2  # largest joint change of one IK step
+DAMPING = 1e-4  # squared damping of the least squares
+BOUNDARY_FRACTION = 0.5  # a step may cover at most this fraction of the way to a limit
+POSITION_TOL_M = 1e-5  # a converged solution puts S this close to its target ...
+ROTATION_TOL_RAD = 1e-4  # ... and turns the tool this close to its orientation
+BRANCH_JUMP_RAD = 0.5  # a joint changing more than this between neighbouring samples: a flip
+RASTER_STEP_M = 0.03  # samples along each segment of the raster at most this far apart
+SPREAD_SEEDS = 8  # postures spread over the joint ranges (Halton) seed the start-pose search
+SPREAD_SPAN_RAD = math.pi  # the spread postures stay within +-this of zero (one turn)
+SAME_SOLUTION_RAD = 1e-3  # two start poses closer than this (every joint) are one
+MARGIN_TIE_RAD = 0.05  # start poses this close in least margin are ranked by manipulability,
+MANIPULABILITY_TIE = 0.1  # those within this fraction of the best one by nearness to home
 
 
 class PlacementError(ValueError):
     """The arm cannot reach the pose the task asks for; the message names the key at fault."""
+
+
+class ToolPose(NamedTuple):
+    """What every search holds: the point S on the flange and the tool's world orientation."""
+
+    p_NS_m: np.ndarray  # (3,) S in flange coordinates
+    R_0N: np.ndarray  # (3, 3) the flange's (tool's) axes in the world
 
 
 class IKResult(NamedTuple):
@@ -23,41 +61,362 @@ class IKResult(NamedTuple):
     position_error_m: float
     rotation_error_rad: float
     converged: bool
+    manipulability: float  # Yoshikawa's sqrt(det(J J^T)) of S's 6 x n Jacobian at q
+
+
+class ReachFailure(NamedTuple):
+    """The first raster sample the arm cannot reach on the start pose's branch."""
+
+    uvd_m: tuple[float, float, float]  # (u, v, depth) on the reference plane
+    reason: str  # "unreachable" or "branch flip"
+    joint: str | None  # the joint that jumps, or the one nearest its limit when unreachable
+    jump_rad: float  # the joint's jump (branch flip), 0 otherwise
+
+
+@dataclass(frozen=True)
+class ReachReport:
+    """The arm's configurations along a raster, tracked from one start pose on one branch."""
+
+    joint_names: tuple[str, ...]  # as in the arm's model, without the scene's prefix
+    uvd_m: np.ndarray  # (k, 3) the samples reached, in the order walked
+    q_rad: np.ndarray  # (k, n) their configurations
+    min_margin_rad: np.ndarray  # (n,) each joint's least margin to its limits; inf: unlimited
+    min_margin_uvd_m: np.ndarray  # (n, 3) where each joint's least margin is
+    min_manipulability: float
+    failure: ReachFailure | None
+
+    @property
+    def margin_rad(self) -> float:
+        """The least margin of any joint along the raster."""
+        return float(np.min(self.min_margin_rad))
+
+    def margins_by_joint(self) -> dict[str, float]:
+        return dict(zip(self.joint_names, self.min_margin_rad.tolist(), strict=True))
+
+
+@dataclass(frozen=True)
+class Placement:
+    """The chosen start pose and its walk along the raster."""
+
+    start: IKResult
+    reach: ReachReport
+    candidates: int  # distinct start poses found and walked
+
+
+def model_joint_name(name: str) -> str:
+    """A joint's name in the user's arm model (the scene prefixes it with ``ARM_PREFIX``)."""
+    return name.removeprefix(ARM_PREFIX)
+
+
+def joint_margins_rad(q_rad: np.ndarray, range_rad: np.ndarray) -> np.ndarray:
+    """Distance of each joint to its nearer limit (negative outside; inf when unlimited)."""
+    return np.minimum(q_rad - range_rad[:, 0], range_rad[:, 1] - q_rad)
 
 
 def solve_ik(
     model: mujoco.MjModel,
     index: ArmIndex,
     target_p_0: np.ndarray,
-    target_R_0: np.ndarray,
-    p_N: np.ndarray,
-    seed_q: np.ndarray,
+    pose: ToolPose,
+    seed_q_rad: np.ndarray,
+    data: mujoco.MjData | None = None,
     iterations: int = 300,
 ) -> IKResult:
-    """Damped least squares on the point ``p_N`` (flange coordinates) and the flange orientation."""
-    data = mujoco.MjData(model)
-    q = np.array(seed_q, dtype=float)
-    jacp = np.zeros((3, model.nv))
-    jacr = np.zeros((3, model.nv))
-    low, high = index.joint_range_rad[:, 0], index.joint_range_rad[:, 1]
-    error = np.zeros(6)
+    """Joint angles putting S at ``target_p_0`` with the tool along ``pose.R_0N``.
+
+    Weighted damped least squares with the joint limits as a cost (see the module's doc); a
+    seed outside the ranges is first moved ``SEED_INSET_RAD`` inside them. ``data`` is scratch
+    space (a new one when None).
+    """
+    data = mujoco.MjData(model) if data is None else data
+    range_rad = index.joint_range_rad
+    q = np.clip(seed_q_rad, range_rad[:, 0] + SEED_INSET_RAD, range_rad[:, 1] - SEED_INSET_RAD)
     for _ in range(iterations):
-        data.qpos[index.qpos_adr] = q
-        mujoco.mj_kinematics(model, data)
-        mujoco.mj_comPos(model, data)
-        site = index.flange_site
-        R = data.site_xmat[site].reshape(3, 3)
-        point = data.site_xpos[site] + R @ p_N
-        mujoco.mj_jac(model, data, jacp, jacr, point, model.site_bodyid[site])
-        error[:3] = target_p_0 - point
-        quat_err = np.zeros(4)
-        mujoco.mju_mat2Quat(quat_err, (target_R_0 @ R.T).ravel())
-        mujoco.mju_quat2Vel(error[3:], quat_err, 1.0)
-        if np.linalg.norm(error[:3]) < 1e-6 and np.linalg.norm(error[3:]) < 1e-6:
+        error, J = _task_error(model, data, index, q, target_p_0, pose)
+        step = _limit_aware_step(J, error, q, range_rad)
+        if _small(error) and np.max(np.abs(step)) < SETTLED_STEP_RAD:
             break
-        J = np.vstack([jacp, jacr])[:, index.dof_adr]
-        step = J.T @ np.linalg.solve(J @ J.T + 1e-4 * np.eye(6), error)
-        q = np.clip(q + np.clip(step, -0.2, 0.2), low, high)
-    pos_err = float(np.linalg.norm(error[:3]))
-    rot_err = float(np.linalg.norm(error[3:]))
-    return IKResult(q, pos_err, rot_err, pos_err < 1e-4 and rot_err < 1e-3)
+        q = q + _boundary_fraction(q, step, range_rad) * step
+    position_error_m = float(np.linalg.norm(error[:3]))
+    rotation_error_rad = float(np.linalg.norm(error[3:]))
+    converged = position_error_m < POSITION_TOL_M and rotation_error_rad < ROTATION_TOL_RAD
+    manipulability = math.sqrt(max(float(np.linalg.det(J @ J.T)), 0.0))
+    return IKResult(q, position_error_m, rotation_error_rad, converged, manipulability)
+
+
+def _task_error(
+    model: mujoco.MjModel,
+    data: mujoco.MjData,
+    index: ArmIndex,
+    q_rad: np.ndarray,
+    target_p_0: np.ndarray,
+    pose: ToolPose,
+) -> tuple[np.ndarray, np.ndarray]:
+    """The 6-D error of S (world position, rotation vector) and S's 6 x n Jacobian at q."""
+    data.qpos[index.qpos_adr] = q_rad
+    mujoco.mj_kinematics(model, data)
+    mujoco.mj_comPos(model, data)
+    site = index.flange_site
+    R_0N = data.site_xmat[site].reshape(3, 3)
+    p_0S = data.site_xpos[site] + R_0N @ pose.p_NS_m
+    jacp, jacr = np.zeros((3, model.nv)), np.zeros((3, model.nv))
+    mujoco.mj_jac(model, data, jacp, jacr, p_0S, model.site_bodyid[site])
+    error = np.zeros(6)
+    error[:3] = target_p_0 - p_0S
+    quat_err = np.zeros(4)
+    mujoco.mju_mat2Quat(quat_err, (pose.R_0N @ R_0N.T).ravel())
+    mujoco.mju_quat2Vel(error[3:], quat_err, 1.0)
+    return error, np.vstack([jacp, jacr])[:, index.dof_adr]
+
+
+def _small(error: np.ndarray) -> bool:
+    return bool(np.linalg.norm(error[:3]) < 1e-7 and np.linalg.norm(error[3:]) < 1e-7)
+
+
+def _limit_aware_step(
+    J: np.ndarray, error: np.ndarray, q_rad: np.ndarray, range_rad: np.ndarray
+) -> np.ndarray:
+    """Weighted least-norm step on the task plus a null-space push out of the limit band."""
+    margin = joint_margins_rad(q_rad, range_rad)
+    penetration = np.clip(LIMIT_BAND_RAD - margin, 0.0, LIMIT_BAND_RAD) / LIMIT_BAND_RAD
+    w_inv = 1.0 / (1.0 + LIMIT_WEIGHT * penetration**2)
+    J_pinv = np.linalg.solve((J * w_inv) @ J.T + DAMPING * np.eye(len(error)), J * w_inv).T
+    nearer_low = q_rad - range_rad[:, 0] < range_rad[:, 1] - q_rad
+    push = NULL_GAIN * LIMIT_BAND_RAD * penetration * np.where(nearer_low, 1.0, -1.0)
+    step = J_pinv @ error + _null_space_projector(J) @ push
+    largest = np.max(np.abs(step))
+    return step * (MAX_STEP_RAD / largest) if largest > MAX_STEP_RAD else step
+
+
+def _null_space_projector(J: np.ndarray) -> np.ndarray:
+    """The orthogonal projector onto J's null space (from the SVD, not the damped inverse, whose
+    ``I - J_pinv J`` would leak the push into the task and stall it short of its target)."""
+    _, singular, V_T = np.linalg.svd(J)
+    rows = V_T[: int(np.sum(singular > NULL_SPACE_RANK_TOL * singular[0]))]
+    return np.eye(J.shape[1]) - rows.T @ rows
+
+
+def _boundary_fraction(q_rad: np.ndarray, step: np.ndarray, range_rad: np.ndarray) -> float:
+    """The longest fraction of ``step`` (at most 1) that covers at most ``BOUNDARY_FRACTION``
+    of any joint's way to the limit it moves towards."""
+    room = np.where(step > 0, range_rad[:, 1] - q_rad, q_rad - range_rad[:, 0])
+    with np.errstate(divide="ignore", invalid="ignore"):
+        allowed = np.where(np.abs(step) > 0, BOUNDARY_FRACTION * room / np.abs(step), np.inf)
+    return float(min(1.0, np.min(allowed)))
+
+
+def start_seeds_rad(model: mujoco.MjModel, index: ArmIndex, home_q_rad: np.ndarray) -> np.ndarray:
+    """Seeds of the start-pose search, in order: the home posture, every keyframe of the model,
+    and ``SPREAD_SEEDS`` postures spread over the ranges (a Halton sequence: deterministic)."""
+    keyframes = [model.key_qpos[k][index.qpos_adr] for k in range(model.nkey)]
+    low = np.maximum(index.joint_range_rad[:, 0], -SPREAD_SPAN_RAD)
+    high = np.minimum(index.joint_range_rad[:, 1], SPREAD_SPAN_RAD)
+    spread = low + _halton(SPREAD_SEEDS, len(low)) * (high - low)
+    return np.vstack([np.asarray(home_q_rad, dtype=float), *keyframes, spread])
+
+
+def _halton(count: int, dimensions: int) -> np.ndarray:
+    """The first ``count`` points (from the second) of the Halton sequence in [0, 1)^dimensions."""
+    primes = [p for p in range(2, 100) if all(p % d for d in range(2, p))][:dimensions]
+    points = np.zeros((count, dimensions))
+    for i in range(count):
+        for j, base in enumerate(primes):
+            k, f = i + 1, 1.0
+            while k:
+                f /= base
+                points[i, j] += f * (k % base)
+                k //= base
+    return points
+
+
+def raster_samples_uv_m(vertices_uv_m: np.ndarray, step_m: float = RASTER_STEP_M) -> np.ndarray:
+    """The raster's vertices and points along each segment at most ``step_m`` apart, in order."""
+    samples = [vertices_uv_m[:1]]
+    for start, end in itertools.pairwise(vertices_uv_m):
+        count = max(1, math.ceil(float(np.linalg.norm(end - start)) / step_m))
+        samples.append(start + np.outer(np.arange(1, count + 1) / count, end - start))
+    return np.vstack(samples)
+
+
+def reach_along_raster(
+    model: mujoco.MjModel,
+    index: ArmIndex,
+    pose: ToolPose,
+    plane: ReferencePlane,
+    raster_uv_m: np.ndarray,
+    depths_m: tuple[float, ...],
+    seed_q_rad: np.ndarray,
+) -> ReachReport:
+    """Walk the raster (``raster_samples_uv_m``) at every depth, tracking one IK branch.
+
+    At each sample the first depth is seeded from the previous sample's first depth (the first
+    sample from ``seed_q_rad``) and each further depth from the depth before it, so every
+    solution is continuous with its seed: a joint jumping more than ``BRANCH_JUMP_RAD`` from its
+    seed is a branch flip. The walk stops at the first sample that fails.
+    """
+    names = tuple(model_joint_name(name) for name in index.joint_names)
+    data = mujoco.MjData(model)
+    uvd_m: list[tuple[float, float, float]] = []
+    q_rad: list[np.ndarray] = []
+    manipulability: list[float] = []
+    failure = None
+    for point, seed in _walk_order(raster_samples_uv_m(raster_uv_m), depths_m):
+        seed_q = seed_q_rad if seed < 0 else q_rad[seed]
+        result = solve_ik(model, index, plane.to_world(*point), pose, seed_q, data)
+        failure = _failure(point, seed_q, result, index.joint_range_rad, names)
+        if failure is not None:
+            break
+        uvd_m.append(point)
+        q_rad.append(result.q_rad)
+        manipulability.append(result.manipulability)
+    return _report(names, np.array(uvd_m).reshape(-1, 3), np.array(q_rad).reshape(-1, len(names)),
+                   index.joint_range_rad, manipulability, failure)  # fmt: skip
+
+
+def _walk_order(
+    samples_uv_m: np.ndarray, depths_m: tuple[float, ...]
+) -> list[tuple[tuple[float, float, float], int]]:
+    """Each (u, v, depth) to solve and the index of the earlier one seeding it (-1: the seed)."""
+    order: list[tuple[tuple[float, float, float], int]] = []
+    for k, (u, v) in enumerate(samples_uv_m.tolist()):
+        for j, depth in enumerate(depths_m):
+            seed = (k - 1) * len(depths_m) if j == 0 else len(order) - 1
+            order.append(((u, v, float(depth)), max(seed, -1)))
+    return order
+
+
+def _failure(
+    point: tuple[float, float, float],
+    seed_q_rad: np.ndarray,
+    result: IKResult,
+    range_rad: np.ndarray,
+    names: tuple[str, ...],
+) -> ReachFailure | None:
+    if not result.converged:
+        margin = joint_margins_rad(result.q_rad, range_rad)
+        nearest = int(np.argmin(margin))
+        joint = names[nearest] if margin[nearest] < LIMIT_BAND_RAD else None
+        return ReachFailure(point, "unreachable", joint, 0.0)
+    jump_rad = np.abs(result.q_rad - seed_q_rad)
+    worst = int(np.argmax(jump_rad))
+    if jump_rad[worst] > BRANCH_JUMP_RAD:
+        return ReachFailure(point, "branch flip", names[worst], float(jump_rad[worst]))
+    return None
+
+
+def _report(
+    names: tuple[str, ...],
+    uvd_m: np.ndarray,
+    q_rad: np.ndarray,
+    range_rad: np.ndarray,
+    manipulability: list[float],
+    failure: ReachFailure | None,
+) -> ReachReport:
+    """Each joint's least margin and where it is (nan when no sample was reached)."""
+    if len(q_rad) == 0:
+        n = len(names)
+        return ReachReport(names, uvd_m, q_rad, np.full(n, np.nan), np.full((n, 3), np.nan),
+                           math.nan, failure)  # fmt: skip
+    margins = joint_margins_rad(q_rad, range_rad)
+    where = np.argmin(margins, axis=0)
+    return ReachReport(names, uvd_m, q_rad, margins.min(axis=0), uvd_m[where],
+                       min(manipulability), failure)  # fmt: skip
+
+
+def place_arm(
+    model: mujoco.MjModel,
+    index: ArmIndex,
+    pose: ToolPose,
+    plane: ReferencePlane,
+    raster_uv_m: np.ndarray,
+    depths_m: tuple[float, ...],
+    start_uvd_m: tuple[float, float, float],
+    seeds_q_rad: np.ndarray,
+) -> Placement:
+    """The start pose at ``start_uvd_m`` whose walk along the raster goes best.
+
+    Every seed is solved; each distinct converged solution walks the raster
+    (``reach_along_raster``). A walk that reaches every sample beats one that fails; among those,
+    the largest least margin wins (margins within ``MARGIN_TIE_RAD`` tie; beyond pi they count
+    as pi), then the largest least manipulability along the walk (within ``MANIPULABILITY_TIE``
+    they tie), then the start pose nearest the first seed, the home posture. Among failing
+    walks, the one that gets furthest is kept, for its error. PlacementError when no seed
+    converges.
+    """
+    target_p_0 = plane.to_world(*start_uvd_m)
+    starts: list[IKResult] = []
+    for seed in seeds_q_rad:
+        result = solve_ik(model, index, target_p_0, pose, seed)
+        if result.converged and not any(_same(result.q_rad, s.q_rad) for s in starts):
+            starts.append(result)
+    if not starts:
+        u, v, depth = start_uvd_m
+        raise PlacementError(
+            f"robot.base_pos_m: no start pose puts the pad at (u, v) = ({u:.2f}, {v:.2f}) m, "
+            f"depth {depth:.3f} m (the raster's start) from any of {len(seeds_q_rad)} seeds: "
+            "it is out of the arm's reach from this placement"
+        )
+    walks = [
+        Placement(start, reach_along_raster(model, index, pose, plane, raster_uv_m, depths_m,
+                                            start.q_rad), len(starts))
+        for start in starts
+    ]  # fmt: skip
+    return _best(walks, seeds_q_rad[0])
+
+
+def _same(q_a_rad: np.ndarray, q_b_rad: np.ndarray) -> bool:
+    return bool(np.max(np.abs(q_a_rad - q_b_rad)) < SAME_SOLUTION_RAD)
+
+
+def _best(walks: list[Placement], home_q_rad: np.ndarray) -> Placement:
+    """The walk ranked first by ``place_arm``'s rules."""
+    complete = [w for w in walks if w.reach.failure is None]
+    if not complete:
+        return max(walks, key=lambda w: len(w.reach.uvd_m))
+    best_margin = max(min(w.reach.margin_rad, math.pi) for w in complete)
+    wide = [w for w in complete if min(w.reach.margin_rad, math.pi) >= best_margin - MARGIN_TIE_RAD]
+    best_manipulability = max(w.reach.min_manipulability for w in wide)
+    able = [
+        w for w in wide
+        if w.reach.min_manipulability >= (1 - MANIPULABILITY_TIE) * best_manipulability
+    ]  # fmt: skip
+    return min(able, key=lambda w: float(np.linalg.norm(w.start.q_rad - home_q_rad)))
+
+
+def check_placement(placement: Placement, min_margin_rad: float = MIN_JOINT_MARGIN_RAD) -> None:
+    """PlacementError unless the walk reached the whole raster with every joint's margin at
+    least ``min_margin_rad``; the message names the joint, the sample and the key to change."""
+    reach = placement.reach
+    failure = reach.failure
+    if failure is not None:
+        at = _where(failure.uvd_m)
+        if failure.reason == "branch flip":
+            raise PlacementError(
+                f"robot.base_pos_m: the arm would have to change IK branch at {at} "
+                f"({failure.joint} jumps {failure.jump_rad:.2f} rad between neighbouring "
+                "samples); move the base, change robot.home_q or shrink task.region"
+            )
+        limit = f", {failure.joint} at its limit" if failure.joint else ""
+        raise PlacementError(
+            f"robot.base_pos_m: {at} is out of the arm's reach from this placement on the start "
+            f"pose's branch{limit}; move the base, change robot.home_q or shrink task.region"
+        )
+    worst = int(np.argmin(reach.min_margin_rad))
+    if reach.min_margin_rad[worst] < min_margin_rad:
+        raise PlacementError(
+            f"robot.base_pos_m: {reach.joint_names[worst]} comes within "
+            f"{reach.min_margin_rad[worst]:.2f} rad of its limit at "
+            f"{_where(tuple(reach.min_margin_uvd_m[worst]))} (the raster needs "
+            f"{min_margin_rad:.2f} rad); move the base, change robot.home_q or shrink task.region"
+        )
+
+
+def _where(uvd_m: tuple[float, float, float]) -> str:
+    u, v, depth = uvd_m
+    return f"(u, v) = ({u:.2f}, {v:.2f}) m, depth {depth:.3f} m"
+
+
+def contact_depths_m(nearest_depth_m: float) -> tuple[float, float]:
+    """The depths of S in contact that the raster must reach: the prior's nearest depth and
+    ``SEARCH_DEPTH_M`` beyond it, as far as the supervisor searches for a lost contact."""
+    return nearest_depth_m, nearest_depth_m + SEARCH_DEPTH_M

@@ -20,7 +20,14 @@ from cabclean.planning.raster import plan_for_task
 from cabclean.planning.supervisor import facing_orientation
 from cabclean.prior import PriorKnowledge, ReferencePlane, vertical_plane
 from cabclean.sim.arm import ARM_PREFIX, ArmIndex, load_arm_spec
-from cabclean.sim.placement import PlacementError, solve_ik
+from cabclean.sim.placement import (
+    PlacementError,
+    ToolPose,
+    check_placement,
+    contact_depths_m,
+    place_arm,
+    start_seeds_rad,
+)
 from cabclean.sim.soil import SoilMap, SoilTexture, add_soil_texture
 from cabclean.sim.surfaces import (
     SURFACE_GEOM,
@@ -46,6 +53,7 @@ CONTACT_SENSOR = "tool_on_surface"  # net contact force of the tool on the surfa
 CONTACT_DATA_FORCE = 1 << int(mujoco.mjtConDataField.mjCONDATA_FORCE)
 CONTACT_REDUCE_NETFORCE = 3  # MJCF reduce="netforce"
 PEDESTAL_RGBA = (0.3, 0.32, 0.35, 1.0)
+READY_BACKOFF_M = 0.05  # the start pose is this far behind the approach start, along -n
 SOIL_TEXEL_M = 0.0025  # texture pixel: half a soil cell, so filtering blurs less than a cell
 
 
@@ -240,36 +248,26 @@ def _starting_configuration(
     prior: PriorKnowledge,
     config: TrialConfig,
 ) -> np.ndarray:
-    """Joint angles with the pad facing the plane a little behind the approach start.
+    """Joint angles with the pad facing the plane ``READY_BACKOFF_M`` behind the approach start.
 
-    Every corner of the region, at the approach stand-off, must be reachable too: otherwise the
-    arm's placement is at fault, and the error says so.
+    The start pose must reach the whole raster on its own IK branch, at the approach stand-off
+    and at the contact depths ``contact_depths_m``, with every joint at least
+    ``MIN_JOINT_MARGIN_RAD`` from its limits: otherwise the placement is at fault, and the
+    PlacementError says where and which joint.
     """
-    seed = _home_q(model, arm, config)
-    R_work = facing_orientation(prior)
-    region = config.task.region
-    depth = prior.nearest_depth_m - config.task.standoff_m
-    p_NS = tool.p_NS(config.task.force_n)
-    for u, v in (
-        (region.u_min_m, region.v_min_m), (region.u_max_m, region.v_min_m),
-        (region.u_min_m, region.v_max_m), (region.u_max_m, region.v_max_m),
-    ):  # fmt: skip
-        corner = prior.plane.to_world(u, v, depth + config.task.standoff_m)
-        if not solve_ik(model, arm, corner, R_work, p_NS, seed).converged:
-            raise PlacementError(
-                f"robot.base_pos_m: the region corner (u, v) = ({u:.2f}, {v:.2f}) m is out of "
-                "the arm's reach from this placement"
-            )
-    u0, v0 = plan_for_task(config.task, config.tool.pad_width_m).vertices_uv_m[0]
-    ready = prior.plane.to_world(u0, v0, depth - 0.05)
-    result = solve_ik(model, arm, ready, R_work, p_NS, seed)
-    if not result.converged:
-        raise PlacementError("robot.home_q: no starting configuration found near the home pose")
-    return result.q_rad
+    pose = ToolPose(tool.p_NS(config.task.force_n), facing_orientation(prior))
+    raster_uv_m = plan_for_task(config.task, config.tool.pad_width_m).vertices_uv_m
+    approach_depth_m = prior.nearest_depth_m - config.task.standoff_m
+    start_uvd_m = (*raster_uv_m[0].tolist(), approach_depth_m - READY_BACKOFF_M)
+    seeds = start_seeds_rad(model, arm, _home_q(model, arm, config))
+    depths_m = (approach_depth_m, *contact_depths_m(prior.nearest_depth_m))
+    placement = place_arm(model, arm, pose, prior.plane, raster_uv_m, depths_m, start_uvd_m, seeds)
+    check_placement(placement)
+    return placement.start.q_rad
 
 
 def _home_q(model: mujoco.MjModel, arm: ArmIndex, config: TrialConfig) -> np.ndarray:
-    """The seed of the start-pose search: ``robot.home_q``, the model's 'home' key, or zeros."""
+    """The first seed of the start-pose search: ``robot.home_q``, the 'home' key, or zeros."""
     n = len(arm.qpos_adr)
     if config.robot.home_q is not None:
         if len(config.robot.home_q) != n:
