@@ -17,6 +17,7 @@ from cabclean.cli import app, load_trial_config
 from cabclean.config import load_config
 
 CONFIGS_DIR = Path(__file__).parents[1] / "configs"
+ROBOTS_DIR = Path(__file__).parents[1] / "src" / "cabclean" / "sim" / "robots"
 TINY = """\
 surface: {kind: plane}
 task:
@@ -35,6 +36,12 @@ def files(tmp_path_factory: pytest.TempPathFactory) -> Path:
     folder = tmp_path_factory.mktemp("files")
     (folder / "tiny.yaml").write_text(TINY)
     (folder / "malformed.yaml").write_text("task:\n  force_n: [20\n")
+    arm7 = (ROBOTS_DIR / "arm7.xml").read_text()
+    joint5 = '<joint name="joint5" class="arm7_roll_wrist" range="-2.9671 2.9671"/>'
+    assert joint5 in arm7
+    (folder / "zero_range.xml").write_text(
+        arm7.replace(joint5, joint5.replace("-2.9671 2.9671", "0.3 0.3"))
+    )
     return folder
 
 
@@ -96,8 +103,12 @@ BAD_INPUT = [
     (["run", "{files}/tiny.yaml", "--set", "robot.flange=wrist"], "robot.flange: no site or body"),
     (["run", "{files}/tiny.yaml", "--set", "surface.kind=heightmap"], "surface.file: required"),
     (
-        ["run", "{files}/tiny.yaml", "--set", "robot.base_pos_m=[-3.0, 0.62, 1.02]"],
-        "robot.base_pos_m: the region corner",
+        ["run", "{files}/tiny.yaml", "--set", "robot.base_pos_m=[-2.5, 0.62, 1.02]"],
+        "robot.base_pos_m: no start pose puts the pad at (u, v) = (0.61, 1.10) m",
+    ),
+    (
+        ["run", "{files}/tiny.yaml", "--set", "robot.mjcf={files}/zero_range.xml"],
+        "robot.mjcf: hinge joint 'joint5' has the range [0.3, 0.3], empty or of zero width",
     ),
     (["view", "--set", "task.force_n=0"], "task.force_n: Input should be greater than 0"),
     (["sweep"], "--grid: the grid is empty"),

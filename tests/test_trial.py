@@ -140,6 +140,21 @@ def test_seven_dof_arm_completes_a_short_plane_trial(tmp_path: Path) -> None:
     assert result.metrics["force_sensor"]["std_n"] <= 0.03 * 20.0
 
 
+# The user's 7-DoF arm of issue 12: straight up (all zeros, a singular seed), and pointing down
+# at a table in front (shoulder 0.5, elbow 1.9, wrist 0.74 rad: the pitches add up to pi).
+HOME_POSTURES = {"straight-up": [0.0] * 7, "down-at-a-table": [0, 0.5, 0, 1.9, 0, 0.7416, 0]}
+
+
+@pytest.mark.parametrize("home_q", HOME_POSTURES.values(), ids=HOME_POSTURES.keys())
+def test_seven_dof_arm_from_another_home_posture_completes(
+    tmp_path: Path, home_q: list[float]
+) -> None:
+    overrides = [*SMALL_PLANE[1:], "output.images=false", f"robot.home_q={home_q}"]
+    config = load_trial_config(REPO / "configs" / "arm7_plane.yaml", overrides)
+    result = run_trial(config, tmp_path, progress=False)
+    assert result.status == "completed", result.abort_reason
+
+
 def test_force_limit_aborts_with_a_retract_and_its_reason(tmp_path: Path) -> None:
     limit = ["safety.force_limit_factor=1.01"]  # the contact ramp overshoots 1 %: a safety stop
     config = load_config(None, [*SMALL_PLANE, "output.images=false", *limit])
@@ -172,7 +187,7 @@ def test_non_positive_pad_stiffness_is_refused() -> None:
 
 
 def test_region_out_of_reach_names_the_placement() -> None:
-    with pytest.raises(PlacementError, match=r"robot\.base_pos_m"):
+    with pytest.raises(PlacementError, match=r"robot\.base_pos_m: .*\(u, v\) = "):
         build_cell(load_config(None, ["robot.base_pos_m=[-2.5, 0.62, 1.02]"]))
 
 

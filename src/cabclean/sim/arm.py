@@ -48,8 +48,27 @@ def load_arm_spec(path: Path | None, flange: str) -> tuple[mujoco.MjSpec, Flange
     if not hinges:
         kinds = sorted({str(j.type).split("_")[-1].lower() for j in spec.joints}) or ["none"]
         raise ArmModelError(f"robot.mjcf: {path} has no hinge joints (joints: {', '.join(kinds)})")
+    _check_ranges(hinges)
     _torque_motors(spec, hinges)
     return spec, _find_flange(spec, flange, path)
+
+
+def _check_ranges(hinges: list[mujoco.MjsJoint]) -> None:
+    """A hinge's range is none (unlimited: ``limited="false"``, no range, or ``0 0`` left to
+    autolimits) or low < high.
+
+    MuJoCo leaves a hinge with a zero-width range such as ``0.3 0.3`` unlimited without a word;
+    a user who wrote one meant something else.
+    """
+    for joint in hinges:
+        low, high = joint.range
+        limited = joint.limited
+        unset = low == high == 0.0 and limited == mujoco.mjtLimited.mjLIMITED_AUTO
+        if limited != mujoco.mjtLimited.mjLIMITED_FALSE and not unset and low >= high:
+            raise ArmModelError(
+                f"robot.mjcf: hinge joint '{joint.name}' has the range [{low:g}, {high:g}], "
+                "empty or of zero width; give it low < high, or no range (unlimited)"
+            )
 
 
 def _find_flange(spec: mujoco.MjSpec, flange: str, path: Path) -> FlangeMount:

@@ -28,7 +28,7 @@ MIN_JOINT_MARGIN_RAD = 0.2  # every joint stays this far from its limits along t
 LIMIT_BAND_RAD = 0.5  # within this of a limit the limit cost acts
 LIMIT_WEIGHT = 50.0  # a joint's weight rises from 1 to 1 + this as it reaches its limit
 NULL_GAIN = 1.0  # null-space step (rad) per radian into the band (stable below 2)
-SEED_INSET_RAD = 1e-3  # a seed outside the ranges starts this far inside them
+LIMIT_INSET_RAD = 1e-3  # the search keeps every joint this far inside its range
 NULL_SPACE_RANK_TOL = 1e-6  # singular values below this fraction of the largest count as zero
 SETTLED_STEP_RAD = 1e-4  # on target, a step this small ends the search
 MAX_STEP_RAD = 0.2  # largest joint change of one IK step
@@ -125,18 +125,18 @@ def solve_ik(
     """Joint angles putting S at ``target_p_0`` with the tool along ``pose.R_0N``.
 
     Weighted damped least squares with the joint limits as a cost (see the module's doc); a
-    seed outside the ranges is first moved ``SEED_INSET_RAD`` inside them. ``data`` is scratch
+    seed outside the ranges is first moved ``LIMIT_INSET_RAD`` inside them. ``data`` is scratch
     space (a new one when None).
     """
     data = mujoco.MjData(model) if data is None else data
     range_rad = index.joint_range_rad
-    q = np.clip(seed_q_rad, range_rad[:, 0] + SEED_INSET_RAD, range_rad[:, 1] - SEED_INSET_RAD)
+    q = np.clip(seed_q_rad, range_rad[:, 0] + LIMIT_INSET_RAD, range_rad[:, 1] - LIMIT_INSET_RAD)
     for _ in range(iterations):
         error, J = _task_error(model, data, index, q, target_p_0, pose)
         step = _limit_aware_step(J, error, q, range_rad)
         if _small(error) and np.max(np.abs(step)) < SETTLED_STEP_RAD:
             break
-        q = q + _boundary_fraction(q, step, range_rad) * step
+        q = q + step
     position_error_m = float(np.linalg.norm(error[:3]))
     rotation_error_rad = float(np.linalg.norm(error[3:]))
     converged = position_error_m < POSITION_TOL_M and rotation_error_rad < ROTATION_TOL_RAD
@@ -176,16 +176,41 @@ def _small(error: np.ndarray) -> bool:
 def _limit_aware_step(
     J: np.ndarray, error: np.ndarray, q_rad: np.ndarray, range_rad: np.ndarray
 ) -> np.ndarray:
-    """Weighted least-norm step on the task plus a null-space push out of the limit band."""
+    """Weighted least-norm step on the task plus a null-space push out of the limit band, with
+    each joint's step bounded to ``BOUNDARY_FRACTION`` of its way to a limit (less
+    ``LIMIT_INSET_RAD``).
+
+    Only a joint that the plain step would move towards its nearer limit is weighted (Chan and
+    Dubey's weighted least norm). A bounded least squares by active set: a joint whose step
+    would pass its bound is held at the bound and the other joints solve what remains of the
+    task, until no step passes one.
+    """
     margin = joint_margins_rad(q_rad, range_rad)
     penetration = np.clip(LIMIT_BAND_RAD - margin, 0.0, LIMIT_BAND_RAD) / LIMIT_BAND_RAD
-    w_inv = 1.0 / (1.0 + LIMIT_WEIGHT * penetration**2)
-    J_pinv = np.linalg.solve((J * w_inv) @ J.T + DAMPING * np.eye(len(error)), J * w_inv).T
-    nearer_low = q_rad - range_rad[:, 0] < range_rad[:, 1] - q_rad
-    push = NULL_GAIN * LIMIT_BAND_RAD * penetration * np.where(nearer_low, 1.0, -1.0)
-    step = J_pinv @ error + _null_space_projector(J) @ push
+    away = np.where(q_rad - range_rad[:, 0] < range_rad[:, 1] - q_rad, 1.0, -1.0)
+    push = NULL_GAIN * LIMIT_BAND_RAD * penetration * away
+    low = np.minimum(BOUNDARY_FRACTION * (range_rad[:, 0] + LIMIT_INSET_RAD - q_rad), 0.0)
+    high = np.maximum(BOUNDARY_FRACTION * (range_rad[:, 1] - LIMIT_INSET_RAD - q_rad), 0.0)
+    toward = _weighted_step(J, np.ones(len(q_rad)), error) * away < 0
+    w_inv = np.where(toward, 1.0 / (1.0 + LIMIT_WEIGHT * penetration**2), 1.0)
+    held = np.zeros(len(q_rad), dtype=bool)
+    held_step = np.zeros(len(q_rad))
+    for _ in range(len(q_rad) + 1):  # at worst every joint is held, at its bound
+        J_free = J * np.where(held, 0.0, 1.0)
+        step = held_step + _weighted_step(J_free, w_inv, error - J @ held_step)
+        step += _null_space_projector(J_free) @ np.where(held, 0.0, push)
+        passing = (step < low) | (step > high)
+        if not passing.any():
+            break
+        held |= passing
+        held_step = np.where(held, np.clip(step, low, high), 0.0)
     largest = np.max(np.abs(step))
     return step * (MAX_STEP_RAD / largest) if largest > MAX_STEP_RAD else step
+
+
+def _weighted_step(J: np.ndarray, w_inv: np.ndarray, error: np.ndarray) -> np.ndarray:
+    """The damped step of least weighted norm: ``W^-1 J^T (J W^-1 J^T + d I)^-1 e``."""
+    return w_inv * (J.T @ np.linalg.solve((J * w_inv) @ J.T + DAMPING * np.eye(len(error)), error))
 
 
 def _null_space_projector(J: np.ndarray) -> np.ndarray:
@@ -194,15 +219,6 @@ def _null_space_projector(J: np.ndarray) -> np.ndarray:
     _, singular, V_T = np.linalg.svd(J)
     rows = V_T[: int(np.sum(singular > NULL_SPACE_RANK_TOL * singular[0]))]
     return np.eye(J.shape[1]) - rows.T @ rows
-
-
-def _boundary_fraction(q_rad: np.ndarray, step: np.ndarray, range_rad: np.ndarray) -> float:
-    """The longest fraction of ``step`` (at most 1) that covers at most ``BOUNDARY_FRACTION``
-    of any joint's way to the limit it moves towards."""
-    room = np.where(step > 0, range_rad[:, 1] - q_rad, q_rad - range_rad[:, 0])
-    with np.errstate(divide="ignore", invalid="ignore"):
-        allowed = np.where(np.abs(step) > 0, BOUNDARY_FRACTION * room / np.abs(step), np.inf)
-    return float(min(1.0, np.min(allowed)))
 
 
 def start_seeds_rad(model: mujoco.MjModel, index: ArmIndex, home_q_rad: np.ndarray) -> np.ndarray:
