@@ -37,7 +37,8 @@ class RobotConfig(_Section):
         180.0, description="rotation of the base about world z (UR arms reach along base -x)"
     )
     home_q: list[float] | None = Field(
-        None, description="initial joint angles (rad); null = the model's 'home' keyframe"
+        None,
+        description="first seed of the start-pose search (rad); null = the model's 'home' keyframe",
     )
     max_joint_speed_rad_s: float = Field(3.0, gt=0, description="safety limit on joint speed")
 
