@@ -128,6 +128,20 @@ BAD_INPUT = [
     (["plan", "--set", "surface.wash_line_m=3.0"], "surface.wash_line_m: the patch in row 1"),
     (["plan", "--set", "prior.width_m=0.15"], "prior.width_m: the outline (0.15 m)"),
     (["plan", "--set", "prior.plan_radius_m=1.0"], "prior: Value error, plan_radius_m must"),
+    (
+        [
+            "plan",
+            "--set",
+            "prior.width_m=0.7",
+            "--set",
+            "robot.base_pos_m=[-0.8, 0.0, 0.7]",
+            "--set",
+            "robot.rail.start_m=[-0.8, -1.5, 0.7]",
+            "--set",
+            "robot.rail.end_m=[-0.8, 1.5, 0.7]",
+        ],
+        "robot.rail.start_m: station S1 cannot clean the patch in row 1 of column 1: unreachable",
+    ),
 ]
 
 
@@ -215,12 +229,13 @@ def test_scene_writes_a_loadable_model(files: Path, tmp_path: Path) -> None:
 # --- plan ----------------------------------------------------------------------------------------
 def test_plan_writes_its_files_and_the_table(tmp_path: Path) -> None:
     out = tmp_path / "plan"
-    result = invoke("plan", "--set", "task.speed_m_s=0.2", "--out", out)
+    result = invoke("plan", "--set", "task.speed_m_s=0.2", "--skip-reach", "--out", out)
     assert result.exit_code == 0, result.output
     assert "plan at 0.2 m/s" in result.stdout
     assert "covered 100.00 %" in result.stdout
     tree = json.loads((out / "plan.json").read_text())
     assert len(tree["stations"]) == 5
     assert tree["covered_fraction"] == 1.0
+    assert tree.pop("reach") == []  # not walked
     assert plan_to_dict(plan_from_dict(tree)) == tree
     assert (out / "plan.png").read_bytes().startswith(b"\x89PNG")

@@ -208,7 +208,7 @@ def static_push(robot: str, tilt_deg: float) -> PushRun:
     plane = cell.prior.plane
     n = plane.normal
     tilt = Rotation.from_rotvec(np.radians(tilt_deg) * np.array([0.0, 1.0, 1.0]) / np.sqrt(2))
-    R_start = tilt.as_matrix() @ facing_orientation(cell.prior)
+    R_start = tilt.as_matrix() @ facing_orientation(cell.prior.plane)
     region = config.task.region
     u_c, v_c = 0.5 * (region.u_min_m + region.u_max_m), 0.5 * (region.v_min_m + region.v_max_m)
     start = plane.to_world(u_c, v_c, cell.prior.nearest_depth_m - APPROACH_GAP_M)

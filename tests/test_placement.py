@@ -31,7 +31,7 @@ ARM7 = REPO / "configs" / "arm7_plane.yaml"
 
 
 def task_pose(cell: Cell) -> ToolPose:
-    return ToolPose(cell.tool.p_NS(cell.config.task.force_n), facing_orientation(cell.prior))
+    return ToolPose(cell.tool.p_NS(cell.config.task.force_n), facing_orientation(cell.prior.plane))
 
 
 def raster_depths_m(cell: Cell) -> tuple[float, ...]:

@@ -26,7 +26,7 @@ ARM = ArmLimits(("shoulder", "upper", "elbow", "wrist_1", "wrist_2", "wrist_3"),
 def _observation(t_s: float, force_n: float, p_0: np.ndarray, tangential_n: float = 0.0):
     wrench = np.array([tangential_n, 0.0, force_n, 0.0, 0.0, 0.0])
     return Observation(
-        t_s, p_0, facing_orientation(PRIOR), wrench, wrench[:3], 0.0, False, np.zeros(6),
+        t_s, p_0, facing_orientation(PRIOR.plane), wrench, wrench[:3], 0.0, False, np.zeros(6),
         np.zeros(6), JOINT_RANGE,
     )  # fmt: skip
 

@@ -19,7 +19,7 @@ from cabclean.control.frames import cross
 from cabclean.control.hybrid import MotionTarget
 from cabclean.planning.projection import project_reference
 from cabclean.planning.raster import RasterPlan, RasterSample
-from cabclean.prior import PriorKnowledge
+from cabclean.prior import PriorKnowledge, ReferencePlane
 
 NO_CONTACT_TRAVEL_M = 0.25  # approach this far past the expected surface before giving up
 SATURATION_LIMIT_S = 0.05  # torques pinned at their limits this long: the arm is overwhelmed
@@ -131,9 +131,9 @@ def _slerp(R_a: np.ndarray, R_b: np.ndarray, s: float) -> np.ndarray:
     return (np.eye(3) + np.sin(a) * K + (1 - np.cos(a)) * K @ K) @ R_a
 
 
-def facing_orientation(prior: PriorKnowledge) -> np.ndarray:
-    """Tool axes facing the reference plane: z along n, x down the plane, y across."""
-    R = prior.plane.R_0P
+def facing_orientation(plane: ReferencePlane) -> np.ndarray:
+    """Tool axes facing a reference plane: z along n, x down the plane, y across."""
+    R = plane.R_0P
     return np.column_stack([-R[:, 1], R[:, 0], R[:, 2]])
 
 
@@ -161,7 +161,7 @@ class Supervisor:
         self._tared = False
         self._search: tuple[float, float, np.ndarray] | None = None  # depth, start, orientation
         self._ramp_t0_s = -np.inf  # a re-acquired contact ramps its set point up from here
-        self.R_work = facing_orientation(prior)
+        self.R_work = facing_orientation(prior.plane)
         start_uv = plan.vertices_uv_m[0]
         self.start_uv_m = start_uv.copy()
         approach_depth_m = prior.nearest_depth_m - task.standoff_m

@@ -274,18 +274,18 @@ def _starting_configuration(
     ``MIN_JOINT_MARGIN_RAD`` from its limits: otherwise the placement is at fault, and the
     PlacementError says where and which joint.
     """
-    pose = ToolPose(tool.p_NS(config.task.force_n), facing_orientation(prior))
+    pose = ToolPose(tool.p_NS(config.task.force_n), facing_orientation(prior.plane))
     raster_uv_m = plan_for_task(config.task, config.tool.pad_width_m).vertices_uv_m
     approach_depth_m = prior.nearest_depth_m - config.task.standoff_m
     start_uvd_m = (*raster_uv_m[0].tolist(), approach_depth_m - READY_BACKOFF_M)
-    seeds = start_seeds_rad(model, arm, _home_q(model, arm, config))
+    seeds = start_seeds_rad(model, arm, home_q(model, arm, config))
     depths_m = (approach_depth_m, *contact_depths_m(prior.nearest_depth_m))
     placement = place_arm(model, arm, pose, prior.plane, raster_uv_m, depths_m, start_uvd_m, seeds)
     check_placement(placement)
     return placement.start.q_rad
 
 
-def _home_q(model: mujoco.MjModel, arm: ArmIndex, config: TrialConfig) -> np.ndarray:
+def home_q(model: mujoco.MjModel, arm: ArmIndex, config: TrialConfig) -> np.ndarray:
     """The first seed of the start-pose search: ``robot.home_q``, the 'home' key, or zeros."""
     n = len(arm.qpos_adr)
     if config.robot.home_q is not None:

@@ -1,0 +1,146 @@
+"""Can the arm clean every patch of a station plan from its station? Checked on the model.
+
+The station planner (``planning/stations.py``) works from prior knowledge alone; this module
+takes its plan to the arm's model: for each station the arm and tool on a fixed base at the
+station's point of the rail, and for each patch the same search the single-patch trial uses
+(``placement.place_arm``): a start pose from several seeds, then a walk along the whole raster
+at the approach stand-off and the contact depths, on one IK branch, with every joint's margin
+to its limits. The true surface plays no part.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any, NamedTuple
+
+import mujoco
+import numpy as np
+
+from cabclean.config import TrialConfig
+from cabclean.control.tool import ToolModel
+from cabclean.planning.stations import Patch, StationPlan
+from cabclean.planning.supervisor import facing_orientation
+from cabclean.sim.arm import ARM_PREFIX, ArmIndex, load_arm_spec
+from cabclean.sim.placement import (
+    MIN_JOINT_MARGIN_RAD,
+    Placement,
+    ToolPose,
+    contact_depths_m,
+    place_arm,
+    start_seeds_rad,
+)
+from cabclean.sim.scene import READY_BACKOFF_M, home_q
+from cabclean.sim.tool import FLANGE_SITE, add_tool
+
+
+class ArmOnBase(NamedTuple):
+    """The arm and its tool alone, on a fixed base: what a reach check needs."""
+
+    model: mujoco.MjModel
+    arm: ArmIndex
+    tool: ToolModel
+
+
+class PatchReach(NamedTuple):
+    """The walk of one patch from its station."""
+
+    station: int  # index in the plan, 0 first
+    row: int
+    column: int
+    placement: Placement
+
+
+def arm_on_base(config: TrialConfig, base_pos_m: np.ndarray) -> ArmOnBase:
+    """The configured arm with its tool, its base at ``base_pos_m`` turned by the base yaw."""
+    spec = mujoco.MjSpec()
+    spec.option.timestep = config.sim.timestep_s
+    spec.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
+    arm_spec, mount = load_arm_spec(config.robot.mjcf, config.robot.flange)
+    add_tool(arm_spec, arm_spec.body(mount.body_name), mount.pos, mount.quat, config.tool)
+    yaw = math.radians(config.robot.base_yaw_deg)
+    frame = spec.worldbody.add_frame(
+        pos=np.asarray(base_pos_m, dtype=float).tolist(),
+        quat=[math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2)],
+    )
+    spec.attach(arm_spec, prefix=ARM_PREFIX, frame=frame)
+    model = spec.compile()
+    return ArmOnBase(
+        model,
+        ArmIndex.from_model(model, ARM_PREFIX + FLANGE_SITE),
+        ToolModel.from_config(config.tool),
+    )
+
+
+def reach_patch(
+    config: TrialConfig, arm: ArmOnBase, patch: Patch, seeds_rad: np.ndarray
+) -> Placement:
+    """The best start pose for ``patch`` and its walk along the patch's raster.
+
+    The patch's plane is tangent to the coarse shape at its centre and the shape is convex, so
+    contact lies at depth 0 or beyond along the plane's normal (``contact_depths_m(0)``); the
+    approach starts ``task.standoff_m`` in front of the plane.
+    """
+    pose = ToolPose(arm.tool.p_NS(config.task.force_n), facing_orientation(patch.plane))
+    raster_uv_m = patch.raster.vertices_uv_m
+    approach_depth_m = -config.task.standoff_m
+    start_uvd_m = (*raster_uv_m[0].tolist(), approach_depth_m - READY_BACKOFF_M)
+    depths_m = (approach_depth_m, *contact_depths_m(0.0))
+    return place_arm(
+        arm.model, arm.arm, pose, patch.plane, raster_uv_m, depths_m, start_uvd_m, seeds_rad
+    )
+
+
+def reach_plan(config: TrialConfig, plan: StationPlan) -> list[PatchReach]:
+    """Every patch of ``plan`` walked from its station, in plan order."""
+    reaches = []
+    for index, station in enumerate(plan.stations):
+        arm = arm_on_base(config, station.base_m)
+        seeds = start_seeds_rad(arm.model, arm.arm, home_q(arm.model, arm.arm, config))
+        for patch in station.patches:
+            placement = reach_patch(config, arm, patch, seeds)
+            reaches.append(PatchReach(index, patch.row, patch.column, placement))
+    return reaches
+
+
+def reach_problem(reach: PatchReach, min_margin_rad: float = MIN_JOINT_MARGIN_RAD) -> str | None:
+    """One line naming what keeps a patch from being cleaned from its station, or None."""
+    where = (
+        f"station S{reach.station + 1} cannot clean the patch in row {reach.row + 1} of column "
+        f"{reach.column + 1}"
+    )
+    walk = reach.placement.reach
+    if walk.failure is not None:
+        u, v, depth = walk.failure.uvd_m
+        joint = f" ({walk.failure.joint})" if walk.failure.joint else ""
+        return (
+            f"robot.rail.start_m: {where}: {walk.failure.reason} at (u, v) = ({u:.2f}, {v:.2f}) m "
+            f"of its plane, depth {depth:.3f} m{joint}; move the rail or lower surface.wash_line_m"
+        )
+    worst = int(np.argmin(walk.min_margin_rad))
+    if walk.min_margin_rad[worst] < min_margin_rad:
+        return (
+            f"robot.rail.start_m: {where}: {walk.joint_names[worst]} comes within "
+            f"{walk.min_margin_rad[worst]:.2f} rad of its limit (at least {min_margin_rad} rad "
+            "asked); move the rail or lower surface.wash_line_m"
+        )
+    return None
+
+
+def reach_to_dict(reach: PatchReach) -> dict[str, Any]:
+    """The walk's figures for ``plan.json``."""
+    walk = reach.placement.reach
+    failure = walk.failure
+    return {
+        "station": reach.station,
+        "row": reach.row,
+        "column": reach.column,
+        "reached": failure is None,
+        "failure": None if failure is None else failure._asdict(),
+        "min_margin_rad": _finite_or_none(walk.margin_rad),  # None: no joint has limits
+        "margins_rad": {name: _finite_or_none(m) for name, m in walk.margins_by_joint().items()},
+        "start_q_rad": reach.placement.start.q_rad.tolist(),
+    }
+
+
+def _finite_or_none(value: float) -> float | None:
+    return value if math.isfinite(value) else None
