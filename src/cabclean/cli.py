@@ -35,6 +35,7 @@ from rich.table import Table
 
 import cabclean.sim
 from cabclean.config import ConfigError, RailConfig, TrialConfig, load_config, parse_override
+from cabclean.run_files import LOG_FILE, METRICS_FILE
 
 if TYPE_CHECKING:
     from cabclean.planning.stations import StationPlan
@@ -525,7 +526,6 @@ def report(
     ],
 ) -> None:
     """Rebuild report.html and its plots from a saved run's files."""
-    from cabclean.metrics.score import LOG_FILE, METRICS_FILE
     from cabclean.report import rebuild_report
 
     with _invalid_input_exits():

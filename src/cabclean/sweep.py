@@ -32,6 +32,7 @@ from matplotlib.figure import Figure  # its own Agg canvas: no pyplot, no global
 from cabclean.config import ConfigError, TrialConfig, load_config
 from cabclean.metrics.score import read_metrics
 from cabclean.metrics.verdict import DEFAULT_TOLERANCES, figure
+from cabclean.run_files import CONFIG_FILE
 from cabclean.sim.trial import run_trial
 
 if TYPE_CHECKING:
@@ -217,7 +218,7 @@ def finished_metrics(point: SweepPoint, sweep_dir: Path) -> dict[str, Any] | Non
     if reason == INTERRUPTED or reason.startswith(TRIAL_ERROR_PREFIX):
         return None
     try:
-        saved = load_config(folder / "config.yaml")
+        saved = load_config(folder / CONFIG_FILE)
     except ConfigError:
         saved = None
     if saved != point.config:

@@ -31,14 +31,12 @@ from typing import NamedTuple
 import imageio.v3 as iio
 import numpy as np
 
+from cabclean.run_files import AFTER_FILE, BEFORE_FILE, CLEAN_FILE, MASK_FILE
+
 INK_RGB: tuple[int, int, int] = (20, 30, 120)  # the simulator's dark blue ink
 PAINT_RGB: tuple[int, int, int] = (215, 215, 210)  # the simulator's light grey paint
 CLEANED_AT = 0.5  # cleaned below this share of the way from the clean level to the ink as laid
 MIN_CONTRAST = 0.2  # ink index (reference ink - paint = 1): less between ink and clean is no ink
-BEFORE_FILE = "before.png"
-AFTER_FILE = "after.png"
-CLEAN_FILE = "clean.png"  # the clean reference: the same panel with no ink
-MASK_FILE = "region_mask.png"
 
 
 class ImagePair(NamedTuple):

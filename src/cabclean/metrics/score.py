@@ -38,12 +38,10 @@ from cabclean.metrics.transition import (
     transition_stats,
     transition_window,
 )
+from cabclean.run_files import LOG_FILE, METRICS_FILE, SOIL_FILE
 
 METRICS_FORMAT = 1
 STATUSES = ("completed", "aborted")
-LOG_FILE = "trial.parquet"
-SOIL_FILE = "soil.npz"
-METRICS_FILE = "metrics.json"
 
 Missing = dict[str, str]  # {"figure": "block" or "block.figure", "reason": "..."}
 Block = dict[str, Any]

@@ -19,7 +19,7 @@ from matplotlib.figure import Figure
 
 from cabclean.log import TrialLog, read_log
 from cabclean.metrics.coverage import SoilRecord, load_soil
-from cabclean.metrics.score import LOG_FILE, SOIL_FILE, read_metrics
+from cabclean.metrics.score import read_metrics
 from cabclean.metrics.verdict import (
     AT_LEAST,
     CRITERION_LABELS,
@@ -36,6 +36,7 @@ from cabclean.report.plots import (
     png_bytes,
     tilt_figure,
 )
+from cabclean.run_files import LOG_FILE, SOIL_FILE
 
 REPORT_FILE = "report.html"
 IMAGE_FILES = (("before.png", "Before cleaning"), ("after.png", "After cleaning"))

@@ -14,7 +14,7 @@ import imageio.v3 as iio
 import mujoco
 import numpy as np
 
-from cabclean.metrics.image import AFTER_FILE, BEFORE_FILE, CLEAN_FILE, MASK_FILE
+from cabclean.run_files import AFTER_FILE, BEFORE_FILE, CLEAN_FILE, MASK_FILE
 from cabclean.sim.scene import FRONT_CAMERA, OVERVIEW_CAMERA, Cell
 from cabclean.sim.soil import SoilMap, SoilTexture, update_soil_texture
 

@@ -22,10 +22,11 @@ from cabclean.config import TrialConfig, dump_config
 from cabclean.control.hybrid import ControlOutput, HybridController
 from cabclean.control.sensing import ContactWrenchEstimator
 from cabclean.log import LogWriter, log_columns
-from cabclean.metrics.score import LOG_FILE, SOIL_FILE, score_run_dir, write_metrics
+from cabclean.metrics.score import score_run_dir, write_metrics
 from cabclean.planning.raster import RasterPlan, plan_for_task
 from cabclean.planning.supervisor import ArmLimits, Command, Observation, Phase, Supervisor
 from cabclean.robot import RobotState
+from cabclean.run_files import CONFIG_FILE, LOG_FILE, SOIL_FILE
 from cabclean.sim.arm import ARM_PREFIX, MujocoArm, mujoco_reading
 from cabclean.sim.faults import Delay, SensorFaults
 from cabclean.sim.rail import RailServo
@@ -276,7 +277,7 @@ def run_trial(
     """Run one cleaning trial and write its folder: config, log, soil, metrics, report."""
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    (out_dir / "config.yaml").write_text(dump_config(config))
+    (out_dir / CONFIG_FILE).write_text(dump_config(config))
     cell = build_cell(config)
     loop = TrialLoop(config, cell)
     columns = log_columns(cell.arm.qpos_adr.size)

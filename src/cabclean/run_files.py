@@ -1,0 +1,10 @@
+"""The names of the files in a trial's folder, shared by the simulator, the judge and the report."""
+
+CONFIG_FILE = "config.yaml"  # the resolved configuration
+LOG_FILE = "trial.parquet"  # the time series (cabclean.log)
+SOIL_FILE = "soil.npz"  # the soil map before and after (simulation only)
+METRICS_FILE = "metrics.json"
+BEFORE_FILE = "before.png"
+AFTER_FILE = "after.png"
+CLEAN_FILE = "clean.png"  # the clean reference: the same panel with no ink
+MASK_FILE = "region_mask.png"
