@@ -33,9 +33,10 @@ def _settle_into(loop: TrialLoop, phase: Phase, extra_steps: int) -> None:
 def _control_step(loop: TrialLoop) -> Callable[[], None]:
     """One step of controller + physics (the robot stack's part of the loop), target held."""
     m, d = loop.model, loop.data
-    robot, controller, estimator = loop.robot, loop.controller, loop.estimator
-    target = loop.supervisor.step(_observation(loop)).target
-    force_n = loop.force_n
+    robot, stack = loop.robot, loop.stack
+    controller, estimator = stack.controller, stack.estimator
+    target = stack.supervisor.step(_observation(loop)).target
+    force_n = stack.force_n
     hybrid = force_n > 0
 
     def step() -> None:
@@ -56,10 +57,11 @@ def _control_step(loop: TrialLoop) -> Callable[[], None]:
 def _observation(loop: TrialLoop) -> Observation:
     state = loop.robot.state()
     dyn = loop.robot.dynamics()
-    kin = loop.controller.contact_kinematics(state, dyn, loop.force_n)
-    wrench = loop.estimator(state.reading_F, dyn.R_0N, loop.force_n)
+    stack = loop.stack
+    kin = stack.controller.contact_kinematics(state, dyn, stack.force_n)
+    wrench = stack.estimator(state.reading_F, dyn.R_0N, stack.force_n)
     return Observation(
-        state.t_s, kin.p_0, kin.R_0, wrench, loop.estimator.unfiltered_S[:3], 0.0, False,
+        state.t_s, kin.p_0, kin.R_0, wrench, stack.estimator.unfiltered_S[:3], 0.0, False,
         state.q_rad, state.qdot_rad_s, loop.robot.joint_range_rad,
     )  # fmt: skip
 

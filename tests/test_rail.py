@@ -246,7 +246,7 @@ def test_the_trial_loop_holds_the_rail_at_its_start() -> None:
     start_m = rail_position_m(loop.data, loop.rail.rail)
     assert start_m == pytest.approx(2.12)
     drift_m = []
-    while not loop.supervisor.finished:
+    while not loop.stack.supervisor.finished:
         loop.step(interrupt=False)
         drift_m.append(rail_position_m(loop.data, loop.rail.rail) - start_m)
     assert np.abs(drift_m).max() < 3e-4

@@ -1,9 +1,10 @@
 """The trial loop at 1 kHz: physics, sensors, supervisor, controller, soil, log (Sec. 3).
 
-Each step: ``mj_step1`` (positions and velocities) -> the robot's signals and dynamics -> the
-supervisor's command -> the controller's torques -> ``mj_step2`` (forces, contact, sensors)
--> ground truth, soil and the log row. The log is written as the trial runs, and ``metrics.json``
-appears whatever ends the trial: completion, a safety stop, Ctrl-C/SIGTERM or an error.
+Each step: ``mj_step1`` (positions and velocities) -> the (faulted, delayed) F/T reading and the
+arm's dynamics -> the stack's torques (``cabclean.stack``), delayed -> ``mj_step2`` (forces,
+contact, sensors) -> soil, ground truth and the log row. The log is written as the trial runs,
+and ``metrics.json`` appears whatever ends it: completion, a safety stop, Ctrl-C/SIGTERM or an
+error.
 """
 
 from __future__ import annotations
@@ -19,12 +20,11 @@ import mujoco
 import numpy as np
 
 from cabclean.config import TrialConfig, dump_config
-from cabclean.control.hybrid import ControlOutput, HybridController
-from cabclean.control.sensing import ContactWrenchEstimator
+from cabclean.control.hybrid import ControlOutput
 from cabclean.log import LogWriter, log_columns
 from cabclean.metrics.score import score_run_dir, write_metrics
 from cabclean.planning.raster import RasterPlan, plan_for_task
-from cabclean.planning.supervisor import ArmLimits, Command, Observation, Phase, Supervisor
+from cabclean.planning.supervisor import ArmLimits, Command, Phase
 from cabclean.robot import RobotState
 from cabclean.run_files import CONFIG_FILE, LOG_FILE, SOIL_FILE
 from cabclean.sim.arm import ARM_PREFIX, MujocoArm, mujoco_reading
@@ -33,6 +33,7 @@ from cabclean.sim.rail import RailServo
 from cabclean.sim.render import ImageRecorder
 from cabclean.sim.scene import Cell, build_cell
 from cabclean.sim.soil import SoilMap
+from cabclean.stack import CleaningStack
 
 SOIL_EVERY = 5  # steps between soil updates
 
@@ -90,7 +91,7 @@ def log_meta(config: TrialConfig, cell: Cell, plan: RasterPlan) -> dict[str, Any
 
 
 class TrialLoop:
-    """One trial's state: the cell, its data and the robot's software stack."""
+    """One trial's state: the cell, its data, the faults and the robot's software stack."""
 
     def __init__(self, config: TrialConfig, cell: Cell) -> None:
         self.config = config
@@ -114,21 +115,18 @@ class TrialLoop:
         )
         self.plan = plan_for_task(config.task, config.tool.pad_width_m)
         names = tuple(name.removeprefix(ARM_PREFIX) for name in cell.arm.joint_names)
-        arm_limits = ArmLimits(names, config.robot.max_joint_speed_rad_s)
-        self.supervisor = Supervisor(cell.prior, self.plan, config.task, config.safety, arm_limits)
-        self.controller = HybridController(
-            config.control, cell.tool,
-            cell.arm.torque_limit_nm * config.safety.torque_limit_fraction,
-            cell.start_q_rad, dt,
+        self.stack = CleaningStack(
+            cell.prior, self.plan, task=config.task, control=config.control,
+            safety=config.safety, tool=cell.tool,
+            arm=ArmLimits(names, config.robot.max_joint_speed_rad_s),
+            torque_limit_nm=self.robot.torque_limit_nm,
+            joint_range_rad=self.robot.joint_range_rad, start_q_rad=cell.start_q_rad, dt_s=dt,
         )  # fmt: skip
-        self.estimator = ContactWrenchEstimator(cell.tool, config.control.filter_cutoff_hz, dt)
         self.soil = SoilMap(config.task.region, config.soil)
         self.sensor_faults = SensorFaults(config.faults, config.sim.seed)
         delay_steps = round(config.faults.delay_s / dt)
         self.sensor_delay = Delay(delay_steps)
         self.torque_delay = Delay(delay_steps)
-        self.force_n = 0.0
-        self._last_force_n: float | None = None
         self.phase = Phase.MOVE
         self.steps = 0
         self._cells_uv_prev = self._cells_uv()
@@ -148,43 +146,25 @@ class TrialLoop:
         reading = self.sensor_delay(self.sensor_faults(d.time, raw))
         self.robot.set_reading(reading)
         state = self.robot.state()
-        dyn = self.robot.dynamics()
-        wrench_S = self.estimator(reading, dyn.R_0N, self.force_n)
-        kin = self.controller.contact_kinematics(state, dyn, self.force_n)
-        obs = Observation(
-            state.t_s, kin.p_0, kin.R_0, wrench_S, self.estimator.unfiltered_S[:3],
-            self.estimator.stale_s,
-            self.controller.saturated, state.q_rad, state.qdot_rad_s, self.robot.joint_range_rad,
-        )  # fmt: skip
-        if interrupt:
-            self.supervisor.request_abort("interrupted", obs)
-        elif not np.all(np.isfinite(d.qpos)) or d.time > self.config.safety.max_duration_s:
-            reason = (
-                "simulation diverged"
-                if d.time <= self.config.safety.max_duration_s
-                else ("sim-time budget safety.max_duration_s exceeded")
-            )
-            self.supervisor.request_abort(reason, obs)
-        command = self.supervisor.step(obs)
-        self._on_phase(command.phase, d.time)
-        if command.tare:
-            self.estimator.tare()
-        force_n = command.force_n
-        if (force_n is None) != (self._last_force_n is None):
-            self.controller.reset_integrators()  # a change of law starts its loops afresh
-        self._last_force_n = force_n
-        output = self.controller.torque(
-            state, dyn, kin, command.target, None if force_n is None else wrench_S,
-            0.0 if force_n is None else force_n,
-        )  # fmt: skip
-        self.force_n = 0.0 if force_n is None else force_n
-        self.robot.apply_torque(self.torque_delay(output.tau_nm))
+        out = self.stack.step(state, self.robot.dynamics(), self._abort_reason(interrupt))
+        self._on_phase(out.command.phase, d.time)
+        self.robot.apply_torque(self.torque_delay(out.control.tau_nm))
         if self.rail is not None:
             self.rail.update(d.time)
         mujoco.mj_step2(m, d)
         self.steps += 1
         self._update_soil()
-        return self._fill_row(command, wrench_S, kin.p_0, kin.R_0, state, output)
+        return self._fill_row(out.command, out.wrench_S, out.p_0S, out.R_0S, state, out.control)
+
+    def _abort_reason(self, interrupt: bool) -> str | None:
+        """Why the loop stops the stack this step: Ctrl-C/SIGTERM, the time budget, divergence."""
+        if interrupt:
+            return "interrupted"
+        if self.data.time > self.config.safety.max_duration_s:
+            return "sim-time budget safety.max_duration_s exceeded"
+        if not np.all(np.isfinite(self.data.qpos)):
+            return "simulation diverged"
+        return None
 
     def _on_phase(self, phase: Phase, t_s: float) -> None:
         if phase != self.phase:
@@ -222,7 +202,7 @@ class TrialLoop:
         row[c["t_s"]] = state.t_s
         row[c["phase"]] = int(command.phase)
         row[c["pass_index"]] = command.pass_index
-        row[c["setpoint_n"]] = self.force_n
+        row[c["setpoint_n"]] = self.stack.force_n
         row[c["sensor_fx_n"] : c["sensor_fx_n"] + 6] = wrench_S
         row[c["px_m"] : c["px_m"] + 3] = p_0S
         row[c["zx"] : c["zx"] + 3] = R_0S[:, 2]
@@ -316,16 +296,15 @@ def run_trial(
             if config.output.images:
                 images.save_after(out_dir, loop.data, loop.soil)
             images.close()
-        reason = error or loop.supervisor.abort_reason
-        status = (
-            "completed" if reason is None and loop.supervisor.phase == Phase.DONE else "aborted"
-        )
+        supervisor = loop.stack.supervisor
+        reason = error or supervisor.abort_reason
+        status = "completed" if reason is None and supervisor.phase == Phase.DONE else "aborted"
         if status == "aborted" and reason is None:
             reason = "stopped before the trial finished"
         metrics = score_run_dir(out_dir, status, reason, wall_s)
         metrics["contact_loss"] = {
-            "events": loop.supervisor.contact_loss_events,
-            "searched_s": round(loop.supervisor.contact_lost_s, 4),
+            "events": supervisor.contact_loss_events,
+            "searched_s": round(supervisor.contact_lost_s, 4),
         }
         write_metrics(out_dir, metrics)
     if config.output.report:
@@ -408,12 +387,12 @@ def _run(
 ) -> None:
     interrupt = False
     log_every = config.sim.log_every
-    while not loop.supervisor.finished:
+    while not loop.stack.supervisor.finished:
         try:
             row = loop.step(interrupt)
             interrupt = False
         except KeyboardInterrupt:
-            if loop.supervisor.abort_reason == "interrupted":
+            if loop.stack.supervisor.abort_reason == "interrupted":
                 raise  # a second interrupt during the retract: stop at once
             interrupt = True
             continue
