@@ -20,7 +20,7 @@ from typing import Any
 
 from cabclean.config import load_config
 from cabclean.metrics.verdict import figure
-from cabclean.sim.trial import run_trial
+from cabclean.runner import run_trial
 
 Metrics = Mapping[str, Any]
 

@@ -204,7 +204,7 @@ def test_ctrl_c_exits_130_in_one_line(files: Path, monkeypatch: pytest.MonkeyPat
     def interrupted(*args: object, **kwargs: object) -> None:
         raise KeyboardInterrupt
 
-    monkeypatch.setattr("cabclean.sim.trial.run_trial", interrupted)
+    monkeypatch.setattr("cabclean.runner.run_trial", interrupted)
     result = invoke("run", files / "tiny.yaml", "--out", "here")
     assert result.exit_code == 130
     assert result.stderr.splitlines() == [f"interrupted: partial results in {Path('here')}"]

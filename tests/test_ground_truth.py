@@ -29,11 +29,12 @@ from cabclean.control.hybrid import ControlOutput
 from cabclean.log import PHASES, TrialLog, log_columns, read_log
 from cabclean.planning.supervisor import Command
 from cabclean.robot import RobotState
+from cabclean.runner import run_trial
 from cabclean.sim.arm import ARM_PREFIX
 from cabclean.sim.scene import SURFACE_GEOM
 from cabclean.sim.soil import SoilMap
 from cabclean.sim.tool import TOOL_BODY, cell_name, touch_sensor_name
-from cabclean.sim.trial import TrialLoop, run_trial
+from cabclean.sim.trial import TrialLoop
 
 Slopes = Callable[[np.ndarray, np.ndarray], tuple[np.ndarray, np.ndarray]]
 

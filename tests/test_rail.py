@@ -17,11 +17,12 @@ from cabclean.rail import (
     rail_coordinate_m,
     rail_travel_m,
 )
+from cabclean.runner import run_trial
 from cabclean.sim.arm import ARM_PREFIX, ArmIndex, MujocoArm
 from cabclean.sim.rail import RAIL_ACTUATOR, RAIL_JOINT, RailIndex, RailServo, rail_position_m
 from cabclean.sim.scene import build_cell, build_spec
 from cabclean.sim.tool import FLANGE_SITE
-from cabclean.sim.trial import TrialLoop, run_trial
+from cabclean.sim.trial import TrialLoop
 
 RAIL = ["robot.rail={}"]  # the default depot rail: y from -1.5 to 1.5 m at the base's x and z
 PLANE_NO_IMAGES = [*SMALL_PLANE, "output.images=false"]

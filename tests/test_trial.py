@@ -17,10 +17,10 @@ import pytest
 from cabclean.cli import load_trial_config
 from cabclean.config import ConfigError, load_config
 from cabclean.log import PHASES, read_log
+from cabclean.runner import run_trial
 from cabclean.sim.arm import ArmModelError
 from cabclean.sim.placement import PlacementError
 from cabclean.sim.scene import build_cell
-from cabclean.sim.trial import run_trial
 
 REPO = Path(__file__).resolve().parents[1]
 SMALL_PLANE = [

@@ -225,7 +225,7 @@ def _status_line(
 
 def _trial(config_path: Path | None, overrides: list[str] | None, out: Path, viewer: bool) -> None:
     """Run one trial, print its verdict, and exit with the status the outcome calls for."""
-    from cabclean.sim.trial import run_trial
+    from cabclean.runner import run_trial
 
     with _invalid_input_exits():
         config = load_trial_config(config_path, overrides or [])

@@ -33,7 +33,7 @@ from cabclean.config import ConfigError, TrialConfig, load_config
 from cabclean.metrics.score import read_metrics
 from cabclean.metrics.verdict import DEFAULT_TOLERANCES, figure
 from cabclean.run_files import CONFIG_FILE
-from cabclean.sim.trial import run_trial
+from cabclean.runner import run_trial
 
 if TYPE_CHECKING:
     from matplotlib.axes import Axes

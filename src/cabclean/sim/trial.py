@@ -1,10 +1,10 @@
-"""The trial loop at 1 kHz: physics, sensors, supervisor, controller, soil, log (Sec. 3).
+"""The simulated trial at 1 kHz: the world around the robot's software stack (Sec. 3).
 
 Each step: ``mj_step1`` (positions and velocities) -> the (faulted, delayed) F/T reading and the
 arm's dynamics -> the stack's torques (``cabclean.stack``), delayed -> ``mj_step2`` (forces,
-contact, sensors) -> soil, ground truth and the log row. The log is written as the trial runs,
-and ``metrics.json`` appears whatever ends it: completion, a safety stop, Ctrl-C/SIGTERM or an
-error.
+contact, sensors) -> soil, ground truth and the log row. The log is written as the trial runs;
+the soil map and the images are saved whatever ends it: completion, a safety stop,
+Ctrl-C/SIGTERM or an error. Scoring and the report are the runner's (``cabclean.runner``).
 """
 
 from __future__ import annotations
@@ -19,14 +19,13 @@ from typing import Any, NamedTuple
 import mujoco
 import numpy as np
 
-from cabclean.config import TrialConfig, dump_config
+from cabclean.config import TrialConfig
 from cabclean.control.hybrid import ControlOutput
 from cabclean.log import LogWriter, log_columns
-from cabclean.metrics.score import score_run_dir, write_metrics
 from cabclean.planning.raster import RasterPlan, plan_for_task
 from cabclean.planning.supervisor import ArmLimits, Command, Phase
 from cabclean.robot import RobotState
-from cabclean.run_files import CONFIG_FILE, LOG_FILE, SOIL_FILE
+from cabclean.run_files import LOG_FILE, SOIL_FILE
 from cabclean.sim.arm import ARM_PREFIX, MujocoArm, mujoco_reading
 from cabclean.sim.faults import Delay, SensorFaults
 from cabclean.sim.rail import RailServo
@@ -36,13 +35,6 @@ from cabclean.sim.soil import SoilMap
 from cabclean.stack import CleaningStack
 
 SOIL_EVERY = 5  # steps between soil updates
-
-
-class TrialResult(NamedTuple):
-    status: str  # "completed" | "aborted"
-    abort_reason: str | None
-    metrics: dict[str, Any]
-    out_dir: Path
 
 
 class _Interrupted(KeyboardInterrupt):
@@ -251,32 +243,48 @@ class TrialLoop:
         return self.cell.prior.plane.to_plane(cells_0)[..., :2]
 
 
-def run_trial(
-    config: TrialConfig, out_dir: Path, progress: bool = True, viewer: bool = False
-) -> TrialResult:
-    """Run one cleaning trial and write its folder: config, log, soil, metrics, report."""
-    out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
-    (out_dir / CONFIG_FILE).write_text(dump_config(config))
-    cell = build_cell(config)
-    loop = TrialLoop(config, cell)
-    columns = log_columns(cell.arm.qpos_adr.size)
-    writer = LogWriter(
-        out_dir / LOG_FILE, columns, log_meta(config, cell, loop.plan),
-        before_flush=loop.ground_truth,
-    )  # fmt: skip
-    renders = config.output.images or config.output.video
-    images = ImageRecorder(cell, cell.soil_texture) if renders else None
-    if images is not None and config.output.images:
-        images.save_before(out_dir, loop.data, loop.soil)
-    wall_start = time.perf_counter()
-    error: str | None = None
-    try:
+class TrialOutcome(NamedTuple):
+    """How a simulated trial ended: what the judge adds to the log's figures."""
+
+    status: str  # "completed" | "aborted"
+    abort_reason: str | None
+    wall_s: float
+    contact_loss: dict[str, Any]  # search events and seconds searched (Sec. 3.3)
+
+
+FrameSink = Callable[[np.ndarray], None]  # takes one overview frame (H, W, 3) of the video
+
+
+class TrialRun:
+    """One simulated trial writing its folder: the log while it runs, then soil and images.
+
+    ``run`` steps the loop until the supervisor finishes; ``finish`` writes whatever is left and
+    says how the trial ended, however ``run`` returned or raised.
+    """
+
+    def __init__(self, config: TrialConfig, out_dir: Path) -> None:
+        cell = build_cell(config)
+        self.config = config
+        self.out_dir = out_dir
+        self.loop = TrialLoop(config, cell)
+        self._writer = LogWriter(
+            out_dir / LOG_FILE, log_columns(cell.arm.qpos_adr.size),
+            log_meta(config, cell, self.loop.plan), before_flush=self.loop.ground_truth,
+        )  # fmt: skip
+        renders = config.output.images or config.output.video
+        self._images = ImageRecorder(cell, cell.soil_texture) if renders else None
+        if self._images is not None and config.output.images:
+            self._images.save_before(out_dir, self.loop.data, self.loop.soil)
+        self._wall_start_s = time.perf_counter()
+
+    def run(self, progress: bool, viewer: bool, on_frame: FrameSink | None) -> None:
+        """Step until done; Ctrl-C or SIGTERM stop the trial with the reason ``interrupted``."""
+        loop = self.loop
+        film = self._filming(on_frame)
         with (
             _sigterm_as_interrupt(),
             _progress(progress, loop) as tick,
             _viewer(viewer, loop) as sync,
-            _video(config, loop, images, out_dir) as film,
         ):
 
             def after_step() -> None:
@@ -284,34 +292,41 @@ def run_trial(
                 sync()
                 film()
 
-            _run(loop, writer, config, after_step)
-    except Exception as exc:  # an error inside the loop still leaves its record
-        error = f"error: {type(exc).__name__}: {exc}"
-        raise
-    finally:
-        writer.close()
-        wall_s = time.perf_counter() - wall_start
-        loop.soil.save(out_dir / SOIL_FILE)
-        if images is not None:
-            if config.output.images:
-                images.save_after(out_dir, loop.data, loop.soil)
-            images.close()
+            _run(loop, self._writer, self.config, after_step)
+
+    def _filming(self, on_frame: FrameSink | None) -> Callable[[], None]:
+        """Hands ``on_frame`` the overview camera's view at ``output.video_fps`` (sim time)."""
+        images, loop = self._images, self.loop
+        if on_frame is None or images is None:
+            return lambda: None
+        every = max(round(1.0 / (self.config.output.video_fps * self.config.sim.timestep_s)), 1)
+
+        def film() -> None:
+            if loop.steps % every == 0:
+                on_frame(images.overview_frame(loop.data, loop.soil))
+
+        return film
+
+    def finish(self, error: str | None) -> TrialOutcome:
+        """Close the log, save the soil map and the after images; ``error`` ended the loop."""
+        loop = self.loop
+        self._writer.close()
+        wall_s = time.perf_counter() - self._wall_start_s
+        loop.soil.save(self.out_dir / SOIL_FILE)
+        if self._images is not None:
+            if self.config.output.images:
+                self._images.save_after(self.out_dir, loop.data, loop.soil)
+            self._images.close()
         supervisor = loop.stack.supervisor
         reason = error or supervisor.abort_reason
         status = "completed" if reason is None and supervisor.phase == Phase.DONE else "aborted"
         if status == "aborted" and reason is None:
             reason = "stopped before the trial finished"
-        metrics = score_run_dir(out_dir, status, reason, wall_s)
-        metrics["contact_loss"] = {
+        contact_loss = {
             "events": supervisor.contact_loss_events,
             "searched_s": round(supervisor.contact_lost_s, 4),
         }
-        write_metrics(out_dir, metrics)
-    if config.output.report:
-        from cabclean.report import write_report
-
-        write_report(out_dir, metrics)
-    return TrialResult(status, reason, metrics, out_dir)
+        return TrialOutcome(status, reason, wall_s, contact_loss)
 
 
 @contextmanager
@@ -357,29 +372,6 @@ def _viewer(enabled: bool, loop: TrialLoop) -> Iterator[Callable[[], None]]:
                     time.sleep(ahead_s)
 
         yield sync
-
-
-@contextmanager
-def _video(
-    config: TrialConfig, loop: TrialLoop, images: ImageRecorder | None, out_dir: Path
-) -> Iterator[Callable[[], None]]:
-    """``trial.mp4`` from the overview camera at ``output.video_fps`` (sim time)."""
-    if not config.output.video or images is None:
-        yield lambda: None
-        return
-    from cabclean.report import VideoWriter
-
-    every = max(round(1.0 / (config.output.video_fps * config.sim.timestep_s)), 1)
-    video = VideoWriter(out_dir / "trial.mp4", config.output.video_fps)
-
-    def film() -> None:
-        if loop.steps % every == 0:
-            video.append(images.overview_frame(loop.data, loop.soil))
-
-    try:
-        yield film
-    finally:
-        video.close()
 
 
 def _run(

@@ -1,0 +1,72 @@
+"""One trial from configuration to report: simulate (``sim/``), score (``metrics/``), report.
+
+The runner is the only module that sees all three: the simulator writes the log, the soil map
+and the images; the judge turns them into ``metrics.json`` (Sec. 4), whatever ended the trial;
+the report, if asked for, makes ``report.html``, and ``report.VideoWriter`` films the frames the
+simulator hands it.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+from contextlib import contextmanager
+from pathlib import Path
+from typing import Any, NamedTuple
+
+from cabclean.config import TrialConfig, dump_config
+from cabclean.metrics.score import score_run_dir, write_metrics
+from cabclean.run_files import CONFIG_FILE
+from cabclean.sim.trial import FrameSink, TrialRun
+
+
+class TrialResult(NamedTuple):
+    status: str  # "completed" | "aborted"
+    abort_reason: str | None
+    metrics: dict[str, Any]
+    out_dir: Path
+
+
+def run_trial(
+    config: TrialConfig, out_dir: Path, progress: bool = True, viewer: bool = False
+) -> TrialResult:
+    """Run one cleaning trial and write its folder: config, log, soil, metrics, report.
+
+    An error inside the loop still leaves ``metrics.json`` (status ``aborted``, the error as the
+    reason) before it propagates; so does a second Ctrl-C during the retract.
+    """
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    (out_dir / CONFIG_FILE).write_text(dump_config(config))
+    trial = TrialRun(config, out_dir)
+    error: str | None = None
+    try:
+        with _video(config, out_dir) as on_frame:
+            trial.run(progress, viewer, on_frame)
+    except Exception as exc:
+        error = f"error: {type(exc).__name__}: {exc}"
+        raise
+    finally:
+        outcome = trial.finish(error)
+        metrics = score_run_dir(out_dir, outcome.status, outcome.abort_reason, outcome.wall_s)
+        metrics["contact_loss"] = outcome.contact_loss
+        write_metrics(out_dir, metrics)
+    if config.output.report:
+        from cabclean.report import write_report
+
+        write_report(out_dir, metrics)
+    return TrialResult(outcome.status, outcome.abort_reason, metrics, out_dir)
+
+
+@contextmanager
+def _video(config: TrialConfig, out_dir: Path) -> Iterator[FrameSink | None]:
+    """``trial.mp4`` of the frames the simulator hands over, at ``output.video_fps``."""
+    if not config.output.video:
+        yield None
+        return
+    from cabclean.report import VIDEO_FILE, VideoWriter
+
+    video = VideoWriter(out_dir / VIDEO_FILE, config.output.video_fps)
+    try:
+        yield video.append
+    finally:
+        video.close()
