@@ -17,11 +17,12 @@ from cabclean.rail import (
     rail_coordinate_m,
     rail_travel_m,
 )
+from cabclean.runner import run_trial
 from cabclean.sim.arm import ARM_PREFIX, ArmIndex, MujocoArm
 from cabclean.sim.rail import RAIL_ACTUATOR, RAIL_JOINT, RailIndex, RailServo, rail_position_m
 from cabclean.sim.scene import build_cell, build_spec
 from cabclean.sim.tool import FLANGE_SITE
-from cabclean.sim.trial import TrialLoop, run_trial
+from cabclean.sim.trial import TrialLoop
 
 RAIL = ["robot.rail={}"]  # the default depot rail: y from -1.5 to 1.5 m at the base's x and z
 PLANE_NO_IMAGES = [*SMALL_PLANE, "output.images=false"]
@@ -246,7 +247,7 @@ def test_the_trial_loop_holds_the_rail_at_its_start() -> None:
     start_m = rail_position_m(loop.data, loop.rail.rail)
     assert start_m == pytest.approx(2.12)
     drift_m = []
-    while not loop.supervisor.finished:
+    while not loop.stack.supervisor.finished:
         loop.step(interrupt=False)
         drift_m.append(rail_position_m(loop.data, loop.rail.rail) - start_m)
     assert np.abs(drift_m).max() < 3e-4

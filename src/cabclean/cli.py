@@ -35,6 +35,7 @@ from rich.table import Table
 
 import cabclean.sim
 from cabclean.config import ConfigError, RailConfig, TrialConfig, load_config, parse_override
+from cabclean.run_files import LOG_FILE, METRICS_FILE
 
 if TYPE_CHECKING:
     from cabclean.planning.stations import StationPlan
@@ -224,7 +225,7 @@ def _status_line(
 
 def _trial(config_path: Path | None, overrides: list[str] | None, out: Path, viewer: bool) -> None:
     """Run one trial, print its verdict, and exit with the status the outcome calls for."""
-    from cabclean.sim.trial import run_trial
+    from cabclean.runner import run_trial
 
     with _invalid_input_exits():
         config = load_trial_config(config_path, overrides or [])
@@ -525,7 +526,6 @@ def report(
     ],
 ) -> None:
     """Rebuild report.html and its plots from a saved run's files."""
-    from cabclean.metrics.score import LOG_FILE, METRICS_FILE
     from cabclean.report import rebuild_report
 
     with _invalid_input_exits():

@@ -1,9 +1,10 @@
-"""The trial loop at 1 kHz: physics, sensors, supervisor, controller, soil, log (Sec. 3).
+"""The simulated trial at 1 kHz: the world around the robot's software stack (Sec. 3).
 
-Each step: ``mj_step1`` (positions and velocities) -> the robot's signals and dynamics -> the
-supervisor's command -> the controller's torques -> ``mj_step2`` (forces, contact, sensors)
--> ground truth, soil and the log row. The log is written as the trial runs, and ``metrics.json``
-appears whatever ends the trial: completion, a safety stop, Ctrl-C/SIGTERM or an error.
+Each step: ``mj_step1`` (positions and velocities) -> the (faulted, delayed) F/T reading and the
+arm's dynamics -> the stack's torques (``cabclean.stack``), delayed -> ``mj_step2`` (forces,
+contact, sensors) -> soil, ground truth and the log row. The log is written as the trial runs;
+the soil map and the images are saved whatever ends it: completion, a safety stop,
+Ctrl-C/SIGTERM or an error. Scoring and the report are the runner's (``cabclean.runner``).
 """
 
 from __future__ import annotations
@@ -18,29 +19,22 @@ from typing import Any, NamedTuple
 import mujoco
 import numpy as np
 
-from cabclean.config import TrialConfig, dump_config
-from cabclean.control.hybrid import ControlOutput, HybridController
-from cabclean.control.sensing import ContactWrenchEstimator
+from cabclean.config import TrialConfig
+from cabclean.control.hybrid import ControlOutput
 from cabclean.log import LogWriter, log_columns
-from cabclean.metrics.score import LOG_FILE, SOIL_FILE, score_run_dir, write_metrics
 from cabclean.planning.raster import RasterPlan, plan_for_task
-from cabclean.planning.supervisor import ArmLimits, Command, Observation, Phase, Supervisor
+from cabclean.planning.supervisor import ArmLimits, Command, Phase
 from cabclean.robot import RobotState
+from cabclean.run_files import LOG_FILE, SOIL_FILE
 from cabclean.sim.arm import ARM_PREFIX, MujocoArm, mujoco_reading
 from cabclean.sim.faults import Delay, SensorFaults
 from cabclean.sim.rail import RailServo
 from cabclean.sim.render import ImageRecorder
 from cabclean.sim.scene import Cell, build_cell
 from cabclean.sim.soil import SoilMap
+from cabclean.stack import CleaningStack
 
 SOIL_EVERY = 5  # steps between soil updates
-
-
-class TrialResult(NamedTuple):
-    status: str  # "completed" | "aborted"
-    abort_reason: str | None
-    metrics: dict[str, Any]
-    out_dir: Path
 
 
 class _Interrupted(KeyboardInterrupt):
@@ -89,7 +83,7 @@ def log_meta(config: TrialConfig, cell: Cell, plan: RasterPlan) -> dict[str, Any
 
 
 class TrialLoop:
-    """One trial's state: the cell, its data and the robot's software stack."""
+    """One trial's state: the cell, its data, the faults and the robot's software stack."""
 
     def __init__(self, config: TrialConfig, cell: Cell) -> None:
         self.config = config
@@ -113,21 +107,18 @@ class TrialLoop:
         )
         self.plan = plan_for_task(config.task, config.tool.pad_width_m)
         names = tuple(name.removeprefix(ARM_PREFIX) for name in cell.arm.joint_names)
-        arm_limits = ArmLimits(names, config.robot.max_joint_speed_rad_s)
-        self.supervisor = Supervisor(cell.prior, self.plan, config.task, config.safety, arm_limits)
-        self.controller = HybridController(
-            config.control, cell.tool,
-            cell.arm.torque_limit_nm * config.safety.torque_limit_fraction,
-            cell.start_q_rad, dt,
+        self.stack = CleaningStack(
+            cell.prior, self.plan, task=config.task, control=config.control,
+            safety=config.safety, tool=cell.tool,
+            arm=ArmLimits(names, config.robot.max_joint_speed_rad_s),
+            torque_limit_nm=self.robot.torque_limit_nm,
+            joint_range_rad=self.robot.joint_range_rad, start_q_rad=cell.start_q_rad, dt_s=dt,
         )  # fmt: skip
-        self.estimator = ContactWrenchEstimator(cell.tool, config.control.filter_cutoff_hz, dt)
         self.soil = SoilMap(config.task.region, config.soil)
         self.sensor_faults = SensorFaults(config.faults, config.sim.seed)
         delay_steps = round(config.faults.delay_s / dt)
         self.sensor_delay = Delay(delay_steps)
         self.torque_delay = Delay(delay_steps)
-        self.force_n = 0.0
-        self._last_force_n: float | None = None
         self.phase = Phase.MOVE
         self.steps = 0
         self._cells_uv_prev = self._cells_uv()
@@ -147,43 +138,25 @@ class TrialLoop:
         reading = self.sensor_delay(self.sensor_faults(d.time, raw))
         self.robot.set_reading(reading)
         state = self.robot.state()
-        dyn = self.robot.dynamics()
-        wrench_S = self.estimator(reading, dyn.R_0N, self.force_n)
-        kin = self.controller.contact_kinematics(state, dyn, self.force_n)
-        obs = Observation(
-            state.t_s, kin.p_0, kin.R_0, wrench_S, self.estimator.unfiltered_S[:3],
-            self.estimator.stale_s,
-            self.controller.saturated, state.q_rad, state.qdot_rad_s, self.robot.joint_range_rad,
-        )  # fmt: skip
-        if interrupt:
-            self.supervisor.request_abort("interrupted", obs)
-        elif not np.all(np.isfinite(d.qpos)) or d.time > self.config.safety.max_duration_s:
-            reason = (
-                "simulation diverged"
-                if d.time <= self.config.safety.max_duration_s
-                else ("sim-time budget safety.max_duration_s exceeded")
-            )
-            self.supervisor.request_abort(reason, obs)
-        command = self.supervisor.step(obs)
-        self._on_phase(command.phase, d.time)
-        if command.tare:
-            self.estimator.tare()
-        force_n = command.force_n
-        if (force_n is None) != (self._last_force_n is None):
-            self.controller.reset_integrators()  # a change of law starts its loops afresh
-        self._last_force_n = force_n
-        output = self.controller.torque(
-            state, dyn, kin, command.target, None if force_n is None else wrench_S,
-            0.0 if force_n is None else force_n,
-        )  # fmt: skip
-        self.force_n = 0.0 if force_n is None else force_n
-        self.robot.apply_torque(self.torque_delay(output.tau_nm))
+        out = self.stack.step(state, self.robot.dynamics(), self._abort_reason(interrupt))
+        self._on_phase(out.command.phase, d.time)
+        self.robot.apply_torque(self.torque_delay(out.control.tau_nm))
         if self.rail is not None:
             self.rail.update(d.time)
         mujoco.mj_step2(m, d)
         self.steps += 1
         self._update_soil()
-        return self._fill_row(command, wrench_S, kin.p_0, kin.R_0, state, output)
+        return self._fill_row(out.command, out.wrench_S, out.p_0S, out.R_0S, state, out.control)
+
+    def _abort_reason(self, interrupt: bool) -> str | None:
+        """Why the loop stops the stack this step: Ctrl-C/SIGTERM, the time budget, divergence."""
+        if interrupt:
+            return "interrupted"
+        if self.data.time > self.config.safety.max_duration_s:
+            return "sim-time budget safety.max_duration_s exceeded"
+        if not np.all(np.isfinite(self.data.qpos)):
+            return "simulation diverged"
+        return None
 
     def _on_phase(self, phase: Phase, t_s: float) -> None:
         if phase != self.phase:
@@ -221,7 +194,7 @@ class TrialLoop:
         row[c["t_s"]] = state.t_s
         row[c["phase"]] = int(command.phase)
         row[c["pass_index"]] = command.pass_index
-        row[c["setpoint_n"]] = self.force_n
+        row[c["setpoint_n"]] = self.stack.force_n
         row[c["sensor_fx_n"] : c["sensor_fx_n"] + 6] = wrench_S
         row[c["px_m"] : c["px_m"] + 3] = p_0S
         row[c["zx"] : c["zx"] + 3] = R_0S[:, 2]
@@ -270,32 +243,48 @@ class TrialLoop:
         return self.cell.prior.plane.to_plane(cells_0)[..., :2]
 
 
-def run_trial(
-    config: TrialConfig, out_dir: Path, progress: bool = True, viewer: bool = False
-) -> TrialResult:
-    """Run one cleaning trial and write its folder: config, log, soil, metrics, report."""
-    out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
-    (out_dir / "config.yaml").write_text(dump_config(config))
-    cell = build_cell(config)
-    loop = TrialLoop(config, cell)
-    columns = log_columns(cell.arm.qpos_adr.size)
-    writer = LogWriter(
-        out_dir / LOG_FILE, columns, log_meta(config, cell, loop.plan),
-        before_flush=loop.ground_truth,
-    )  # fmt: skip
-    renders = config.output.images or config.output.video
-    images = ImageRecorder(cell, cell.soil_texture) if renders else None
-    if images is not None and config.output.images:
-        images.save_before(out_dir, loop.data, loop.soil)
-    wall_start = time.perf_counter()
-    error: str | None = None
-    try:
+class TrialOutcome(NamedTuple):
+    """How a simulated trial ended: what the judge adds to the log's figures."""
+
+    status: str  # "completed" | "aborted"
+    abort_reason: str | None
+    wall_s: float
+    contact_loss: dict[str, Any]  # search events and seconds searched (Sec. 3.3)
+
+
+FrameSink = Callable[[np.ndarray], None]  # takes one overview frame (H, W, 3) of the video
+
+
+class TrialRun:
+    """One simulated trial writing its folder: the log while it runs, then soil and images.
+
+    ``run`` steps the loop until the supervisor finishes; ``finish`` writes whatever is left and
+    says how the trial ended, however ``run`` returned or raised.
+    """
+
+    def __init__(self, config: TrialConfig, out_dir: Path) -> None:
+        cell = build_cell(config)
+        self.config = config
+        self.out_dir = out_dir
+        self.loop = TrialLoop(config, cell)
+        self._writer = LogWriter(
+            out_dir / LOG_FILE, log_columns(cell.arm.qpos_adr.size),
+            log_meta(config, cell, self.loop.plan), before_flush=self.loop.ground_truth,
+        )  # fmt: skip
+        renders = config.output.images or config.output.video
+        self._images = ImageRecorder(cell, cell.soil_texture) if renders else None
+        if self._images is not None and config.output.images:
+            self._images.save_before(out_dir, self.loop.data, self.loop.soil)
+        self._wall_start_s = time.perf_counter()
+
+    def run(self, progress: bool, viewer: bool, on_frame: FrameSink | None) -> None:
+        """Step until done; Ctrl-C or SIGTERM stop the trial with the reason ``interrupted``."""
+        loop = self.loop
+        film = self._filming(on_frame)
         with (
             _sigterm_as_interrupt(),
             _progress(progress, loop) as tick,
             _viewer(viewer, loop) as sync,
-            _video(config, loop, images, out_dir) as film,
         ):
 
             def after_step() -> None:
@@ -303,35 +292,41 @@ def run_trial(
                 sync()
                 film()
 
-            _run(loop, writer, config, after_step)
-    except Exception as exc:  # an error inside the loop still leaves its record
-        error = f"error: {type(exc).__name__}: {exc}"
-        raise
-    finally:
-        writer.close()
-        wall_s = time.perf_counter() - wall_start
-        loop.soil.save(out_dir / SOIL_FILE)
-        if images is not None:
-            if config.output.images:
-                images.save_after(out_dir, loop.data, loop.soil)
-            images.close()
-        reason = error or loop.supervisor.abort_reason
-        status = (
-            "completed" if reason is None and loop.supervisor.phase == Phase.DONE else "aborted"
-        )
+            _run(loop, self._writer, self.config, after_step)
+
+    def _filming(self, on_frame: FrameSink | None) -> Callable[[], None]:
+        """Hands ``on_frame`` the overview camera's view at ``output.video_fps`` (sim time)."""
+        images, loop = self._images, self.loop
+        if on_frame is None or images is None:
+            return lambda: None
+        every = max(round(1.0 / (self.config.output.video_fps * self.config.sim.timestep_s)), 1)
+
+        def film() -> None:
+            if loop.steps % every == 0:
+                on_frame(images.overview_frame(loop.data, loop.soil))
+
+        return film
+
+    def finish(self, error: str | None) -> TrialOutcome:
+        """Close the log, save the soil map and the after images; ``error`` ended the loop."""
+        loop = self.loop
+        self._writer.close()
+        wall_s = time.perf_counter() - self._wall_start_s
+        loop.soil.save(self.out_dir / SOIL_FILE)
+        if self._images is not None:
+            if self.config.output.images:
+                self._images.save_after(self.out_dir, loop.data, loop.soil)
+            self._images.close()
+        supervisor = loop.stack.supervisor
+        reason = error or supervisor.abort_reason
+        status = "completed" if reason is None and supervisor.phase == Phase.DONE else "aborted"
         if status == "aborted" and reason is None:
             reason = "stopped before the trial finished"
-        metrics = score_run_dir(out_dir, status, reason, wall_s)
-        metrics["contact_loss"] = {
-            "events": loop.supervisor.contact_loss_events,
-            "searched_s": round(loop.supervisor.contact_lost_s, 4),
+        contact_loss = {
+            "events": supervisor.contact_loss_events,
+            "searched_s": round(supervisor.contact_lost_s, 4),
         }
-        write_metrics(out_dir, metrics)
-    if config.output.report:
-        from cabclean.report import write_report
-
-        write_report(out_dir, metrics)
-    return TrialResult(status, reason, metrics, out_dir)
+        return TrialOutcome(status, reason, wall_s, contact_loss)
 
 
 @contextmanager
@@ -379,40 +374,17 @@ def _viewer(enabled: bool, loop: TrialLoop) -> Iterator[Callable[[], None]]:
         yield sync
 
 
-@contextmanager
-def _video(
-    config: TrialConfig, loop: TrialLoop, images: ImageRecorder | None, out_dir: Path
-) -> Iterator[Callable[[], None]]:
-    """``trial.mp4`` from the overview camera at ``output.video_fps`` (sim time)."""
-    if not config.output.video or images is None:
-        yield lambda: None
-        return
-    from cabclean.report import VideoWriter
-
-    every = max(round(1.0 / (config.output.video_fps * config.sim.timestep_s)), 1)
-    video = VideoWriter(out_dir / "trial.mp4", config.output.video_fps)
-
-    def film() -> None:
-        if loop.steps % every == 0:
-            video.append(images.overview_frame(loop.data, loop.soil))
-
-    try:
-        yield film
-    finally:
-        video.close()
-
-
 def _run(
     loop: TrialLoop, writer: LogWriter, config: TrialConfig, after_step: Callable[[], None]
 ) -> None:
     interrupt = False
     log_every = config.sim.log_every
-    while not loop.supervisor.finished:
+    while not loop.stack.supervisor.finished:
         try:
             row = loop.step(interrupt)
             interrupt = False
         except KeyboardInterrupt:
-            if loop.supervisor.abort_reason == "interrupted":
+            if loop.stack.supervisor.abort_reason == "interrupted":
                 raise  # a second interrupt during the retract: stop at once
             interrupt = True
             continue
