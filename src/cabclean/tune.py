@@ -27,6 +27,7 @@ import html
 import json
 import math
 import re
+import warnings
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from pathlib import Path
 from typing import Any, NamedTuple
@@ -145,7 +146,7 @@ def _value_at(tree: Mapping[str, Any], path: str) -> Any:
     node: Any = tree
     for key in path.split("."):
         if not isinstance(node, Mapping) or key not in node:
-            raise ConfigError(f"{path}: unknown key")
+            raise ConfigError(f"--param {path}: unknown key")
         node = node[key]
     return node
 
@@ -213,6 +214,13 @@ def _spec_record(spec: TuneSpec, base: TrialConfig) -> dict[str, Any]:
     return json.loads(json.dumps(record, default=str))  # as the storage gives it back
 
 
+def _sampler(seed: int | None, offset: int) -> optuna.samplers.TPESampler:
+    """TPE with a constant liar (trials of a batch avoid each other); seeded per session."""
+    return optuna.samplers.TPESampler(
+        seed=None if seed is None else seed + offset, constant_liar=True
+    )
+
+
 def open_study(
     spec: TuneSpec, base: TrialConfig, storage: str, resume: bool, seed: int | None
 ) -> optuna.Study:
@@ -223,7 +231,7 @@ def open_study(
     import sqlalchemy.exc
 
     optuna.logging.set_verbosity(optuna.logging.WARNING)
-    sampler = optuna.samplers.TPESampler(seed=seed, constant_liar=True)
+    sampler = _sampler(seed, 0)
     directions = [
         StudyDirection.MAXIMIZE if o.maximize else StudyDirection.MINIMIZE for o in spec.objectives
     ]
@@ -236,7 +244,7 @@ def open_study(
             for name, value in record.items():
                 study.set_user_attr(name, value)
             return study
-        study = optuna.load_study(study_name=STUDY_NAME, storage=storage, sampler=sampler)
+        study = optuna.load_study(study_name=STUDY_NAME, storage=storage)
     except optuna.exceptions.DuplicatedStudyError:
         raise ConfigError(
             f"--storage {storage}: already holds a study; give --resume to continue it"
@@ -250,6 +258,7 @@ def open_study(
             f"--resume: the study in {storage} was started with another configuration or other "
             "--param, --objective, --constraint; tune into a new --out"
         )
+    study.sampler = _sampler(seed, len(study.trials))  # not the first session's proposals again
     for trial in study.get_trials(deepcopy=False, states=(TrialState.RUNNING,)):
         study.tell(trial.number, state=TrialState.FAIL)
         study.enqueue_trial(trial.params)
@@ -404,8 +413,13 @@ def _history_figure(trials: Sequence[FrozenTrial], spec: TuneSpec) -> Figure:
         _best_so_far(ax, trials, index, objective)
         ax.set_xlabel("trial")
         ax.set_ylabel(objective.path)
-        ax.legend(loc="best", fontsize=8)
+        _legend(ax)
     return fig
+
+
+def _legend(ax: Any) -> None:
+    if ax.get_legend_handles_labels()[0]:  # a study with no feasible trial has none
+        ax.legend(loc="best", fontsize=8)
 
 
 def _best_so_far(ax: Any, trials: Sequence[FrozenTrial], index: int, objective: Objective) -> None:
@@ -425,9 +439,12 @@ def _importance_figure(study: optuna.Study, spec: TuneSpec) -> Figure | None:
     """Parameter importances for the first objective (needs two completed trials)."""
     if len(study.get_trials(deepcopy=False, states=(TrialState.COMPLETE,))) < 2:
         return None
-    importances = optuna.importance.get_param_importances(
-        study, target=lambda trial: trial.values[0]
-    )
+    sign = -1.0 if spec.objectives[0].maximize else 1.0  # the evaluator ranks low as better
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)  # its reminder of just that
+        importances = optuna.importance.get_param_importances(
+            study, target=lambda trial: sign * trial.values[0]
+        )
     fig = Figure(figsize=(6.5, 0.5 + 0.4 * len(importances)), layout="constrained")
     ax = fig.add_subplot()
     ax.barh(list(importances), list(importances.values()))
@@ -461,7 +478,7 @@ def _front_figure(trials: Sequence[FrozenTrial], spec: TuneSpec) -> Figure | Non
         ax.axvline(bound, color="grey", linestyle="--", label="bound")
     ax.set_xlabel(x_label)
     ax.set_ylabel(y_label)
-    ax.legend(loc="best", fontsize=8)
+    _legend(ax)
     return fig
 
 

@@ -1,0 +1,168 @@
+"""``cabclean tune``: its input checks, a tiny real study, a resumed study, an infeasible one."""
+
+from __future__ import annotations
+
+import csv
+import shutil
+from pathlib import Path
+
+import pytest
+from typer.testing import CliRunner, Result
+
+optuna = pytest.importorskip("optuna")
+
+from cabclean.cli import app  # noqa: E402
+from cabclean.config import load_config  # noqa: E402
+from cabclean.tune import STUDY_NAME, Constraint, parse_constraint  # noqa: E402
+
+TINY = """\
+surface: {kind: plane}
+task:
+  region: {u_min_m: 0.56, u_max_m: 0.68, v_min_m: 1.05, v_max_m: 1.15}
+output: {report: false, images: false}
+"""
+KP = "control.force_kp"
+STUDY = ["--param", f"{KP}=0.1:0.6:log", "--objective", "min:force.std_n"]
+STUDY += ["--constraint", "coverage.covered_fraction>=0.995", "--seed", "3"]
+
+
+def invoke(*args: str | Path) -> Result:
+    return CliRunner().invoke(app, [str(arg) for arg in args])
+
+
+def read_csv(path: Path) -> list[dict[str, str]]:
+    with path.open() as stream:
+        return list(csv.DictReader(stream))
+
+
+def storage_trials(out: Path) -> list[optuna.trial.FrozenTrial]:
+    study = optuna.load_study(study_name=STUDY_NAME, storage=f"sqlite:///{out / 'study.db'}")
+    return study.get_trials()
+
+
+@pytest.fixture(scope="module")
+def tiny(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    path = tmp_path_factory.mktemp("tune") / "tiny.yaml"
+    path.write_text(TINY)
+    return path
+
+
+@pytest.fixture(scope="module")
+def study(tiny: Path) -> tuple[Result, Path]:
+    """A study of two trials of the tiny trial, tuning the force loop's gain."""
+    out = tiny.parent / "study"
+    return invoke("tune", tiny, *STUDY, "--trials", "2", "--out", out), out
+
+
+# --- input -------------------------------------------------------------------------------------
+BAD_INPUT = [
+    (["--param", "control.force_kq=0.1:1"], "control.force_kq: unknown key"),
+    (["--param", f"{KP}=0.6:0.1"], f"--param {KP}: LOW 0.6 must be below HIGH 0.1"),
+    (["--param", f"{KP}=0:1:log"], f"--param {KP}: a log range needs LOW > 0"),
+    (["--param", f"{KP}=0.1"], f"--param '{KP}=0.1': expected key.path=LOW:HIGH"),
+    (["--param", f"{KP}=a:1"], f"--param {KP}: 'a' is not a number"),
+    (["--param", f"{KP}=-1:1"], f"{KP}: Input should be greater than or equal to 0"),
+    (["--param", "task.name=1:2"], "--param task.name: unknown key"),
+    (["--param", "surface.kind=1:2"], "--param surface.kind: not a numeric configuration key"),
+    (["--objective", "min:force.stdev_n"], "--objective force.stdev_n: unknown criterion"),
+    (["--objective", "least:force.std_n"], "--objective 'least:force.std_n': expected min:"),
+    (["--constraint", "coverage.covered_fraction=>0.9"], "--constraint 'coverage.covered_fr"),
+    (["--constraint", "coverage.covred>=0.9"], "--constraint coverage.covred: unknown criterion"),
+    (["--constraint", "force.std_n<=x"], "--constraint force.std_n: 'x' is not a number"),
+]
+
+
+@pytest.mark.parametrize(("extra", "expected"), BAD_INPUT, ids=[" ".join(e) for e, _ in BAD_INPUT])
+def test_bad_input_exits_2_before_any_trial(
+    tiny: Path, tmp_path: Path, extra: list[str], expected: str
+) -> None:
+    options = {"--param": [f"{KP}=0.1:0.6"], "--objective": ["min:force.std_n"]}
+    options.update({extra[0]: [extra[1]]})
+    args = [arg for option, values in options.items() for v in values for arg in (option, v)]
+    result = invoke("tune", tiny, *args, "--trials", "1", "--out", tmp_path / "out")
+    assert result.exit_code == 2, result.output
+    assert "Traceback" not in result.output
+    lines = result.stderr.splitlines()
+    assert len(lines) == 1, result.stderr
+    assert lines[0].startswith("error: ") and expected in lines[0]
+    assert not (tmp_path / "out" / "trials").exists()
+
+
+def test_a_constraint_reads_either_way() -> None:
+    config = load_config()
+    at_least = parse_constraint(" coverage.covered_fraction >= 0.995 ", config)
+    assert at_least == Constraint(
+        "coverage.covered_fraction >= 0.995", "coverage.covered_fraction", True, 0.995
+    )
+    assert at_least.violation(1.0) < 0 < at_least.violation(0.9)
+    at_most = parse_constraint("alignment.max_pad_tilt_deg<=3", config)
+    assert at_most.violation(2.0) < 0 < at_most.violation(4.0)
+    assert at_most.violation(None) > 0  # a figure the trial lacks is a violation
+
+
+# --- studies -----------------------------------------------------------------------------------
+def test_best_yaml_holds_the_best_trials_value(study: tuple[Result, Path]) -> None:
+    result, out = study
+    assert result.exit_code == 0, result.output
+    rows = read_csv(out / "trials.csv")
+    assert [row["state"] for row in rows] == ["COMPLETE", "COMPLETE"]
+    best = min(rows, key=lambda row: float(row["force.std_n (min)"]))
+    config = load_config(out / "best.yaml")
+    assert config.control.force_kp == pytest.approx(float(best[KP]), rel=1e-12)
+    assert config.output.report is False and config.surface.kind == "plane"  # the base config
+    assert (out / "best" / "report.html").is_file()
+    assert (out / "best").resolve() == (out / "trials" / f"{int(best['number']):04d}").resolve()
+    assert {"history.png", "importance.png", "front.png"} <= {p.name for p in out.iterdir()}
+    assert "importance.png" in (out / "tune.html").read_text()
+
+
+def test_resumed_study_keeps_every_finished_trial_once(
+    study: tuple[Result, Path], tiny: Path, tmp_path: Path
+) -> None:
+    """A driver killed mid-trial (a trial asked, never told), then resumed to four trials."""
+    out = tmp_path / "study"
+    shutil.copytree(study[1], out, symlinks=True)
+    killed = optuna.load_study(study_name=STUDY_NAME, storage=f"sqlite:///{out / 'study.db'}")
+    orphan = killed.ask({KP: optuna.distributions.FloatDistribution(0.1, 0.6, log=True)})
+    before = {t.number: t.params for t in storage_trials(out) if t.state.is_finished()}
+    result = invoke("tune", tiny, *STUDY, "--trials", "4", "--out", out, "--resume")
+    assert result.exit_code == 0, result.output
+    trials = storage_trials(out)
+    finished = [t for t in trials if t.state in (optuna.trial.TrialState.COMPLETE,)]
+    assert len(finished) == 4
+    assert len({t.params[KP] for t in finished}) == 4  # none repeated
+    assert {t.number: t.params for t in finished if t.number in before} == before  # kept
+    assert trials[orphan.number].state == optuna.trial.TrialState.FAIL
+    assert orphan.params[KP] in {t.params[KP] for t in finished}  # run again, under a new number
+    rows = read_csv(out / "trials.csv")
+    numbers = [row["number"] for row in rows if row["state"] == "COMPLETE"]
+    assert sorted(numbers) == sorted(str(t.number) for t in finished)
+    again = invoke("tune", tiny, *STUDY, "--trials", "4", "--out", out)
+    assert again.exit_code == 2 and "--resume" in again.stderr
+
+
+def test_aborted_trials_are_infeasible(tiny: Path, tmp_path: Path) -> None:
+    limit = ["--param", "safety.force_limit_factor=1.001:1.02", "--objective", "min:force.std_n"]
+    result = invoke("tune", tiny, *limit, "--trials", "2", "--out", tmp_path)
+    assert result.exit_code == 1, result.output
+    assert "no feasible trial" in result.stdout
+    rows = read_csv(tmp_path / "trials.csv")
+    assert [row["state"] for row in rows] == ["PRUNED", "PRUNED"]
+    assert all(row["feasible"] == "False" and row["status"] == "aborted" for row in rows)
+    assert all("above the limit" in row["abort_reason"] for row in rows)
+    assert all(float(row["violation completed"]) > 0 for row in rows)
+    assert not (tmp_path / "best.yaml").exists()
+
+
+def test_a_dask_cluster_runs_the_study(tiny: Path, tmp_path: Path) -> None:
+    distributed = pytest.importorskip("dask.distributed")
+    with distributed.LocalCluster(
+        n_workers=1, threads_per_worker=1, processes=True, dashboard_address=None
+    ) as cluster:
+        address = cluster.scheduler_address
+        result = invoke(
+            "tune", tiny, *STUDY, "--trials", "2", "--out", tmp_path, "--scheduler", address
+        )
+    assert result.exit_code == 0, result.output
+    assert [row["state"] for row in read_csv(tmp_path / "trials.csv")] == ["COMPLETE"] * 2
+    assert load_config(tmp_path / "best.yaml").control.force_kp > 0
