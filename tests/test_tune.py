@@ -166,3 +166,10 @@ def test_a_dask_cluster_runs_the_study(tiny: Path, tmp_path: Path) -> None:
     assert result.exit_code == 0, result.output
     assert [row["state"] for row in read_csv(tmp_path / "trials.csv")] == ["COMPLETE"] * 2
     assert load_config(tmp_path / "best.yaml").control.force_kp > 0
+
+
+def test_help_lists_the_options() -> None:
+    result = invoke("tune", "--help")
+    assert result.exit_code == 0
+    for option in ("--param", "--objective", "--constraint", "--trials", "--storage", "--resume"):
+        assert option in result.stdout, option
