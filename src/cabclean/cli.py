@@ -279,6 +279,18 @@ def _check_display() -> None:
         raise ConfigError("view: no display (DISPLAY is not set); cabclean run needs none")
 
 
+SchedulerOption = Annotated[
+    str | None,
+    typer.Option(
+        "--scheduler",
+        metavar="tcp://HOST:PORT",
+        help="Run the trials on this Dask cluster (needs the 'cluster' extra of cabclean); its "
+        "workers must see the output folder and model files at the same paths.",
+        show_default=False,
+    ),
+]
+
+
 # --- sweep ---------------------------------------------------------------------------------------
 def summary_table(rows: list[Row], keys: list[str]) -> Table:
     """The sweep's rows: grid values, outcome, force spread, tilts, coverage, cleanliness, time."""
@@ -332,16 +344,7 @@ def sweep(
     workers: Annotated[
         int, typer.Option("--workers", min=1, help="Local worker processes (without --scheduler).")
     ] = 2,
-    scheduler: Annotated[
-        str | None,
-        typer.Option(
-            "--scheduler",
-            metavar="tcp://HOST:PORT",
-            help="Run the trials on this Dask cluster (needs the 'cluster' extra of cabclean); "
-            "its workers must see the sweep folder and model files at the same paths.",
-            show_default=False,
-        ),
-    ] = None,
+    scheduler: SchedulerOption = None,
     best: Annotated[
         str,
         typer.Option(
@@ -626,15 +629,7 @@ def tune(
         int,
         typer.Option("--workers", min=1, help="Trials run at once: local processes or Dask tasks."),
     ] = 2,
-    scheduler: Annotated[
-        str | None,
-        typer.Option(
-            "--scheduler",
-            metavar="tcp://HOST:PORT",
-            help="Run the trials on this Dask cluster, as cabclean sweep does.",
-            show_default=False,
-        ),
-    ] = None,
+    scheduler: SchedulerOption = None,
     seed: Annotated[
         int | None, typer.Option("--seed", help="Seed of the TPE sampler.", show_default=False)
     ] = None,
