@@ -14,7 +14,7 @@ from cabclean.planning.supervisor import (
     Supervisor,
     facing_orientation,
 )
-from cabclean.prior import PriorKnowledge, vertical_plane
+from cabclean.prior import PriorKnowledge, ReferencePlane, vertical_plane
 
 DT = 0.001
 TASK = TaskConfig(region=RegionConfig(u_min_m=0.4, u_max_m=0.8, v_min_m=1.0, v_max_m=1.2))
@@ -31,18 +31,22 @@ def _observation(t_s: float, force_n: float, p_0: np.ndarray, tangential_n: floa
     )  # fmt: skip
 
 
-@pytest.fixture
-def sweeping() -> tuple[Supervisor, float]:
-    """A supervisor driven through move, approach and contact into the sweep."""
-    supervisor = Supervisor(PRIOR, plan_for_task(TASK, 0.1), TASK, SafetyConfig(), ARM)
+def _sweeping_from(prior: PriorKnowledge, p_0: np.ndarray) -> tuple[Supervisor, float]:
+    """A supervisor driven through move, approach and contact into the sweep, the tool at p_0."""
+    supervisor = Supervisor(prior, plan_for_task(TASK, 0.1), TASK, SafetyConfig(), ARM)
     t, force = 0.0, 0.0
     while supervisor.phase != Phase.SWEEP and supervisor.abort_reason is None:
-        command = supervisor.step(_observation(t, force, np.array([0.0, 0.45, 1.15])))
+        command = supervisor.step(_observation(t, force, p_0))
         if command.phase in (Phase.APPROACH, Phase.CONTACT) and t > 1.0:
             force = min(force + 0.2, TASK.force_n)  # the surface is reached: 200 N/s
         t += DT
     assert supervisor.phase == Phase.SWEEP, supervisor.abort_reason
     return supervisor, t
+
+
+@pytest.fixture
+def sweeping() -> tuple[Supervisor, float]:
+    return _sweeping_from(PRIOR, np.array([0.0, 0.45, 1.15]))
 
 
 def test_sweep_runs_hybrid_at_the_set_point(sweeping) -> None:
@@ -106,6 +110,26 @@ def test_a_force_under_the_limit_does_not_abort(sweeping) -> None:
     for k, f in enumerate(force_n):
         supervisor.step(_observation(t + k * DT, float(f), np.array([0.0, 0.45, 1.15])))
     assert supervisor.phase == Phase.SWEEP
+
+
+def test_the_wash_line_is_a_height_on_a_plane_that_leans_back() -> None:
+    # A patch plane leaning back 30 deg with its origin 1.5 m up: plane v = 0.5 m lies
+    # 1.5 + 0.5 cos 30 = 1.933 m up, under the 2 m wash line; v = 0.6 m lies 2.020 m up, over
+    # it, though v itself is far below 2 m.
+    lean = np.radians(30.0)
+    up_the_plane = np.array([-np.sin(lean), 0.0, np.cos(lean)])  # leans away from the robot (+x)
+    normal = np.array([np.cos(lean), 0.0, np.sin(lean)])
+    plane = ReferencePlane(
+        np.array([0.0, 0.0, 1.5]), np.column_stack([[0, 1, 0], up_the_plane, normal])
+    )
+    region = RegionConfig(u_min_m=-0.3, u_max_m=0.3, v_min_m=0.2, v_max_m=0.8)
+    prior = PriorKnowledge(plane, region, wash_line_m=2.0, nearest_depth_m=0.0)
+    under = plane.to_world(0.0, 0.5)
+    supervisor, t = _sweeping_from(prior, under)
+    supervisor.step(_observation(t, TASK.force_n, under))
+    assert supervisor.phase == Phase.SWEEP
+    supervisor.step(_observation(t + DT, TASK.force_n, plane.to_world(0.0, 0.6)))
+    assert supervisor.abort_reason == "crossed the wash line at a height of 2.020 m"
 
 
 def test_crossing_the_wash_line_aborts(sweeping) -> None:

@@ -53,7 +53,7 @@ class PriorKnowledge:
 
     plane: ReferencePlane
     region: RegionConfig
-    wash_line_m: float
+    wash_line_m: float  # height above the rail (world z) the contact must stay under
     nearest_depth_m: float  # the surface is known to start no nearer than this along n
 
 

@@ -387,8 +387,9 @@ class Supervisor:
             self.request_abort(f"contact lost for over {self.safety.contact_loss_s:.2f} s", obs)
         u, v, _ = self.prior.plane.to_plane(obs.p_0S)
         region, margin = self.prior.region, self.safety.region_margin_m
-        if v > self.prior.wash_line_m:
-            self.request_abort(f"crossed the wash line at v = {v:.3f} m", obs)
+        height_m = float(obs.p_0S[2])  # world z: up from the rail, on any patch's plane
+        if height_m > self.prior.wash_line_m:
+            self.request_abort(f"crossed the wash line at a height of {height_m:.3f} m", obs)
         elif not (
             region.u_min_m - margin <= u <= region.u_max_m + margin
             and region.v_min_m - margin <= v <= region.v_max_m + margin
