@@ -191,7 +191,10 @@ def test_region_out_of_reach_names_the_placement() -> None:
         build_cell(load_config(None, ["robot.base_pos_m=[-2.5, 0.62, 1.02]"]))
 
 
-def test_sigint_during_a_trial_still_writes_log_and_aborted_metrics(tmp_path: Path) -> None:
+@pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
+def test_a_signal_during_a_trial_still_writes_log_and_aborted_metrics(
+    signum: signal.Signals, tmp_path: Path
+) -> None:
     env = dict(os.environ, PYTHONUNBUFFERED="1")
     command = [sys.executable, "-m", "cabclean.cli", "run", "--out", str(tmp_path)]
     process = subprocess.Popen(
@@ -204,7 +207,7 @@ def test_sigint_during_a_trial_still_writes_log_and_aborted_metrics(tmp_path: Pa
     while not (tmp_path / "trial.parquet").exists() and time.monotonic() < deadline:
         time.sleep(0.2)
     time.sleep(3.0)
-    process.send_signal(signal.SIGINT)
+    process.send_signal(signum)
     process.wait(timeout=60)
     metrics = json.loads((tmp_path / "metrics.json").read_text())
     assert metrics["status"] == "aborted"

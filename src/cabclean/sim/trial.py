@@ -37,24 +37,35 @@ from cabclean.stack import CleaningStack
 SOIL_EVERY = 5  # steps between soil updates
 
 
-class _Interrupted(KeyboardInterrupt):
-    """SIGTERM, turned into the same path as Ctrl-C."""
+class _StopRequests:
+    """Ctrl-C and SIGTERM as requests that the loop answers between two steps.
+
+    The first asks for a stop (the supervisor retracts with the reason ``interrupted``); a
+    second, during that retract, raises KeyboardInterrupt and stops at once. Answering between
+    steps, never inside one, keeps a signal from cutting a physics step or a log write in half.
+    """
+
+    def __init__(self) -> None:
+        self.count = 0
+
+    def handler(self, signum: int, frame: object) -> None:
+        self.count += 1
+        if self.count > 1:
+            raise KeyboardInterrupt
 
 
 @contextmanager
-def _sigterm_as_interrupt() -> Iterator[None]:
-    def handler(signum: int, frame: object) -> None:
-        raise _Interrupted
-
+def _signals_as_stop_requests() -> Iterator[_StopRequests]:
+    requests = _StopRequests()
     try:
-        previous_term = signal.signal(signal.SIGTERM, handler)
+        previous_term = signal.signal(signal.SIGTERM, requests.handler)
     except ValueError:  # not the main thread: leave signals alone
-        yield
+        yield requests
         return
     # A shell starts background jobs with SIGINT ignored; a trial always answers Ctrl-C.
-    previous_int = signal.signal(signal.SIGINT, signal.default_int_handler)
+    previous_int = signal.signal(signal.SIGINT, requests.handler)
     try:
-        yield
+        yield requests
     finally:
         signal.signal(signal.SIGTERM, previous_term)
         signal.signal(signal.SIGINT, previous_int)
@@ -282,7 +293,7 @@ class TrialRun:
         loop = self.loop
         film = self._filming(on_frame)
         with (
-            _sigterm_as_interrupt(),
+            _signals_as_stop_requests() as requests,
             _progress(progress, loop) as tick,
             _viewer(viewer, loop) as sync,
         ):
@@ -292,7 +303,7 @@ class TrialRun:
                 sync()
                 film()
 
-            _run(loop, self._writer, self.config, after_step)
+            _run(loop, self._writer, self.config, after_step, requests)
 
     def _filming(self, on_frame: FrameSink | None) -> Callable[[], None]:
         """Hands ``on_frame`` the overview camera's view at ``output.video_fps`` (sim time)."""
@@ -375,19 +386,15 @@ def _viewer(enabled: bool, loop: TrialLoop) -> Iterator[Callable[[], None]]:
 
 
 def _run(
-    loop: TrialLoop, writer: LogWriter, config: TrialConfig, after_step: Callable[[], None]
+    loop: TrialLoop,
+    writer: LogWriter,
+    config: TrialConfig,
+    after_step: Callable[[], None],
+    requests: _StopRequests,
 ) -> None:
-    interrupt = False
     log_every = config.sim.log_every
     while not loop.stack.supervisor.finished:
-        try:
-            row = loop.step(interrupt)
-            interrupt = False
-        except KeyboardInterrupt:
-            if loop.stack.supervisor.abort_reason == "interrupted":
-                raise  # a second interrupt during the retract: stop at once
-            interrupt = True
-            continue
+        row = loop.step(interrupt=requests.count > 0)
         if loop.steps % log_every == 0:
             writer.append(row)
         after_step()
