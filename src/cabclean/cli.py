@@ -1,8 +1,9 @@
 """The ``cabclean`` command line: run | sweep | tune | plan | report | scene | view.
 
 Exit statuses: 0 completed; 1 aborted by a safety stop (``run``, ``view``), a trial that crashed
-(``sweep``) or a study with no feasible trial (``tune``); 2 invalid input, with one line on stderr that names the key or file at fault and no
-traceback; 130 interrupted by Ctrl-C (the trial still writes its metrics.json).
+(``sweep``) or a study with no feasible trial (``tune``); 2 invalid input, with one line on
+stderr that names the key or file at fault and no traceback; 130 interrupted by Ctrl-C (the
+trial still writes its metrics.json).
 
 Paths in a configuration (``robot.mjcf``, ``surface.file``) are resolved before the trial: a
 relative path written in a YAML file is relative to that file's folder; one given with ``--set``
