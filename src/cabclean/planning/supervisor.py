@@ -361,19 +361,19 @@ class Supervisor:
         if self._saturated_s > SATURATION_LIMIT_S:
             self.request_abort("joint torques at their limits", obs)
         low, high = obs.joint_range_rad[:, 0], obs.joint_range_rad[:, 1]
-        near = np.flatnonzero(
-            (obs.q_rad < low + JOINT_LIMIT_MARGIN_RAD) | (obs.q_rad > high - JOINT_LIMIT_MARGIN_RAD)
+        near = (obs.q_rad < low + JOINT_LIMIT_MARGIN_RAD) | (
+            obs.q_rad > high - JOINT_LIMIT_MARGIN_RAD
         )
-        if near.size:
-            j = int(near[0])
+        if near.any():  # names are looked up only when a limit is crossed: this runs at 1 kHz
+            j = int(np.argmax(near))
             self.request_abort(
                 f"joint {self.arm.joint_names[j]} at its position limit ({obs.q_rad[j]:.3f} rad "
                 f"in [{low[j]:.3f}, {high[j]:.3f}])",
                 obs,
             )
-        fast = np.flatnonzero(np.abs(obs.qdot_rad_s) > self.arm.max_joint_speed_rad_s)
-        if fast.size:
-            j = int(fast[0])
+        fast = np.abs(obs.qdot_rad_s) > self.arm.max_joint_speed_rad_s
+        if fast.any():
+            j = int(np.argmax(fast))
             self.request_abort(
                 f"joint {self.arm.joint_names[j]} at {abs(obs.qdot_rad_s[j]):.2f} rad/s, above "
                 f"robot.max_joint_speed_rad_s = {self.arm.max_joint_speed_rad_s}",
