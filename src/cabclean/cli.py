@@ -35,7 +35,7 @@ from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, T
 from rich.table import Table
 
 import cabclean.sim
-from cabclean.config import ConfigError, RailConfig, TrialConfig, load_config, parse_override
+from cabclean.config import ConfigError, TrialConfig, load_config, parse_override
 from cabclean.run_files import LOG_FILE, METRICS_FILE
 
 if TYPE_CHECKING:
@@ -475,7 +475,8 @@ def plan(
     2 invalid input, a target area the plan cannot cover or a patch the arm cannot reach (the
     line names the key; plan.json and plan.png are written first).
     """
-    from cabclean.planning.stations import Rail, plan_stations, plan_to_dict
+    from cabclean.planning.job import front_plan
+    from cabclean.planning.stations import plan_to_dict
     from cabclean.prior import front_prior
     from cabclean.report.plan import plan_figure
     from cabclean.report.plots import png_bytes
@@ -485,12 +486,7 @@ def plan(
     with _invalid_input_exits():
         trial = load_trial_config(config, overrides or [])
         front = front_prior(trial)
-        rail_config = trial.robot.rail or RailConfig()  # a fixed base plans on the default rail
-        rail = Rail(
-            rail_config.start_m, rail_config.end_m, rail_config.max_speed_m_s,
-            rail_config.max_accel_m_s2, keys=("robot.rail.start_m", "robot.rail.end_m"),
-        )  # fmt: skip
-        job = plan_stations(front, rail, trial.task, trial.tool.pad_width_m)
+        job = front_plan(trial)  # a fixed base plans on the default rail
     with _invalid_input_exits():
         reaches = [] if skip_reach else _reach_with_progress(trial, job)
     out_dir.mkdir(parents=True, exist_ok=True)

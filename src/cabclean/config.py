@@ -174,9 +174,16 @@ class SurfaceConfig(_Section):
 class TaskConfig(_Section):
     """What to clean and how hard."""
 
+    scope: Literal["front", "patch"] = Field(
+        "front",
+        description="front: the whole front below the wash line, station by station on the "
+        "rail (prior.*, robot.rail or the default rail); patch: task.region alone, fixed base",
+    )
     force_n: float = Field(20.0, gt=0, le=200, description="normal contact force set point")
     speed_m_s: float = Field(0.1, gt=0, le=1.0, description="cleaning speed along the passes")
-    region: RegionConfig = RegionConfig()
+    region: RegionConfig = Field(
+        RegionConfig(), description="the patch of task.scope: patch, on the reference plane"
+    )
     passes: Literal["horizontal", "vertical"] = "horizontal"
     overlap: float = Field(0.2, ge=0, lt=0.9, description="fraction of pad width shared")
     max_accel_m_s2: float = Field(0.5, gt=0, description="raster acceleration bound")
@@ -262,7 +269,9 @@ class SafetyConfig(_Section):
     contact_lost_n: float = Field(1.0, gt=0, description="below this filtered force: no contact")
     region_margin_m: float = Field(0.03, ge=0, description="tolerated excursion from region")
     torque_limit_fraction: float = Field(1.0, gt=0, le=1, description="of actuator range")
-    max_duration_s: float = Field(300.0, gt=0, description="sim-time budget of the trial")
+    max_duration_s: float = Field(
+        300.0, gt=0, description="sim-time budget of each patch (its move, transitions, sweep)"
+    )
 
 
 class FaultConfig(_Section):
@@ -323,7 +332,7 @@ class TrialConfig(_Section):
 
     @model_validator(mode="after")
     def _region_below_wash_line(self) -> TrialConfig:
-        if self.task.region.v_max_m > self.surface.wash_line_m:
+        if self.task.scope == "patch" and self.task.region.v_max_m > self.surface.wash_line_m:
             raise ValueError(
                 "task.region.v_max_m lies above surface.wash_line_m: the robot must not clean there"
             )

@@ -7,14 +7,16 @@ share. Columns are floats, one row per logged step; the metadata is JSON. Ground
 
 Columns, by group (frames as in docs/design.md; S is the contact frame on the compressed pad face):
 
-- ``t_s``: time; ``phase``: index into ``PHASES``; ``pass_index``: raster pass, -1 off the sweep
+- ``t_s``: time; ``phase``: index into ``PHASES``; ``patch_index``: the job's patch (0 first,
+  ``meta["patches"]`` describes each); ``pass_index``: raster pass counted over the whole job,
+  -1 off the sweep
 - ``setpoint_n``: the (ramped) normal force set point
 - ``sensor_f{x,y,z}_n``, ``sensor_m{x,y,z}_nm``: the filtered F/T reading as the wrench the tool
   applies on the surface, in frame S (tool axes), tool weight removed
 - ``p{x,y,z}_m``: origin of S in the world; ``z{x,y,z}``: the tool axis in the world;
   ``x{x,y,z}``: the tool x axis in the world (it orients the square pad)
-- ``ref_u_m``, ``ref_v_m``: the 2-D raster reference on the reference plane
-- ``pos_u_m``, ``pos_v_m``, ``pos_depth_m``: origin of S in plane coordinates
+- ``ref_u_m``, ``ref_v_m``: the 2-D raster reference on the patch's reference plane
+- ``pos_u_m``, ``pos_v_m``, ``pos_depth_m``: origin of S in that plane's coordinates
 - ``true_f{x,y,z}_n``: the net contact force of the tool on the surface (world);
   ``true_n{x,y,z}``: the true surface normal (into the surface) under the pad centre;
   ``true_force_n``: the net force along that normal;
@@ -34,10 +36,12 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-PHASES: tuple[str, ...] = ("move", "approach", "contact", "sweep", "retract", "done", "abort")
+PHASES: tuple[str, ...] = (
+    "move", "approach", "contact", "sweep", "retract", "done", "abort", "rail",
+)  # fmt: skip
 
 BASE_COLUMNS: tuple[str, ...] = (
-    "t_s", "phase", "pass_index", "setpoint_n",
+    "t_s", "phase", "patch_index", "pass_index", "setpoint_n",
     "sensor_fx_n", "sensor_fy_n", "sensor_fz_n", "sensor_mx_nm", "sensor_my_nm", "sensor_mz_nm",
     "px_m", "py_m", "pz_m", "zx", "zy", "zz", "xx", "xy", "xz",
     "ref_u_m", "ref_v_m", "pos_u_m", "pos_v_m", "pos_depth_m",

@@ -1,9 +1,11 @@
 """The robot's software stack: F/T estimate, supervisor and controller, one step a call (Sec. 3).
 
 Robot-agnostic: each control step it takes the ``Robot`` protocol's signals (``RobotState`` with
-the raw F/T reading, ``ArmDynamics``) and an abort request, and returns the joint torques with
-what a log needs. The simulator's loop (``sim/trial.py``) drives it between ``mj_step1`` and
-``mj_step2``; a hardware driver would drive the same object. It sits above ``control/`` and
+the raw F/T reading, ``ArmDynamics``), the rail's coordinate and an abort request, and returns
+the joint torques (and the rail's target between stations) with what a log needs. It sequences
+the job (``planning.job``): one supervisor per patch, a rail move between stations. The
+simulator's loop (``sim/trial.py``) drives it between ``mj_step1`` and ``mj_step2``; a hardware
+driver would drive the same object. It sits above ``control/`` and
 ``planning/``, which it composes, and never sees the world, the judge or the report.
 """
 
@@ -14,13 +16,15 @@ from typing import NamedTuple
 import numpy as np
 
 from cabclean.config import ControlConfig, SafetyConfig, TaskConfig
-from cabclean.control.hybrid import ControlOutput, HybridController
+from cabclean.control.hybrid import ControlOutput, HybridController, MotionTarget
 from cabclean.control.sensing import ContactWrenchEstimator
 from cabclean.control.tool import ToolModel
-from cabclean.planning.raster import RasterPlan
-from cabclean.planning.supervisor import ArmLimits, Command, Observation, Supervisor
-from cabclean.prior import PriorKnowledge
+from cabclean.planning.job import JobPlan
+from cabclean.planning.supervisor import ArmLimits, Command, Observation, Phase, Supervisor
 from cabclean.robot import ArmDynamics, RobotState
+
+RAIL_IN_POSITION_M = 0.0005  # the rail has arrived within this of its target ...
+RAIL_SETTLE_S = 0.2  # ... for this long
 
 
 class StackStep(NamedTuple):
@@ -31,15 +35,30 @@ class StackStep(NamedTuple):
     p_0S: np.ndarray  # (3,) contact frame S, placed by the last step's set point
     R_0S: np.ndarray  # (3, 3)
     control: ControlOutput  # the saturated joint torques to apply, and whether they saturated
+    patch_index: int  # the job's patch this step belongs to
+    rail_target_m: float | None  # where the rail is to go (None: no move asked)
+
+
+class _RailMove(NamedTuple):
+    """The tool held still relative to the base while the base rides to the next station."""
+
+    p_hold_0: np.ndarray  # (3,) S when the move began
+    R_hold_0: np.ndarray  # (3, 3)
+    from_m: float  # rail coordinate when the move began
+    target_m: float
 
 
 class CleaningStack:
-    """Estimator (Eq. 8-11), supervisor (Sec. 3.3) and hybrid controller (Eq. 5-7) as one."""
+    """Estimator (Eq. 8-11), supervisor (Sec. 3.3) and hybrid controller (Eq. 5-7) as one.
+
+    It runs a job patch by patch, one supervisor each; between the patches of two stations it
+    asks for a rail move and holds the tool where the last retract left it, relative to the
+    base, until the rail has been in position for ``RAIL_SETTLE_S``.
+    """
 
     def __init__(
         self,
-        prior: PriorKnowledge,
-        plan: RasterPlan,
+        job: JobPlan,
         *,
         task: TaskConfig,
         control: ControlConfig,
@@ -54,17 +73,63 @@ class CleaningStack:
         """``torque_limit_nm`` and ``joint_range_rad`` (n, 2) are the robot's; the controller
         keeps ``safety.torque_limit_fraction`` of the torques and the start posture as the
         posture target of a redundant arm."""
-        self.supervisor = Supervisor(prior, plan, task, safety, arm)
+        self.job = job
+        self.task, self.safety, self.arm = task, safety, arm
+        self.patch_index = 0
+        self.patch_started_s = 0.0
+        self.supervisor = self._supervisor(0)
         self.controller = HybridController(
             control, tool, torque_limit_nm * safety.torque_limit_fraction, start_q_rad, dt_s
         )
         self.estimator = ContactWrenchEstimator(tool, control.filter_cutoff_hz, dt_s)
         self.joint_range_rad = joint_range_rad
+        self.dt_s = dt_s
         self.force_n = 0.0  # the set point commanded last: it places S (the pad's squash)
         self._last_force_n: float | None = None  # None: the last law was pure motion
+        self._rail: _RailMove | None = None
+        self._in_position_s = 0.0
+        self._abort_reason: str | None = None
+        self.contact_loss_events = 0
+        self.contact_lost_s = 0.0
 
-    def step(self, state: RobotState, dyn: ArmDynamics, abort_reason: str | None) -> StackStep:
-        """One control step; with ``abort_reason`` the supervisor stops and retracts (once)."""
+    def _supervisor(self, index: int) -> Supervisor:
+        patch = self.job.patches[index]
+        return Supervisor(patch.prior, patch.raster, self.task, self.safety, self.arm)
+
+    @property
+    def finished(self) -> bool:
+        return self._abort_reason is not None or (
+            self.supervisor.finished and self.patch_index == len(self.job.patches) - 1
+        )
+
+    @property
+    def completed(self) -> bool:
+        """Every patch cleaned and lifted off from, with no stop."""
+        return self.finished and self.abort_reason is None and self.supervisor.phase == Phase.DONE
+
+    @property
+    def abort_reason(self) -> str | None:
+        """Why the job stopped early; in a job of many patches, which patch it was at."""
+        reason = self._abort_reason or self.supervisor.abort_reason
+        if reason is None or len(self.job.patches) == 1:
+            return reason
+        patch = self.job.patches[self.patch_index]
+        return (
+            f"patch {self.patch_index + 1} (station S{patch.station + 1}, row {patch.row + 1}, "
+            f"column {patch.column + 1}): {reason}"
+        )
+
+    def step(
+        self,
+        state: RobotState,
+        dyn: ArmDynamics,
+        abort_reason: str | None,
+        rail_position_m: float | None = None,
+    ) -> StackStep:
+        """One control step; with ``abort_reason`` the supervisor stops and retracts (once).
+
+        ``rail_position_m`` is the rail's measured coordinate (None without a rail).
+        """
         wrench_S = self.estimator(state.reading_F, dyn.R_0N, self.force_n)
         kin = self.controller.contact_kinematics(state, dyn, self.force_n)
         obs = Observation(
@@ -72,9 +137,14 @@ class CleaningStack:
             self.estimator.stale_s,
             self.controller.saturated, state.q_rad, state.qdot_rad_s, self.joint_range_rad,
         )  # fmt: skip
-        if abort_reason is not None:
-            self.supervisor.request_abort(abort_reason, obs)
-        command = self.supervisor.step(obs)
+        patch_index = self.patch_index
+        if self._rail is not None:
+            command = self._ride_rail(obs, abort_reason, rail_position_m)
+        else:
+            if abort_reason is not None:
+                self.supervisor.request_abort(abort_reason, obs)
+            command = self.supervisor.step(obs)
+            self._after_patch(obs, rail_position_m)
         if command.tare:
             self.estimator.tare()
         force_n = command.force_n
@@ -86,4 +156,51 @@ class CleaningStack:
             0.0 if force_n is None else force_n,
         )  # fmt: skip
         self.force_n = 0.0 if force_n is None else force_n
-        return StackStep(command, wrench_S, kin.p_0, kin.R_0, output)
+        rail_target_m = None if self._rail is None else self._rail.target_m
+        return StackStep(command, wrench_S, kin.p_0, kin.R_0, output, patch_index, rail_target_m)
+
+    def _after_patch(self, obs: Observation, rail_position_m: float | None) -> None:
+        """Once a patch is lifted off from, start the next: at once, or after a rail move."""
+        if not self.supervisor.finished or self.supervisor.phase != Phase.DONE or self.finished:
+            return
+        self.contact_loss_events += self.supervisor.contact_loss_events
+        self.contact_lost_s += self.supervisor.contact_lost_s
+        here, there = self.job.patches[self.patch_index : self.patch_index + 2]
+        if there.station == here.station or there.rail_position_m is None:
+            self._start_patch(self.patch_index + 1, obs.t_s)
+            return
+        if rail_position_m is None:
+            self._abort_reason = "the job needs a rail, and the robot reports none"
+            return
+        self._rail = _RailMove(obs.p_0S.copy(), obs.R_0S.copy(), rail_position_m,
+                               there.rail_position_m)  # fmt: skip
+        self._in_position_s = 0.0
+
+    def _start_patch(self, index: int, t_s: float) -> None:
+        self.patch_index = index
+        self.patch_started_s = t_s
+        self.supervisor = self._supervisor(index)
+
+    def _ride_rail(
+        self, obs: Observation, abort_reason: str | None, rail_position_m: float | None
+    ) -> Command:
+        """Hold S where it was relative to the base; start the next patch once in position."""
+        move = self._rail
+        assert move is not None and rail_position_m is not None, "a rail move needs the rail"
+        axis_0 = self.job.rail_axis_0
+        assert axis_0 is not None, "a job with stations has a rail axis"
+        p_0 = move.p_hold_0 + (rail_position_m - move.from_m) * axis_0
+        zero = np.zeros(3)
+        uv = self.job.patches[self.patch_index].raster.vertices_uv_m[-1]
+        command = Command(Phase.RAIL, MotionTarget(p_0, zero, zero, move.R_hold_0), None, -1, uv)
+        if abort_reason is not None:
+            self._abort_reason = abort_reason
+            return command
+        if abs(rail_position_m - move.target_m) < RAIL_IN_POSITION_M:
+            self._in_position_s += self.dt_s
+        else:
+            self._in_position_s = 0.0
+        if self._in_position_s >= RAIL_SETTLE_S:
+            self._rail = None
+            self._start_patch(self.patch_index + 1, obs.t_s)
+        return command

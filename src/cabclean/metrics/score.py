@@ -26,10 +26,12 @@ from cabclean.metrics.coverage import (
     covered_fraction,
     load_soil,
     removed_fraction,
+    widest_gap_m,
     wiped_fraction,
 )
 from cabclean.metrics.force import force_stats, per_pass_force_stats
 from cabclean.metrics.image import ImagePair, image_covered_fraction, load_images
+from cabclean.metrics.job import job_block, patch_entries, patch_log, patch_rows, patch_status
 from cabclean.metrics.safety import limit_stats
 from cabclean.metrics.trajectory import distance_to_polyline_m, error_stats, tracking_error_m
 from cabclean.metrics.transition import (
@@ -124,10 +126,10 @@ def trajectory_block(log: TrialLog, sweep: np.ndarray) -> tuple[Block, list[Miss
     path_uv_m = np.column_stack([_column(log, "pos_u_m"), _column(log, "pos_v_m")])[sweep]
     reference_uv_m = np.column_stack([_column(log, "ref_u_m"), _column(log, "ref_v_m")])[sweep]
     missing = []
-    raster = log.meta.get("raster_uv_m")
-    projected = error_stats(distance_to_polyline_m(path_uv_m, raster)) if raster else None
+    errors_m = projected_errors_m(log, sweep)
+    projected = None if errors_m is None else error_stats(errors_m)
     if projected is None:
-        reason = "no raster_uv_m in the log metadata" if not raster else "no finite contact path"
+        reason = "no raster in the log metadata" if errors_m is None else "no finite contact path"
         missing += _missing_all("trajectory", projected_keys, reason)
     else:
         block.update(zip(projected_keys, projected, strict=True))
@@ -137,6 +139,26 @@ def trajectory_block(log: TrialLog, sweep: np.ndarray) -> tuple[Block, list[Miss
     else:
         block.update(zip(tracking_keys, tracking, strict=True))
     return block, missing
+
+
+def projected_errors_m(log: TrialLog, sweep: np.ndarray) -> np.ndarray | None:
+    """Each sweep row's distance to its patch's raster, in that patch's plane (Sec. 4).
+
+    The raster is ``meta["raster_uv_m"]`` for one patch, each entry's of ``meta["patches"]`` for
+    a job; None when the metadata has none.
+    """
+    if "raster_uv_m" in log.meta:
+        path_uv_m = log.stack("pos_u_m", "pos_v_m")[sweep]
+        return distance_to_polyline_m(path_uv_m, log.meta["raster_uv_m"])
+    entries = [entry for entry in patch_entries(log) if "raster_uv_m" in entry]
+    if not entries:
+        return None
+    errors_m = []
+    for entry in entries:
+        rows = sweep & patch_rows(log, int(entry["index"]))
+        path_uv_m = log.stack("pos_u_m", "pos_v_m")[rows]
+        errors_m.append(distance_to_polyline_m(path_uv_m, entry["raster_uv_m"]))
+    return np.concatenate(errors_m)
 
 
 def alignment_block(log: TrialLog, sweep: np.ndarray) -> tuple[Block, list[Missing]]:
@@ -189,6 +211,53 @@ def transition_block(log: TrialLog) -> tuple[Block, list[Missing]]:
     return block, [_missing("transition.settle_time_s", reason)]
 
 
+def worst_transition(patches: list[Block]) -> Block:
+    """The job's transition block: its patches' worst peak, overshoot and settle time.
+
+    ``patch`` names the patch of the highest overshoot; the settle time is None when any patch
+    that made contact never settled.
+    """
+    touched = [patch for patch in patches if patch["transition"]["overshoot_fraction"] is not None]
+    block: Block = dict.fromkeys(("peak_force_n", "overshoot_fraction", "settle_time_s", "source"))
+    if not touched:
+        return {**block, "patch": None}
+    worst = max(touched, key=lambda patch: patch["transition"]["overshoot_fraction"])
+    settles = [patch["transition"]["settle_time_s"] for patch in touched]
+    return {
+        "peak_force_n": max(patch["transition"]["peak_force_n"] for patch in touched),
+        "overshoot_fraction": worst["transition"]["overshoot_fraction"],
+        "settle_time_s": None if None in settles else max(settles),
+        "source": worst["transition"]["source"],
+        "patch": worst["index"],
+    }
+
+
+def patch_block(log: TrialLog, entry: dict[str, Any], soil: SoilRecord | None) -> Block:
+    """One patch's figures (Sec. 4), from its rows and its area of the job's soil map."""
+    part = patch_log(log, entry)
+    sweep = part.phase_mask("sweep")
+    force, _, _ = force_blocks(part, sweep)
+    trajectory, _ = trajectory_block(part, sweep)
+    alignment, _ = alignment_block(part, sweep)
+    transition, _ = transition_block(part)
+    area = None if entry.get("area") is None else RegionConfig(**entry["area"])
+    covered = None if soil is None else covered_fraction(soil, area)
+    removed = None if soil is None else removed_fraction(soil, area)
+    t_s = part.columns["t_s"]
+    return {
+        **{key: entry.get(key) for key in ("index", "station", "row", "column", "area", "region")},
+        "status": patch_status(part),
+        "start_s": float(t_s[0]) if len(t_s) else None,
+        "end_s": float(t_s[-1]) if len(t_s) else None,
+        "force": {key: force[key] for key in (*_FORCE_KEYS, "samples", "source")},
+        "trajectory": trajectory,
+        "alignment": alignment,
+        "transition": transition,
+        "coverage": {"covered_fraction": covered},
+        "cleanliness": {"removed_fraction": removed},
+    }
+
+
 def force_limit_n(log: TrialLog) -> float:
     """The safety limit on the contact force: ``meta["force_limit_n"]``, else 1.5 x set point."""
     return float(log.meta.get("force_limit_n", 1.5 * nominal_setpoint_n(log)))
@@ -235,7 +304,7 @@ def _region(log: TrialLog) -> RegionConfig | None:
 
 def soil_blocks(log: TrialLog, soil: SoilRecord | None) -> tuple[Block, Block, list[Missing]]:
     """Covered and wiped fractions (``coverage``) and removed ink (``cleanliness``) (Sec. 4)."""
-    coverage: Block = {"covered_fraction": None, "wiped_fraction": None}
+    coverage: Block = {"covered_fraction": None, "wiped_fraction": None, "widest_gap_m": None}
     cleanliness: Block = {"removed_fraction": None}
     if soil is None:
         reason = "no soil map (soil.npz); only the simulator keeps one"
@@ -244,10 +313,13 @@ def soil_blocks(log: TrialLog, soil: SoilRecord | None) -> tuple[Block, Block, l
         coverage["covered_fraction"] = covered_fraction(soil, region)
         coverage["wiped_fraction"] = wiped_fraction(soil, region)
         cleanliness["removed_fraction"] = removed_fraction(soil, region)
+        coverage["widest_gap_m"] = widest_gap_m(soil, region)
         if not math.isnan(coverage["covered_fraction"]):
             return coverage, cleanliness, []
         reason = "no soiled cell of the soil map lies in the region"
-    missing = _missing_all("coverage", ("covered_fraction", "wiped_fraction"), reason)
+    missing = _missing_all(
+        "coverage", ("covered_fraction", "wiped_fraction", "widest_gap_m"), reason
+    )
     return coverage, cleanliness, [*missing, _missing("cleanliness", reason)]
 
 
@@ -317,7 +389,16 @@ def score_trial(
     trajectory, trajectory_missing = trajectory_block(log, sweep)
     coverage, cleanliness, soil_missing = soil_blocks(log, soil)
     coverage["image_covered_fraction"], image_missing = image_coverage(images)
+    patches = [patch_block(log, entry, soil) for entry in patch_entries(log)]
     transition, transition_missing = transition_block(log)
+    if len(patches) > 1:
+        transition = worst_transition(patches)
+        transition_missing = [
+            _missing(f"transition.settle_time_s of patch {patch['index']}", "it never settled")
+            for patch in patches
+            if patch["transition"]["overshoot_fraction"] is not None
+            and patch["transition"]["settle_time_s"] is None
+        ]
     alignment, alignment_missing = alignment_block(log, sweep)
     safety, safety_missing = safety_block(log)
     timing, timing_missing = timing_block(log, wall_time_s)
@@ -334,6 +415,8 @@ def score_trial(
         "alignment": alignment,
         "safety": safety,
         "timing": timing,
+        "patches": patches,
+        "job": job_block(log, patches, coverage["covered_fraction"]),
         "missing": missing
         + trajectory_missing
         + soil_missing

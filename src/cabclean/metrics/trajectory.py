@@ -30,6 +30,13 @@ def distance_to_polyline_m(points_uv_m: np.ndarray, vertices_uv_m: np.ndarray) -
     point). Returns shape (N,). Each point is projected onto every segment, clamped to its ends;
     the smallest distance wins. Points are processed in chunks so memory stays bounded.
     """
+    return nearest_on_polyline(points_uv_m, vertices_uv_m)[0]
+
+
+def nearest_on_polyline(
+    points_uv_m: np.ndarray, vertices_uv_m: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Distance (N,) of each point to a polyline and the index (N,) of its nearest segment."""
     vertices = np.asarray(vertices_uv_m, dtype=float).reshape(-1, 2)
     points = np.asarray(points_uv_m, dtype=float).reshape(-1, 2)
     if len(vertices) == 0:
@@ -41,16 +48,18 @@ def distance_to_polyline_m(points_uv_m: np.ndarray, vertices_uv_m: np.ndarray) -
     length2 = np.einsum("sk,sk->s", steps, steps)
     safe_length2 = np.where(length2 > 0.0, length2, 1.0)
     distances = np.empty(len(points))
+    segments = np.empty(len(points), dtype=int)
     for first in range(0, len(points), _POINTS_PER_CHUNK):
         chunk = points[first : first + _POINTS_PER_CHUNK]
         offsets = chunk[:, None, :] - starts[None, :, :]  # (n, S, 2)
         along = np.einsum("nsk,sk->ns", offsets, steps) / safe_length2
         along = np.clip(np.where(length2 > 0.0, along, 0.0), 0.0, 1.0)
         gaps = offsets - along[:, :, None] * steps[None, :, :]
-        distances[first : first + len(chunk)] = np.sqrt(
-            np.min(np.einsum("nsk,nsk->ns", gaps, gaps), axis=1)
-        )
-    return distances
+        gap2 = np.einsum("nsk,nsk->ns", gaps, gaps)
+        nearest = np.argmin(gap2, axis=1)
+        segments[first : first + len(chunk)] = nearest
+        distances[first : first + len(chunk)] = np.sqrt(gap2[np.arange(len(chunk)), nearest])
+    return distances, segments
 
 
 def tracking_error_m(points_uv_m: np.ndarray, reference_uv_m: np.ndarray) -> np.ndarray:

@@ -1,6 +1,7 @@
 """The phases of a trial and the safety monitor (Sec. 3.3).
 
-move -> approach -> contact -> sweep -> retract -> done, or -> abort (a retract with a reason).
+move -> approach -> contact -> sweep -> retract -> done, or -> abort (a retract with a reason),
+for one patch; between the patches of two stations the job (``cabclean.stack``) adds ``rail``.
 The approach is position controlled along the plane normal at a bounded speed until the filtered
 force crosses a threshold for a debounce time; then the law switches to hybrid force/motion
 control and the force set point ramps up smoothly before the sweep starts.
@@ -43,6 +44,7 @@ class Phase(IntEnum):
     RETRACT = 4
     DONE = 5
     ABORT = 6
+    RAIL = 7  # between stations: the base rides its rail, the tool held off the surface
 
 
 class Observation(NamedTuple):

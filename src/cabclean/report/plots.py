@@ -33,6 +33,7 @@ PHASE_COLOURS: dict[str, str] = {
     "retract": "#bcbddc",
     "done": "#f0f0f0",
     "abort": "#fc9272",
+    "rail": "#fee391",
 }
 _DPI = 110
 

@@ -57,12 +57,12 @@ class ImageRecorder:
         model = self.cell.model
         cam = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_CAMERA, FRONT_CAMERA)
         metres_per_px = model.cam_fovy[cam] / IMAGE_HEIGHT_PX
-        u_c, v_c, _ = self.cell.prior.plane.to_plane(model.cam_pos[cam])
+        u_c, v_c, _ = self.cell.surface.plane.to_plane(model.cam_pos[cam])
         cols = np.arange(IMAGE_WIDTH_PX) + 0.5 - 0.5 * IMAGE_WIDTH_PX
         rows = np.arange(IMAGE_HEIGHT_PX) + 0.5 - 0.5 * IMAGE_HEIGHT_PX
         u = u_c - cols * metres_per_px  # image right is -u: the camera faces the cab
         v = v_c - rows * metres_per_px
-        r = self.cell.prior.region
+        r = self.cell.soil_region
         inside_u = (u >= r.u_min_m) & (u <= r.u_max_m)
         inside_v = (v >= r.v_min_m) & (v <= r.v_max_m)
         return inside_v[:, None] & inside_u[None, :]

@@ -14,11 +14,19 @@ from typing import NamedTuple
 import mujoco
 import numpy as np
 
-from cabclean.config import SurfaceConfig, TrialConfig
+from cabclean.config import RegionConfig, SurfaceConfig, TrialConfig
 from cabclean.control.tool import ToolModel
+from cabclean.planning.job import (
+    JobPlan,
+    PatchJob,
+    front_job,
+    front_plan,
+    job_rail,
+    single_patch_job,
+)
 from cabclean.planning.raster import plan_for_task
 from cabclean.planning.supervisor import facing_orientation
-from cabclean.prior import PriorKnowledge, ReferencePlane, vertical_plane
+from cabclean.prior import PriorKnowledge, ReferencePlane, front_prior, vertical_plane
 from cabclean.sim.arm import ARM_PREFIX, ArmIndex, load_arm_spec
 from cabclean.sim.placement import (
     PlacementError,
@@ -65,7 +73,6 @@ class Cell:
     model: mujoco.MjModel
     config: TrialConfig
     surface: Surface
-    prior: PriorKnowledge
     arm: ArmIndex
     tool: ToolModel
     pad: PadLayout
@@ -77,22 +84,58 @@ class Cell:
     start_q_rad: np.ndarray  # the arm's starting configuration
     soil_texture: SoilTexture
     rail: RailIndex | None  # the base's rail, or None for a fixed base
+    job: JobPlan  # the patches in order, each with what its supervisor is told
+
+    @property
+    def prior(self) -> PriorKnowledge:
+        """What the first patch's supervisor is told (a single patch's whole prior)."""
+        return self.job.patches[0].prior
+
+    @property
+    def soil_region(self) -> RegionConfig:
+        """Where the soil lies and coverage is judged, on the cab's reference plane."""
+        return self.job.target
 
 
 class _Built(NamedTuple):
     spec: mujoco.MjSpec
     surface: Surface
-    prior: PriorKnowledge
+    job: JobPlan
     pad: PadLayout
     texture: SoilTexture
+    config: TrialConfig  # as ``cell_setup`` resolved it
+
+
+def cell_setup(config: TrialConfig) -> tuple[TrialConfig, JobPlan]:
+    """The job of ``task.scope`` and the configuration its cell is built from.
+
+    ``patch``: ``task.region`` on the reference plane from the configured base. ``front``: the
+    station plan of the whole front (``planning.job.front_plan``) on ``robot.rail`` or the
+    default rail, the base starting at the first station.
+    """
+    plane = vertical_plane()
+    if config.task.scope == "patch":
+        prior = PriorKnowledge(
+            plane, config.task.region, config.surface.wash_line_m,
+            expected_nearest_depth_m(config, plane),
+        )  # fmt: skip
+        return config, single_patch_job(prior, plan_for_task(config.task, config.tool.pad_width_m))
+    rail = job_rail(config)
+    plan = front_plan(config)
+    robot = config.robot.model_copy(
+        update={"rail": rail, "base_pos_m": tuple(plan.stations[0].base_m.tolist())}
+    )
+    cell_config = config.model_copy(update={"robot": robot})
+    return cell_config, front_job(plan, front_prior(config), rail)
 
 
 def build_spec(config: TrialConfig, soil_texture: bool = True) -> _Built:
-    """The cell as an editable spec (not yet compiled).
+    """The cell of ``cell_setup(config)`` as an editable spec (not yet compiled).
 
     Without ``soil_texture`` the surface is plain, so the spec can be written as MJCF (MuJoCo
     cannot save a texture given as a buffer).
     """
+    config, job = cell_setup(config)
     spec = mujoco.MjSpec()
     spec.modelname = "cabclean_cell"
     spec.option.timestep = config.sim.timestep_s
@@ -104,7 +147,7 @@ def build_spec(config: TrialConfig, soil_texture: bool = True) -> _Built:
 
     plane = vertical_plane()
     surface = build_surface(config.surface, plane)
-    region = config.task.region
+    region = job.target
     check_region_on_surface(
         surface, region, config.surface.wash_line_m, config.safety.region_margin_m
     )
@@ -137,12 +180,8 @@ def build_spec(config: TrialConfig, soil_texture: bool = True) -> _Built:
         reftype=mujoco.mjtObj.mjOBJ_GEOM, refname=SURFACE_GEOM,
         intprm=[CONTACT_DATA_FORCE, CONTACT_REDUCE_NETFORCE, 1],
     )  # fmt: skip
-    _add_surroundings(spec, config)
-
-    prior = PriorKnowledge(
-        plane, region, config.surface.wash_line_m, expected_nearest_depth_m(config, plane)
-    )
-    return _Built(spec, surface, prior, pad, texture)
+    _add_surroundings(spec, region)
+    return _Built(spec, surface, job, pad, texture, config)
 
 
 def coarse_surface_config(surface: SurfaceConfig) -> SurfaceConfig:
@@ -200,8 +239,8 @@ def _add_pedestal(body: mujoco.MjsBody, top_m: np.ndarray, height_m: float) -> N
         )  # fmt: skip
 
 
-def _add_surroundings(spec: mujoco.MjSpec, config: TrialConfig) -> None:
-    """Rail-level floor, lights and cameras (none of them collide)."""
+def _add_surroundings(spec: mujoco.MjSpec, region: RegionConfig) -> None:
+    """Rail-level floor, lights and cameras on ``region`` (none of them collide)."""
     world = spec.worldbody
     visual = {"contype": 0, "conaffinity": 0}
     world.add_geom(
@@ -214,7 +253,6 @@ def _add_surroundings(spec: mujoco.MjSpec, config: TrialConfig) -> None:
     spec.visual.headlight.ambient = [0.25, 0.25, 0.25]
     world.add_light(pos=[-2.0, 0.6, 3.0], dir=[0.6, 0.0, -0.8], diffuse=[0.3, 0.3, 0.3])
     world.add_light(pos=[-2.5, 0.0, 1.5], dir=[1.0, 0.0, 0.0], diffuse=[0.25, 0.25, 0.25])
-    region = config.task.region
     plane = vertical_plane()
     u_c = 0.5 * (region.u_min_m + region.u_max_m)
     v_c = 0.5 * (region.v_min_m + region.v_max_m)
@@ -235,8 +273,8 @@ def _add_surroundings(spec: mujoco.MjSpec, config: TrialConfig) -> None:
 
 
 def build_cell(config: TrialConfig) -> Cell:
-    """Compile the cell and put the arm in its starting configuration (facing the region)."""
-    spec, surface, prior, pad, texture = build_spec(config)
+    """Compile the cell and put the arm in its starting configuration (facing the first patch)."""
+    spec, surface, job, pad, texture, config = build_spec(config)
     model = spec.compile()
     arm = ArmIndex.from_model(model, ARM_PREFIX + FLANGE_SITE)
     tool = ToolModel.from_config(config.tool)
@@ -252,11 +290,11 @@ def build_cell(config: TrialConfig) -> Cell:
             for i in cells
         ]
     )
-    start_q = _starting_configuration(model, arm, tool, prior, config)
+    start_q = _starting_configuration(model, arm, tool, job.patches[0], config)
     return Cell(
-        model, config, surface, prior, arm, tool, pad, int(sensor[ARM_PREFIX + FORCE_SENSOR]),
+        model, config, surface, arm, tool, pad, int(sensor[ARM_PREFIX + FORCE_SENSOR]),
         int(sensor[ARM_PREFIX + TORQUE_SENSOR]), touch_adr, touch_sites,
-        int(sensor[CONTACT_SENSOR]), start_q, texture, RailIndex.from_model(model),
+        int(sensor[CONTACT_SENSOR]), start_q, texture, RailIndex.from_model(model), job,
     )  # fmt: skip
 
 
@@ -264,18 +302,20 @@ def _starting_configuration(
     model: mujoco.MjModel,
     arm: ArmIndex,
     tool: ToolModel,
-    prior: PriorKnowledge,
+    patch: PatchJob,
     config: TrialConfig,
 ) -> np.ndarray:
-    """Joint angles with the pad facing the plane ``READY_BACKOFF_M`` behind the approach start.
+    """Joint angles with the pad facing the first patch's plane ``READY_BACKOFF_M`` behind its
+    approach start.
 
-    The start pose must reach the whole raster on its own IK branch, at the approach stand-off
-    and at the contact depths ``contact_depths_m``, with every joint at least
+    The start pose must reach that patch's whole raster on its own IK branch, at the approach
+    stand-off and at the contact depths ``contact_depths_m``, with every joint at least
     ``MIN_JOINT_MARGIN_RAD`` from its limits: otherwise the placement is at fault, and the
     PlacementError says where and which joint.
     """
+    prior = patch.prior
     pose = ToolPose(tool.p_NS(config.task.force_n), facing_orientation(prior.plane))
-    raster_uv_m = plan_for_task(config.task, config.tool.pad_width_m).vertices_uv_m
+    raster_uv_m = patch.raster.vertices_uv_m
     approach_depth_m = prior.nearest_depth_m - config.task.standoff_m
     start_uvd_m = (*raster_uv_m[0].tolist(), approach_depth_m - READY_BACKOFF_M)
     seeds = start_seeds_rad(model, arm, home_q(model, arm, config))

@@ -20,19 +20,19 @@ import mujoco
 import numpy as np
 
 from cabclean.config import TrialConfig
-from cabclean.control.hybrid import ControlOutput
 from cabclean.log import LogWriter, log_columns
-from cabclean.planning.raster import RasterPlan, plan_for_task
-from cabclean.planning.supervisor import ArmLimits, Command, Phase
+from cabclean.planning.job import PatchJob
+from cabclean.planning.supervisor import ArmLimits, Phase
+from cabclean.prior import ReferencePlane
 from cabclean.robot import RobotState
 from cabclean.run_files import LOG_FILE, SOIL_FILE
 from cabclean.sim.arm import ARM_PREFIX, MujocoArm, mujoco_reading
 from cabclean.sim.faults import Delay, SensorFaults
-from cabclean.sim.rail import RailServo
+from cabclean.sim.rail import RailServo, rail_position_m
 from cabclean.sim.render import ImageRecorder
 from cabclean.sim.scene import Cell, build_cell
 from cabclean.sim.soil import SoilMap
-from cabclean.stack import CleaningStack
+from cabclean.stack import CleaningStack, StackStep
 
 SOIL_EVERY = 5  # steps between soil updates
 
@@ -71,26 +71,56 @@ def _signals_as_stop_requests() -> Iterator[_StopRequests]:
         signal.signal(signal.SIGINT, previous_int)
 
 
-def log_meta(config: TrialConfig, cell: Cell, plan: RasterPlan) -> dict[str, Any]:
-    """What the judge needs beside the time series: plane, region, raster, set point."""
-    plane = cell.prior.plane
-    return {
+def log_meta(config: TrialConfig, cell: Cell) -> dict[str, Any]:
+    """What the judge needs beside the time series: planes, regions, rasters, set point.
+
+    ``plane`` and ``region`` are the cab's reference plane and the area judged for coverage;
+    ``patches`` describes each patch of the job (its station, its own plane, raster region and
+    raster, the area it cleans on the cab's plane). A single patch also keeps its raster as
+    ``raster_uv_m``.
+    """
+    plane = cell.surface.plane
+    job = cell.job
+    meta: dict[str, Any] = {
         "format": 1,
         "ground_truth": True,
         "timestep_s": config.sim.timestep_s,
         "log_every": config.sim.log_every,
-        "plane": {"origin_m": plane.origin_m.tolist(), "R_0P": plane.R_0P.tolist()},
-        "region": config.task.region.model_dump(),
+        "scope": config.task.scope,
+        "plane": _plane_dict(plane),
+        "region": cell.soil_region.model_dump(),
         "wash_line_m": config.surface.wash_line_m,
         "pad_width_m": config.tool.pad_width_m,
         "force_setpoint_n": config.task.force_n,
         "force_limit_n": config.safety.force_limit_factor * config.task.force_n,
         "speed_m_s": config.task.speed_m_s,
-        "raster_uv_m": plan.vertices_uv_m.tolist(),
         "robot": "ur10e" if config.robot.mjcf is None else Path(config.robot.mjcf).stem,
         "joint_names": list(cell.arm.joint_names),
         "surface_kind": config.surface.kind,
+        "stations": job.stations,
+        "patches": [
+            _patch_meta(index, patch, first_pass)
+            for index, (patch, first_pass) in enumerate(
+                zip(job.patches, job.passes_before, strict=True)
+            )
+        ],
     }
+    if len(job.patches) == 1:
+        meta["raster_uv_m"] = job.patches[0].raster.vertices_uv_m.tolist()
+    return meta
+
+
+def _patch_meta(index: int, patch: PatchJob, first_pass_index: int) -> dict[str, Any]:
+    return {
+        "index": index, "station": patch.station, "row": patch.row, "column": patch.column,
+        "rail_position_m": patch.rail_position_m, "plane": _plane_dict(patch.prior.plane),
+        "region": patch.prior.region.model_dump(), "area": patch.area.model_dump(),
+        "raster_uv_m": patch.raster.vertices_uv_m.tolist(), "first_pass_index": first_pass_index,
+    }  # fmt: skip
+
+
+def _plane_dict(plane: ReferencePlane) -> dict[str, Any]:
+    return {"origin_m": plane.origin_m.tolist(), "R_0P": plane.R_0P.tolist()}
 
 
 class TrialLoop:
@@ -109,23 +139,22 @@ class TrialLoop:
         mujoco.mj_forward(self.model, self.data)
         dt = config.sim.timestep_s
         self.robot = MujocoArm(self.model, self.data, cell.arm)
-        rail = config.robot.rail
-        # One station per trial: the rail holds the base where it starts.
+        rail = cell.config.robot.rail
+        # The rail holds the base where it is until the job asks for a move.
         self.rail = (
             RailServo(self.model, self.data, cell.rail, rail)
             if cell.rail is not None and rail is not None
             else None
         )
-        self.plan = plan_for_task(config.task, config.tool.pad_width_m)
         names = tuple(name.removeprefix(ARM_PREFIX) for name in cell.arm.joint_names)
         self.stack = CleaningStack(
-            cell.prior, self.plan, task=config.task, control=config.control,
+            cell.job, task=config.task, control=config.control,
             safety=config.safety, tool=cell.tool,
             arm=ArmLimits(names, config.robot.max_joint_speed_rad_s),
             torque_limit_nm=self.robot.torque_limit_nm,
             joint_range_rad=self.robot.joint_range_rad, start_q_rad=cell.start_q_rad, dt_s=dt,
         )  # fmt: skip
-        self.soil = SoilMap(config.task.region, config.soil)
+        self.soil = SoilMap(cell.soil_region, config.soil)
         self.sensor_faults = SensorFaults(config.faults, config.sim.seed)
         delay_steps = round(config.faults.delay_s / dt)
         self.sensor_delay = Delay(delay_steps)
@@ -137,9 +166,14 @@ class TrialLoop:
         self._col = {name: i for i, name in enumerate(columns)}
         self._row = np.full(len(columns), np.nan)
         self._cell_area_m2 = cell.pad.cell_side_m**2
+        self._patch_planes = [patch.prior.plane for patch in cell.job.patches]
+        self._first_pass = cell.job.passes_before
 
     def _cells_uv(self) -> np.ndarray:
-        return self.cell.prior.plane.to_plane(self.data.site_xpos[self.cell.touch_site_ids])[:, :2]
+        """The pad cells' centres on the cab's reference plane, where the soil lies."""
+        return self.cell.surface.plane.to_plane(self.data.site_xpos[self.cell.touch_site_ids])[
+            :, :2
+        ]
 
     def step(self, interrupt: bool) -> np.ndarray:
         """Advance one control step; returns the log row (valid until the next call)."""
@@ -149,21 +183,24 @@ class TrialLoop:
         reading = self.sensor_delay(self.sensor_faults(d.time, raw))
         self.robot.set_reading(reading)
         state = self.robot.state()
-        out = self.stack.step(state, self.robot.dynamics(), self._abort_reason(interrupt))
+        rail_m = None if cell.rail is None else rail_position_m(d, cell.rail)
+        out = self.stack.step(state, self.robot.dynamics(), self._abort_reason(interrupt), rail_m)
         self._on_phase(out.command.phase, d.time)
         self.robot.apply_torque(self.torque_delay(out.control.tau_nm))
         if self.rail is not None:
+            if out.rail_target_m is not None and out.rail_target_m != self.rail.target_m:
+                self.rail.move_to(out.rail_target_m, d.time)
             self.rail.update(d.time)
         mujoco.mj_step2(m, d)
         self.steps += 1
         self._update_soil()
-        return self._fill_row(out.command, out.wrench_S, out.p_0S, out.R_0S, state, out.control)
+        return self._fill_row(out, state)
 
     def _abort_reason(self, interrupt: bool) -> str | None:
         """Why the loop stops the stack this step: Ctrl-C/SIGTERM, the time budget, divergence."""
         if interrupt:
             return "interrupted"
-        if self.data.time > self.config.safety.max_duration_s:
+        if self.data.time - self.stack.patch_started_s > self.config.safety.max_duration_s:
             return "sim-time budget safety.max_duration_s exceeded"
         if not np.all(np.isfinite(self.data.qpos)):
             return "simulation diverged"
@@ -191,32 +228,28 @@ class TrialLoop:
             cells_uv, touch_n / self._cell_area_m2, slide_m, self.cell.pad.cell_side_m
         )
 
-    def _fill_row(
-        self,
-        command: Command,
-        wrench_S: np.ndarray,
-        p_0S: np.ndarray,
-        R_0S: np.ndarray,
-        state: RobotState,
-        output: ControlOutput,
-    ) -> np.ndarray:
+    def _fill_row(self, out: StackStep, state: RobotState) -> np.ndarray:
         """One log row in ``log_columns`` order; the true normal force waits for the flush."""
         row, c = self._row, self._col
+        command, p_0S, R_0S = out.command, out.p_0S, out.R_0S
         row[c["t_s"]] = state.t_s
         row[c["phase"]] = int(command.phase)
-        row[c["pass_index"]] = command.pass_index
+        row[c["patch_index"]] = out.patch_index
+        local_pass = command.pass_index
+        first_pass = self._first_pass[out.patch_index]
+        row[c["pass_index"]] = -1 if local_pass < 0 else local_pass + first_pass
         row[c["setpoint_n"]] = self.stack.force_n
-        row[c["sensor_fx_n"] : c["sensor_fx_n"] + 6] = wrench_S
+        row[c["sensor_fx_n"] : c["sensor_fx_n"] + 6] = out.wrench_S
         row[c["px_m"] : c["px_m"] + 3] = p_0S
         row[c["zx"] : c["zx"] + 3] = R_0S[:, 2]
         row[c["xx"] : c["xx"] + 3] = R_0S[:, 0]
         row[c["ref_u_m"] : c["ref_u_m"] + 2] = command.ref_uv_m
-        row[c["pos_u_m"] : c["pos_u_m"] + 3] = self.cell.prior.plane.to_plane(p_0S)
+        row[c["pos_u_m"] : c["pos_u_m"] + 3] = self._patch_planes[out.patch_index].to_plane(p_0S)
         adr = self.cell.contact_force_adr
         row[c["true_fx_n"] : c["true_fx_n"] + 3] = self.data.sensordata[adr : adr + 3]
         n = state.q_rad.size
         row[c["q0_rad"] : c["q0_rad"] + n] = state.q_rad
-        row[c["tau0_nm"] : c["tau0_nm"] + n] = output.tau_nm
+        row[c["tau0_nm"] : c["tau0_nm"] + n] = out.control.tau_nm
         return row
 
     def ground_truth(self, block: np.ndarray) -> None:
@@ -230,7 +263,8 @@ class TrialLoop:
         """
         c = self._col
         surface = self.cell.surface
-        normals = surface.normal_0(block[:, c["pos_u_m"]], block[:, c["pos_v_m"]])
+        uv_m = surface.plane.to_plane(block[:, c["px_m"] : c["px_m"] + 3])  # the cab's plane
+        normals = surface.normal_0(uv_m[:, 0], uv_m[:, 1])
         block[:, c["true_nx"] : c["true_nx"] + 3] = normals
         net_force = block[:, c["true_fx_n"] : c["true_fx_n"] + 3]
         block[:, c["true_force_n"]] = np.einsum("ij,ij->i", net_force, normals)
@@ -251,7 +285,7 @@ class TrialLoop:
             p_0S[:, None, :] + offsets[None, :, :1] * x_0[:, None, :]
             + offsets[None, :, 1:] * y_0[:, None, :]
         )  # fmt: skip
-        return self.cell.prior.plane.to_plane(cells_0)[..., :2]
+        return self.cell.surface.plane.to_plane(cells_0)[..., :2]
 
 
 class TrialOutcome(NamedTuple):
@@ -280,7 +314,7 @@ class TrialRun:
         self.loop = TrialLoop(config, cell)
         self._writer = LogWriter(
             out_dir / LOG_FILE, log_columns(cell.arm.qpos_adr.size),
-            log_meta(config, cell, self.loop.plan), before_flush=self.loop.ground_truth,
+            log_meta(config, cell), before_flush=self.loop.ground_truth,
         )  # fmt: skip
         renders = config.output.images or config.output.video
         self._images = ImageRecorder(cell, cell.soil_texture) if renders else None
@@ -328,15 +362,16 @@ class TrialRun:
             if self.config.output.images:
                 self._images.save_after(self.out_dir, loop.data, loop.soil)
             self._images.close()
-        supervisor = loop.stack.supervisor
-        reason = error or supervisor.abort_reason
-        status = "completed" if reason is None and supervisor.phase == Phase.DONE else "aborted"
+        stack = loop.stack
+        reason = error or stack.abort_reason
+        status = "completed" if reason is None and stack.completed else "aborted"
         if status == "aborted" and reason is None:
             reason = "stopped before the trial finished"
-        contact_loss = {
-            "events": supervisor.contact_loss_events,
-            "searched_s": round(supervisor.contact_lost_s, 4),
-        }
+        events, searched_s = stack.contact_loss_events, stack.contact_lost_s
+        if not stack.completed:  # the patch it stopped at has not been counted yet
+            events += stack.supervisor.contact_loss_events
+            searched_s += stack.supervisor.contact_lost_s
+        contact_loss = {"events": events, "searched_s": round(searched_s, 4)}
         return TrialOutcome(status, reason, wall_s, contact_loss)
 
 
@@ -348,7 +383,7 @@ def _progress(enabled: bool, loop: TrialLoop) -> Iterator[Callable[[], None]]:
         return
     from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
-    expected_s = loop.plan.duration_s + 6.0
+    expected_s = sum(patch.raster.duration_s + 6.0 for patch in loop.cell.job.patches)
     columns = (
         TextColumn("[bold]{task.description:<8}"), BarColumn(),
         TextColumn("sim {task.completed:5.1f} / ~{task.total:.0f} s"), TimeElapsedColumn(),
@@ -358,10 +393,17 @@ def _progress(enabled: bool, loop: TrialLoop) -> Iterator[Callable[[], None]]:
 
         def tick() -> None:
             if loop.steps % 200 == 0:
-                bar.update(task, completed=loop.data.time, description=loop.phase.name.lower())
+                bar.update(task, completed=loop.data.time, description=_describe(loop))
 
         yield tick
-        bar.update(task, completed=loop.data.time, description=loop.phase.name.lower())
+        bar.update(task, completed=loop.data.time, description=_describe(loop))
+
+
+def _describe(loop: TrialLoop) -> str:
+    """The phase, and in a job of many patches which patch: ``sweep 3/20``."""
+    patches = len(loop.cell.job.patches)
+    phase = loop.phase.name.lower()
+    return phase if patches == 1 else f"{phase} {loop.stack.patch_index + 1}/{patches}"
 
 
 @contextmanager
@@ -393,7 +435,7 @@ def _run(
     requests: _StopRequests,
 ) -> None:
     log_every = config.sim.log_every
-    while not loop.stack.supervisor.finished:
+    while not loop.stack.finished:
         row = loop.step(interrupt=requests.count > 0)
         if loop.steps % log_every == 0:
             writer.append(row)

@@ -1,0 +1,129 @@
+"""A job's log cut into its patches, and the job's time and area rate (Sec. 4 over the front).
+
+A job's log has a ``patch_index`` column and ``meta["patches"]``: each entry gives the patch's
+station, its own reference plane, raster region and raster (the plane coordinates of the log's
+``pos_*`` and ``ref_*`` columns while it runs), and the area it cleans on the cab's plane. A log
+without them (an older log, or a real robot's log of one patch) is one patch.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from cabclean.log import PHASES, TrialLog
+from cabclean.metrics.trajectory import nearest_on_polyline
+
+TRANSITION_PHASES = ("approach", "contact", "retract", "abort")
+
+
+def patch_entries(log: TrialLog) -> list[dict[str, Any]]:
+    """The patches of ``meta["patches"]``, or one patch made of the top-level metadata."""
+    patches = log.meta.get("patches")
+    if patches:
+        return list(patches)
+    return [{"index": 0, "station": 0, "row": 0, "column": 0, "area": log.meta.get("region")}]
+
+
+def patch_rows(log: TrialLog, index: int) -> np.ndarray:
+    """Bool mask of the rows logged while patch ``index`` ran (every row without the column)."""
+    if "patch_index" not in log.columns:
+        return np.ones(len(log), dtype=bool)
+    return np.asarray(log.columns["patch_index"] == index)
+
+
+def patch_log(log: TrialLog, entry: dict[str, Any]) -> TrialLog:
+    """The rows of one patch, with its plane, region and raster as the log's own metadata."""
+    rows = patch_rows(log, int(entry["index"]))
+    meta = dict(log.meta)
+    for key in ("plane", "region", "raster_uv_m"):
+        if key in entry:
+            meta[key] = entry[key]
+    return TrialLog({name: column[rows] for name, column in log.columns.items()}, meta)
+
+
+def patch_status(log: TrialLog) -> str:
+    """``completed`` (lifted off after its sweep), ``aborted``, ``stopped`` or ``not started``."""
+    if len(log) == 0:
+        return "not started"
+    phases = log.columns["phase"]
+    if np.any(phases == PHASES.index("abort")):
+        return "aborted"
+    if np.any(phases == PHASES.index("retract")):
+        return "completed"
+    return "stopped"
+
+
+def sample_s(log: TrialLog) -> float:
+    """Time one log row stands for."""
+    return float(log.meta.get("timestep_s", 0.001)) * int(log.meta.get("log_every", 1))
+
+
+def turning_rows(log: TrialLog) -> np.ndarray:
+    """Sweep rows whose reference lies on a step between two passes, not on a pass.
+
+    A raster alternates passes and steps, so its odd segments are the steps; each row's
+    reference is put on its patch's raster and its nearest segment taken.
+    """
+    turning = np.zeros(len(log), dtype=bool)
+    sweep = log.phase_mask("sweep")
+    for entry in patch_entries(log):
+        raster = entry.get("raster_uv_m", log.meta.get("raster_uv_m"))
+        rows = sweep & patch_rows(log, int(entry["index"]))
+        if raster is None or not rows.any():
+            continue
+        reference_uv_m = log.stack("ref_u_m", "ref_v_m")[rows]
+        _, segment = nearest_on_polyline(reference_uv_m, np.asarray(raster))
+        turning[np.flatnonzero(rows)] = segment % 2 == 1
+    return turning
+
+
+def time_split_s(log: TrialLog) -> dict[str, float]:
+    """The job's time by what the arm did: sweeping passes, turning between them, transitions
+    (approach, contact, lift-off, a stop's retract), free moves and rail moves."""
+    step_s = sample_s(log)
+    phase = log.columns["phase"]
+    turning = turning_rows(log)
+    sweep = phase == PHASES.index("sweep")
+    transition = np.isin(phase, [PHASES.index(name) for name in TRANSITION_PHASES])
+    split = {
+        "sweep_s": float(np.sum(sweep & ~turning)) * step_s,
+        "turn_s": float(np.sum(turning)) * step_s,
+        "transition_s": float(np.sum(transition)) * step_s,
+        "move_s": float(np.sum(phase == PHASES.index("move"))) * step_s,
+        "rail_s": float(np.sum(phase == PHASES.index("rail"))) * step_s,
+    }
+    split["total_s"] = float(len(log)) * step_s
+    return split
+
+
+def job_block(
+    log: TrialLog, patches: list[dict[str, Any]], covered: float | None
+) -> dict[str, Any]:
+    """``job``: patch and station counts, the time split, the area cleaned and its rate.
+
+    The area cleaned is the covered fraction of the target area (``meta["region"]``) times its
+    area; the rate divides it by the whole job's robot time, rail moves and transitions in.
+    """
+    region = log.meta.get("region")
+    area_m2 = (
+        None
+        if region is None
+        else (region["u_max_m"] - region["u_min_m"]) * (region["v_max_m"] - region["v_min_m"])
+    )
+    times = time_split_s(log)
+    cleaned_m2 = None if area_m2 is None or covered is None else covered * area_m2
+    minutes = times["total_s"] / 60.0
+    rate = None if cleaned_m2 is None or minutes <= 0 else cleaned_m2 / minutes
+    return {
+        "patches": len(patches),
+        "patches_completed": sum(patch["status"] == "completed" for patch in patches),
+        "stations": int(log.meta.get("stations", 1)),
+        "time": times,
+        "target_area_m2": area_m2,
+        "cleaned_area_m2": cleaned_m2,
+        "area_rate_m2_per_min": None
+        if cleaned_m2 is None or minutes <= 0
+        else cleaned_m2 / minutes,
+    }
