@@ -123,7 +123,5 @@ def job_block(
         "time": times,
         "target_area_m2": area_m2,
         "cleaned_area_m2": cleaned_m2,
-        "area_rate_m2_per_min": None
-        if cleaned_m2 is None or minutes <= 0
-        else cleaned_m2 / minutes,
+        "area_rate_m2_per_min": rate,
     }
