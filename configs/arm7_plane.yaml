@@ -12,3 +12,5 @@ robot:
   base_yaw_deg: 0.0  # arm7 reaches along its base +x, i.e. into the surface
 surface:
   kind: plane
+task:
+  scope: patch  # task.region alone: the surface is a patch, not a whole front

@@ -5,3 +5,5 @@
 #   cabclean sweep configs/plane.yaml --grid task.speed_m_s=0.05,0.1,0.2 --grid task.force_n=10,20,30
 surface:
   kind: plane  # a patch surface.width_m x surface.height_m around (center_u_m, center_v_m)
+task:
+  scope: patch  # task.region alone: the surface is a patch, not a whole front

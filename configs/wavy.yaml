@@ -6,3 +6,5 @@ surface:
   kind: wavy
   wavy_amplitude_m: 0.008  # bump height (default 0.01 m)
   wavy_wavelength_m: 0.5  # distance between bumps (default 0.4 m)
+task:
+  scope: patch  # task.region alone: the surface is a patch, not a whole front

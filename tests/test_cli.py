@@ -22,6 +22,7 @@ ROBOTS_DIR = Path(__file__).parents[1] / "src" / "cabclean" / "sim" / "robots"
 TINY = """\
 surface: {kind: plane}
 task:
+  scope: patch
   region: {u_min_m: 0.56, u_max_m: 0.68, v_min_m: 1.05, v_max_m: 1.15}
 output: {report: false, images: false}
 """

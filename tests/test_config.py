@@ -84,9 +84,14 @@ def test_bad_values_name_the_key(tmp_path: Path, text: str, expected: str) -> No
     assert expected in error_of(write_yaml(tmp_path / "bad.yaml", text))
 
 
-def test_region_above_the_wash_line_is_refused() -> None:
-    message = error_of(None, ["surface.wash_line_m=1.0"])
+def test_a_patch_above_the_wash_line_is_refused() -> None:
+    message = error_of(None, ["task.scope=patch", "surface.wash_line_m=1.0"])
     assert "task.region.v_max_m" in message and "wash_line_m" in message
+
+
+def test_a_whole_front_job_ignores_the_patch_region() -> None:
+    config = load_config(None, ["surface.wash_line_m=1.0"])
+    assert config.task.scope == "front" and config.task.region.v_max_m > 1.0
 
 
 def test_malformed_yaml_names_the_file_and_line(tmp_path: Path) -> None:

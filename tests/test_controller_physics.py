@@ -28,7 +28,7 @@ from cabclean.sim.placement import ToolPose, solve_ik
 from cabclean.sim.scene import Cell, build_cell
 
 ARM7_XML = Path(__file__).resolve().parents[1] / "src/cabclean/sim/robots/arm7.xml"
-PLANE = ["surface.kind=plane", "output.images=false", "output.report=false"]
+PLANE = ["task.scope=patch", "surface.kind=plane", "output.images=false", "output.report=false"]
 ROBOT_OVERRIDES = {
     "ur10e": [],
     # arm7 reaches along its base +x: 1.0 m in front of the plane, shoulder at mid-region height

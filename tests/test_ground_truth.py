@@ -39,6 +39,7 @@ from cabclean.sim.trial import TrialLoop
 Slopes = Callable[[np.ndarray, np.ndarray], tuple[np.ndarray, np.ndarray]]
 
 REGION = [  # the small region of tests/test_trial.py: three passes, ~11 s simulated
+    "task.scope=patch",
     "task.region.u_min_m=0.45",
     "task.region.u_max_m=0.80",
     "task.region.v_min_m=1.05",

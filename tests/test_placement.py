@@ -73,7 +73,7 @@ def angle_rad(a: np.ndarray, b: np.ndarray) -> float:
 
 @pytest.fixture(scope="module")
 def ur10e() -> Cell:
-    return build_cell(load_config(None, []))
+    return build_cell(load_config(None, ["task.scope=patch"]))
 
 
 @pytest.fixture(scope="module")

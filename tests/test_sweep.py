@@ -34,6 +34,7 @@ from cabclean.sweep import (
 TINY = """\
 surface: {kind: plane}
 task:
+  scope: patch
   region: {u_min_m: 0.56, u_max_m: 0.68, v_min_m: 1.05, v_max_m: 1.15}
 output: {images: false}
 """

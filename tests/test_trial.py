@@ -23,7 +23,9 @@ from cabclean.sim.placement import PlacementError
 from cabclean.sim.scene import build_cell
 
 REPO = Path(__file__).resolve().parents[1]
+PATCH = ["task.scope=patch"]  # task.region alone, from the fixed base
 SMALL_PLANE = [
+    *PATCH,
     "surface.kind=plane",
     "output.report=false",
     "task.region.u_min_m=0.45",
@@ -168,7 +170,7 @@ def test_force_limit_aborts_with_a_retract_and_its_reason(tmp_path: Path) -> Non
 
 def test_missing_flange_names_what_exists() -> None:
     with pytest.raises(ArmModelError, match=r"robot\.flange: no site or body 'tool0'.*flange"):
-        build_cell(load_config(None, ["robot.flange=tool0"]))
+        build_cell(load_config(None, [*PATCH, "robot.flange=tool0"]))
 
 
 def test_arm_without_hinge_joints_is_refused(tmp_path: Path) -> None:
@@ -178,7 +180,7 @@ def test_arm_without_hinge_joints_is_refused(tmp_path: Path) -> None:
         "<site name='flange'/></body></worldbody></mujoco>"
     )
     with pytest.raises(ArmModelError, match="no hinge joints"):
-        build_cell(load_config(None, [f"robot.mjcf={model}"]))
+        build_cell(load_config(None, [*PATCH, f"robot.mjcf={model}"]))
 
 
 def test_non_positive_pad_stiffness_is_refused() -> None:
@@ -188,7 +190,7 @@ def test_non_positive_pad_stiffness_is_refused() -> None:
 
 def test_region_out_of_reach_names_the_placement() -> None:
     with pytest.raises(PlacementError, match=r"robot\.base_pos_m: .*\(u, v\) = "):
-        build_cell(load_config(None, ["robot.base_pos_m=[-2.5, 0.62, 1.02]"]))
+        build_cell(load_config(None, [*PATCH, "robot.base_pos_m=[-2.5, 0.62, 1.02]"]))
 
 
 @pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])

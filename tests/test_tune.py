@@ -18,6 +18,7 @@ from cabclean.tune import STUDY_NAME, Constraint, parse_constraint  # noqa: E402
 TINY = """\
 surface: {kind: plane}
 task:
+  scope: patch
   region: {u_min_m: 0.56, u_max_m: 0.68, v_min_m: 1.05, v_max_m: 1.15}
 output: {report: false, images: false}
 """

@@ -8,6 +8,7 @@ without them (an older log, or a real robot's log of one patch) is one patch.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
@@ -53,6 +54,33 @@ def patch_status(log: TrialLog) -> str:
     if np.any(phases == PHASES.index("retract")):
         return "completed"
     return "stopped"
+
+
+def _plane(meta: Mapping[str, Any]) -> tuple[np.ndarray, np.ndarray]:
+    plane = meta.get("plane") or {"origin_m": [0.0, 0.0, 0.0], "R_0P": np.eye(3).tolist()}
+    return np.asarray(plane["origin_m"], dtype=float), np.asarray(plane["R_0P"], dtype=float)
+
+
+def front_uv_m(log: TrialLog, rows: np.ndarray) -> np.ndarray:
+    """The logged S over ``rows`` on the cab's reference plane, (rows, 2).
+
+    A log without ``meta["plane"]`` has one plane: its ``pos_u_m``, ``pos_v_m``.
+    """
+    if "plane" not in log.meta:
+        return log.stack("pos_u_m", "pos_v_m")[rows]
+    origin_m, R_0P = _plane(log.meta)
+    return ((log.stack("px_m", "py_m", "pz_m")[rows] - origin_m) @ R_0P)[:, :2]
+
+
+def raster_on_front_uv_m(log: TrialLog, entry: Mapping[str, Any]) -> np.ndarray:
+    """A patch's raster, from its own plane, on the cab's reference plane, (k, 2)."""
+    raster = np.asarray(entry.get("raster_uv_m", []), dtype=float).reshape(-1, 2)
+    if "plane" not in entry or not len(raster):
+        return raster
+    patch_origin_m, patch_R = _plane(entry)
+    points_0 = patch_origin_m + raster @ patch_R[:, :2].T
+    origin_m, R_0P = _plane(log.meta)
+    return ((points_0 - origin_m) @ R_0P)[:, :2]
 
 
 def sample_s(log: TrialLog) -> float:

@@ -28,6 +28,7 @@ from cabclean.metrics.verdict import (
     Tolerances,
     verdict,
 )
+from cabclean.report.job import front_figure, timeline_figure
 from cabclean.report.plots import (
     coverage_figure,
     force_figure,
@@ -184,6 +185,50 @@ def _per_pass_table(metrics: Mapping[str, Any]) -> str:
     return _table(header, rows) if rows else _note("No raster pass in the log.")
 
 
+_PATCH_COLUMNS = (
+    ("force std", ("force", "std_n"), "std_n"),
+    ("force mean", ("force", "mean_n"), "mean_n"),
+    ("mean projected", ("trajectory", "mean_projected_error_m"), "mean_projected_error_m"),
+    ("max projected", ("trajectory", "max_projected_error_m"), "max_projected_error_m"),
+    ("mean tracking", ("trajectory", "mean_tracking_error_m"), "mean_tracking_error_m"),
+    ("mean pad tilt", ("alignment", "mean_pad_tilt_deg"), "mean_pad_tilt_deg"),
+    ("max pad tilt", ("alignment", "max_pad_tilt_deg"), "max_pad_tilt_deg"),
+    ("overshoot", ("transition", "overshoot_fraction"), "overshoot_fraction"),
+    ("covered", ("coverage", "covered_fraction"), "covered_fraction"),
+    ("removed", ("cleanliness", "removed_fraction"), "removed_fraction"),
+)
+
+
+def _patches_table(metrics: Mapping[str, Any]) -> str:
+    """One row per patch of the job: where it is, how it ended, its figures (Sec. 4)."""
+    rows = []
+    for patch in metrics.get("patches", []):
+        figures = [
+            format_value(name, (patch.get(block) or {}).get(key))
+            for _, (block, key), name in _PATCH_COLUMNS
+        ]
+        where = f"S{patch['station'] + 1} r{patch['row'] + 1} c{patch['column'] + 1}"
+        rows.append([str(patch["index"] + 1), where, html.escape(patch["status"]), *figures])
+    header = ["patch", "station, row, column", "status", *(label for label, _, _ in _PATCH_COLUMNS)]
+    return _table(header, rows) if rows else _note("No patch in the metrics.")
+
+
+def _job_times(metrics: Mapping[str, Any]) -> str:
+    """The job's robot time by what the arm did, and the area cleaned per minute."""
+    job = metrics.get("job") or {}
+    times = job.get("time") or {}
+    labels = (
+        ("sweeping passes", "sweep_s"), ("turning between passes", "turn_s"),
+        ("transitions (approach, contact, lift-off)", "transition_s"), ("free moves", "move_s"),
+        ("rail moves", "rail_s"), ("whole job", "total_s"),
+    )  # fmt: skip
+    rows = [[label, format_value("sim_time_s", times.get(key))] for label, key in labels]
+    rate = job.get("area_rate_m2_per_min")
+    rows.append(["area cleaned per minute", _NONE if rate is None else f"{rate:.3f} m²/min"])
+    rows.append(["stations, patches", f"{job.get('stations')}, {job.get('patches')}"])
+    return _table(None, rows)
+
+
 def _images_body(run_dir: Path) -> str:
     figures = [
         f"<figure>{_img((run_dir / name).read_bytes(), title, 'photo')}"
@@ -225,15 +270,25 @@ def build_sections(
         if tilt is None
         else _plot(run_dir, "tilt.png", tilt, "tilt against time")
     )
+    job = len(metrics.get("patches", [])) > 1
+    soil_figure = front_figure if job else coverage_figure
     coverage_body = (
         _note("No soil map in this run (soil.npz).")
         if soil is None
-        else _plot(run_dir, "coverage.png", coverage_figure(soil, log), "soil map")
+        else _plot(run_dir, "coverage.png", soil_figure(soil, log), "soil map")
     )
     path_plot = path_figure(log, tolerances)
+    job_sections = []
+    if job:
+        timeline = _plot(run_dir, "timeline.png", timeline_figure(log), "job timeline")
+        job_sections = [
+            Section("patches", "Patch by patch", _patches_table(metrics)),
+            Section("timeline", "Job timeline", timeline + _job_times(metrics)),
+        ]
     return [
         Section("summary", "Summary", summary_section(metrics, log, criteria)),
         Section("criteria", "Validation criteria (Sec. 4)", criteria_table(criteria)),
+        *job_sections,
         Section("force", "Contact force", force_body + _per_pass_table(metrics)),
         Section(
             "path", "Path and trajectory errors", _plot(run_dir, "path.png", path_plot, "path")

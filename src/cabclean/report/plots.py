@@ -21,7 +21,9 @@ from matplotlib.ticker import MaxNLocator
 from cabclean.log import PHASES, TrialLog
 from cabclean.metrics.alignment import tilt_rad
 from cabclean.metrics.coverage import SoilRecord
-from cabclean.metrics.trajectory import distance_to_polyline_m, tracking_error_m
+from cabclean.metrics.job import front_uv_m, patch_entries, raster_on_front_uv_m
+from cabclean.metrics.score import projected_errors_m
+from cabclean.metrics.trajectory import tracking_error_m
 from cabclean.metrics.transition import SETTLE_BAND_FRACTION, transition_window
 from cabclean.metrics.verdict import Tolerances
 
@@ -65,7 +67,7 @@ def png_bytes(figure: Figure) -> bytes:
     return buffer.getvalue()
 
 
-def _new_figure(width_in: float, height_in: float) -> Figure:
+def new_figure(width_in: float, height_in: float) -> Figure:
     return Figure(figsize=(width_in, height_in), dpi=_DPI, layout="constrained")
 
 
@@ -114,7 +116,7 @@ def force_figure(log: TrialLog) -> Figure:
     A second panel zooms on the contact transition: first contact to 0.5 s into the sweep.
     """
     window = transition_window(log["t_s"], log["phase"])
-    figure = _new_figure(11.0, 7.0 if window.any() else 4.0)
+    figure = new_figure(11.0, 7.0 if window.any() else 4.0)
     panels = figure.subplots(2 if window.any() else 1, 1, squeeze=False)[:, 0]
     all_rows = np.ones(len(log), dtype=bool)
     for axes, rows, title in zip(
@@ -146,16 +148,27 @@ def _draw_region(axes: Axes, meta: dict[str, Any]) -> None:
 
 
 def _sweep_path_uv_m(log: TrialLog) -> np.ndarray:
-    return log.stack("pos_u_m", "pos_v_m")[log.phase_mask("sweep")]
+    """The contact path over the sweep on the log's reference plane (the cab's, for a job)."""
+    return front_uv_m(log, log.phase_mask("sweep"))
 
 
-def _draw_path_panel(axes: Axes, log: TrialLog, raster_uv_m: np.ndarray) -> None:
-    """Region, raster and contact path, framed on the region; the wash line drawn or noted."""
+def _rasters_uv_m(log: TrialLog) -> list[np.ndarray]:
+    """Each patch's raster on the log's reference plane."""
+    return [raster_on_front_uv_m(log, entry) for entry in patch_entries(log)] or [
+        np.asarray(log.meta.get("raster_uv_m", []), dtype=float).reshape(-1, 2)
+    ]
+
+
+def _draw_path_panel(axes: Axes, log: TrialLog) -> None:
+    """Region, rasters and contact path, framed on the region; the wash line drawn or noted."""
     _draw_region(axes, log.meta)
-    if len(raster_uv_m):
+    rasters = _rasters_uv_m(log)
+    for k, raster_uv_m in enumerate(rasters):
         axes.plot(
-            raster_uv_m[:, 0], raster_uv_m[:, 1], color="0.45", lw=1.0, ls="--", label="raster"
-        )
+            raster_uv_m[:, 0], raster_uv_m[:, 1], color="0.45", lw=1.0, ls="--",
+            label="raster" if k == 0 else None,
+        )  # fmt: skip
+    raster_uv_m = np.vstack(rasters)
     path_uv_m = _sweep_path_uv_m(log)
     axes.plot(path_uv_m[:, 0], path_uv_m[:, 1], color="#08519c", lw=1.0, label="contact path")
     region = log.meta.get("region")
@@ -186,19 +199,18 @@ def _draw_path_panel(axes: Axes, log: TrialLog, raster_uv_m: np.ndarray) -> None
 
 def path_figure(log: TrialLog, tolerances: Tolerances) -> Figure:
     """The contact path over the raster in plane coordinates, and its errors against time."""
-    figure = _new_figure(12.0, 5.5)
+    figure = new_figure(12.0, 5.5)
     path_axes, error_axes = figure.subplots(1, 2, width_ratios=(1.2, 1.0))
-    raster = np.asarray(log.meta.get("raster_uv_m", []), dtype=float).reshape(-1, 2)
-    _draw_path_panel(path_axes, log, raster)
+    _draw_path_panel(path_axes, log)
     sweep = log.phase_mask("sweep")
-    path_uv_m = _sweep_path_uv_m(log)
+    path_uv_m = log.stack("pos_u_m", "pos_v_m")[sweep]  # on each patch's own plane
 
     t_s = log["t_s"][sweep]
     tracking_mm = 1e3 * tracking_error_m(path_uv_m, log.stack("ref_u_m", "ref_v_m")[sweep])
     error_axes.plot(t_s, tracking_mm, color="#fd8d3c", lw=0.8, label="tracking error")
-    if len(raster) and len(path_uv_m):
-        projected_mm = 1e3 * distance_to_polyline_m(path_uv_m, raster)
-        error_axes.plot(t_s, projected_mm, color="#08519c", lw=0.8, label="projected error")
+    projected_m = projected_errors_m(log, sweep)
+    if projected_m is not None and len(projected_m) == len(t_s):
+        error_axes.plot(t_s, 1e3 * projected_m, color="#08519c", lw=0.8, label="projected error")
     bounds = (
         (tolerances.mean_projected_error_m, "#08519c", "mean projected bound"),
         (tolerances.max_projected_error_m, "#cb181d", "max projected bound"),
@@ -222,7 +234,7 @@ def coverage_figure(soil: SoilRecord, log: TrialLog) -> Figure:
         soil.v0_m,
         soil.v0_m + rows * soil.cell_m,
     )
-    figure = _new_figure(12.0, 5.0)
+    figure = new_figure(12.0, 5.0)
     ink_axes, wiped_axes = figure.subplots(1, 2, sharex=True, sharey=True)
     image = ink_axes.imshow(
         soil.remaining, origin="lower", extent=extent, cmap="Blues", vmin=0.0, vmax=1.0
@@ -253,7 +265,7 @@ def tilt_figure(log: TrialLog, tolerances: Tolerances) -> Figure | None:
     if not log.meta.get("ground_truth", True) or not np.isfinite(normal).any():
         return None
     tool_axis = log.stack("zx", "zy", "zz")
-    figure = _new_figure(11.0, 3.8)
+    figure = new_figure(11.0, 3.8)
     axes = figure.subplots()
     handles = _shade_phases(axes, phase_segments(log["t_s"], log["phase"]))
     axes.plot(
@@ -277,7 +289,7 @@ def tilt_figure(log: TrialLog, tolerances: Tolerances) -> Figure | None:
 
 def phases_figure(log: TrialLog) -> Figure:
     """The phase timeline with each phase's duration, and the raster pass, against time."""
-    figure = _new_figure(11.0, 3.6)
+    figure = new_figure(11.0, 3.6)
     bar_axes, pass_axes = figure.subplots(2, 1, sharex=True, height_ratios=(1, 2))
     segments = phase_segments(log["t_s"], log["phase"])
     span_s = segments[-1].end_s - segments[0].start_s if segments else 0.0
