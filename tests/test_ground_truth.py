@@ -25,9 +25,7 @@ import numpy as np
 import pytest
 
 from cabclean.config import TrialConfig, load_config
-from cabclean.control.hybrid import ControlOutput
 from cabclean.log import PHASES, TrialLog, log_columns, read_log
-from cabclean.planning.supervisor import Command
 from cabclean.robot import RobotState
 from cabclean.runner import run_trial
 from cabclean.sim.arm import ARM_PREFIX
@@ -35,6 +33,7 @@ from cabclean.sim.scene import SURFACE_GEOM
 from cabclean.sim.soil import SoilMap
 from cabclean.sim.tool import TOOL_BODY, cell_name, touch_sensor_name
 from cabclean.sim.trial import TrialLoop
+from cabclean.stack import StackStep
 
 Slopes = Callable[[np.ndarray, np.ndarray], tuple[np.ndarray, np.ndarray]]
 
@@ -486,12 +485,9 @@ def fake_sensor_as_true_force(monkeypatch: pytest.MonkeyPatch) -> None:
     """(a) The controller's filtered F/T estimate, turned into world axes, logged as the truth."""
     fill_row = TrialLoop._fill_row
 
-    def faked(
-        loop: TrialLoop, command: Command, wrench_S: np.ndarray, p_0S: np.ndarray,
-        R_0S: np.ndarray, state: RobotState, output: ControlOutput,
-    ) -> np.ndarray:  # fmt: skip
-        row = fill_row(loop, command, wrench_S, p_0S, R_0S, state, output)
-        row[_column("true_fx_n") : _column("true_fx_n") + 3] = R_0S @ wrench_S[:3]
+    def faked(loop: TrialLoop, out: StackStep, state: RobotState) -> np.ndarray:
+        row = fill_row(loop, out, state)
+        row[_column("true_fx_n") : _column("true_fx_n") + 3] = out.R_0S @ out.wrench_S[:3]
         return row
 
     monkeypatch.setattr(TrialLoop, "_fill_row", faked)
@@ -514,12 +510,9 @@ def fake_reference_as_path(monkeypatch: pytest.MonkeyPatch) -> None:
     """(c) The raster reference logged as the pad's path: no path error."""
     fill_row = TrialLoop._fill_row
 
-    def faked(
-        loop: TrialLoop, command: Command, wrench_S: np.ndarray, p_0S: np.ndarray,
-        R_0S: np.ndarray, state: RobotState, output: ControlOutput,
-    ) -> np.ndarray:  # fmt: skip
-        row = fill_row(loop, command, wrench_S, p_0S, R_0S, state, output)
-        u, v = command.ref_uv_m
+    def faked(loop: TrialLoop, out: StackStep, state: RobotState) -> np.ndarray:
+        row = fill_row(loop, out, state)
+        u, v = out.command.ref_uv_m
         row[_column("pos_u_m") : _column("pos_u_m") + 2] = (u, v)
         depth = row[_column("pos_depth_m")]
         row[_column("px_m") : _column("px_m") + 3] = loop.cell.prior.plane.to_world(u, v, depth)

@@ -20,11 +20,21 @@ from cabclean.control.hybrid import ControlOutput, HybridController, MotionTarge
 from cabclean.control.sensing import ContactWrenchEstimator
 from cabclean.control.tool import ToolModel
 from cabclean.planning.job import JobPlan
-from cabclean.planning.supervisor import ArmLimits, Command, Observation, Phase, Supervisor
+from cabclean.planning.supervisor import (
+    ArmLimits,
+    Command,
+    MinimumJerkLine,
+    Observation,
+    Phase,
+    Supervisor,
+    free_motion_contact,
+    move_duration_s,
+)
 from cabclean.robot import ArmDynamics, RobotState
 
 RAIL_IN_POSITION_M = 0.0005  # the rail has arrived within this of its target ...
 RAIL_SETTLE_S = 0.2  # ... for this long
+_NO_REFERENCE = np.full(2, np.nan)  # a transfer follows no raster
 
 
 class StackStep(NamedTuple):
@@ -39,21 +49,69 @@ class StackStep(NamedTuple):
     rail_target_m: float | None  # where the rail is to go (None: no move asked)
 
 
-class _RailMove(NamedTuple):
-    """The tool held still relative to the base while the base rides to the next station."""
+class _Transfer:
+    """The way from one station's last patch to the next station's first, in three stages.
 
-    p_hold_0: np.ndarray  # (3,) S when the move began
-    R_hold_0: np.ndarray  # (3, 3)
-    from_m: float  # rail coordinate when the move began
-    target_m: float
+    ``park``: a free move straight back along the cab's normal to the job's transfer depth, in
+    front of the whole coarse shape; ``rail``: the tool held there relative to the base while
+    the base rides the rail, until in position for ``RAIL_SETTLE_S``; ``traverse``: a free move
+    at the transfer depth to the point in front of the next patch's approach start, from where
+    that patch's own move goes straight in along the normal.
+    """
+
+    def __init__(
+        self, job: JobPlan, obs: Observation, rail_to_m: float, next_start_0: np.ndarray,
+        move_speed_m_s: float,
+    ) -> None:  # fmt: skip
+        self.job = job
+        self.rail_to_m = rail_to_m
+        self.move_speed_m_s = move_speed_m_s
+        self.R_hold_0 = obs.R_0S.copy()
+        self.stage = "park"
+        self.front_0 = self._at_transfer_depth(next_start_0)
+        self.line = self._line(obs.p_0S, self._at_transfer_depth(obs.p_0S), obs.t_s)
+        self.rail_from_m = 0.0
+        self.in_position_s = 0.0
+
+    def _at_transfer_depth(self, p_0: np.ndarray) -> np.ndarray:
+        """``p_0`` moved back along the cab's normal to the transfer depth (if it is deeper)."""
+        plane = self.job.cab_plane
+        depth_m = float(plane.to_plane(p_0)[2])
+        return p_0 + (min(depth_m, self.job.transfer_depth_m) - depth_m) * plane.normal
+
+    def _line(self, start_0: np.ndarray, end_0: np.ndarray, t_s: float) -> MinimumJerkLine:
+        distance_m = float(np.linalg.norm(end_0 - start_0))
+        duration_s = move_duration_s(distance_m, self.move_speed_m_s)
+        return MinimumJerkLine(start_0.copy(), end_0, t_s, duration_s)
+
+    def step(self, obs: Observation, rail_position_m: float, dt_s: float) -> tuple[Command, bool]:
+        """The command of this step, and whether the transfer has ended."""
+        zero = np.zeros(3)
+        if self.stage == "rail":
+            axis_0 = self.job.rail_axis_0
+            assert axis_0 is not None, "a job with stations has a rail axis"
+            p_0 = self.line.end_0 + (rail_position_m - self.rail_from_m) * axis_0
+            near = abs(rail_position_m - self.rail_to_m) < RAIL_IN_POSITION_M
+            self.in_position_s = self.in_position_s + dt_s if near else 0.0
+            if self.in_position_s >= RAIL_SETTLE_S:
+                self.stage = "traverse"
+                self.line = self._line(p_0, self.front_0, obs.t_s)
+            target = MotionTarget(p_0, zero, zero, self.R_hold_0)
+            return Command(Phase.RAIL, target, None, -1, _NO_REFERENCE), False
+        p_0, v_0, a_0, done = self.line.at(obs.t_s)
+        ended = done and self.stage == "traverse"
+        if done and self.stage == "park":
+            self.stage, self.rail_from_m = "rail", rail_position_m
+        target = MotionTarget(p_0, v_0, a_0, self.R_hold_0)
+        return Command(Phase.MOVE, target, None, -1, _NO_REFERENCE), ended
 
 
 class CleaningStack:
     """Estimator (Eq. 8-11), supervisor (Sec. 3.3) and hybrid controller (Eq. 5-7) as one.
 
     It runs a job patch by patch, one supervisor each; between the patches of two stations it
-    asks for a rail move and holds the tool where the last retract left it, relative to the
-    base, until the rail has been in position for ``RAIL_SETTLE_S``.
+    makes the transfer (``_Transfer``): back to a safe depth, the rail move, across to the next
+    patch.
     """
 
     def __init__(
@@ -86,8 +144,8 @@ class CleaningStack:
         self.dt_s = dt_s
         self.force_n = 0.0  # the set point commanded last: it places S (the pad's squash)
         self._last_force_n: float | None = None  # None: the last law was pure motion
-        self._rail: _RailMove | None = None
-        self._in_position_s = 0.0
+        self._transfer: _Transfer | None = None
+        self._next: Supervisor | None = None  # the next station's first patch, during a transfer
         self._abort_reason: str | None = None
         self.contact_loss_events = 0
         self.contact_lost_s = 0.0
@@ -138,8 +196,8 @@ class CleaningStack:
             self.controller.saturated, state.q_rad, state.qdot_rad_s, self.joint_range_rad,
         )  # fmt: skip
         patch_index = self.patch_index
-        if self._rail is not None:
-            command = self._ride_rail(obs, abort_reason, rail_position_m)
+        if self._transfer is not None:
+            command = self._transfer_step(obs, abort_reason, rail_position_m)
         else:
             if abort_reason is not None:
                 self.supervisor.request_abort(abort_reason, obs)
@@ -156,7 +214,9 @@ class CleaningStack:
             0.0 if force_n is None else force_n,
         )  # fmt: skip
         self.force_n = 0.0 if force_n is None else force_n
-        rail_target_m = None if self._rail is None else self._rail.target_m
+        transfer = self._transfer
+        on_rail = transfer is not None and transfer.stage == "rail"
+        rail_target_m = transfer.rail_to_m if transfer is not None and on_rail else None
         return StackStep(command, wrench_S, kin.p_0, kin.R_0, output, patch_index, rail_target_m)
 
     def _after_patch(self, obs: Observation, rail_position_m: float | None) -> None:
@@ -172,35 +232,29 @@ class CleaningStack:
         if rail_position_m is None:
             self._abort_reason = "the job needs a rail, and the robot reports none"
             return
-        self._rail = _RailMove(obs.p_0S.copy(), obs.R_0S.copy(), rail_position_m,
-                               there.rail_position_m)  # fmt: skip
-        self._in_position_s = 0.0
+        self._next = self._supervisor(self.patch_index + 1)
+        self._transfer = _Transfer(
+            self.job, obs, there.rail_position_m, self._next.p_start_0, self.task.move_speed_m_s
+        )
 
-    def _start_patch(self, index: int, t_s: float) -> None:
+    def _start_patch(self, index: int, t_s: float, supervisor: Supervisor | None = None) -> None:
         self.patch_index = index
         self.patch_started_s = t_s
-        self.supervisor = self._supervisor(index)
+        self.supervisor = supervisor or self._supervisor(index)
 
-    def _ride_rail(
+    def _transfer_step(
         self, obs: Observation, abort_reason: str | None, rail_position_m: float | None
     ) -> Command:
-        """Hold S where it was relative to the base; start the next patch once in position."""
-        move = self._rail
-        assert move is not None and rail_position_m is not None, "a rail move needs the rail"
-        axis_0 = self.job.rail_axis_0
-        assert axis_0 is not None, "a job with stations has a rail axis"
-        p_0 = move.p_hold_0 + (rail_position_m - move.from_m) * axis_0
-        zero = np.zeros(3)
-        uv = self.job.patches[self.patch_index].raster.vertices_uv_m[-1]
-        command = Command(Phase.RAIL, MotionTarget(p_0, zero, zero, move.R_hold_0), None, -1, uv)
-        if abort_reason is not None:
-            self._abort_reason = abort_reason
-            return command
-        if abs(rail_position_m - move.target_m) < RAIL_IN_POSITION_M:
-            self._in_position_s += self.dt_s
-        else:
-            self._in_position_s = 0.0
-        if self._in_position_s >= RAIL_SETTLE_S:
-            self._rail = None
-            self._start_patch(self.patch_index + 1, obs.t_s)
+        """One step of the transfer between stations; a force on the tool stops the job."""
+        transfer = self._transfer
+        assert transfer is not None and rail_position_m is not None, "a transfer needs a rail"
+        command, ended = transfer.step(obs, rail_position_m, self.dt_s)
+        limit_n = self.safety.force_limit_factor * self.task.force_n
+        reason = abort_reason or free_motion_contact(obs, limit_n)
+        if reason is not None:
+            self._abort_reason = reason
+            self._transfer = None
+        elif ended:
+            self._transfer = None
+            self._start_patch(self.patch_index + 1, obs.t_s, self._next)
         return command

@@ -85,8 +85,19 @@ COLUMNS = (
     Column("alignment.max_pad_tilt_deg", "alignment.max_pad_tilt_deg"),
     Column("coverage.covered_fraction", "coverage.covered_fraction"),
     Column("cleanliness.removed_fraction", "cleanliness.removed_fraction"),
+    Column("coverage.widest_gap_m", "coverage.widest_gap_m"),
     Column("timing.sim_time_s", "timing.sim_time_s"),
     Column("timing.wall_time_s", "timing.wall_time_s"),
+    # the job's: one patch for task.scope patch, every patch of the front for front
+    Column("job.patches", "job.patches"),
+    Column("job.patches_completed", "job.patches_completed"),
+    Column("job.stations", "job.stations"),
+    Column("job.time.sweep_s", "job.time.sweep_s"),
+    Column("job.time.turn_s", "job.time.turn_s"),
+    Column("job.time.transition_s", "job.time.transition_s"),
+    Column("job.time.move_s", "job.time.move_s"),
+    Column("job.time.rail_s", "job.time.rail_s"),
+    Column("job.area_rate_m2_per_min", "job.area_rate_m2_per_min"),
 )
 WALL_TIME_COLUMNS = ("timing.wall_time_s",)  # the only figures that differ between identical runs
 
@@ -381,9 +392,10 @@ def choose_best(rows: Iterable[Row], rule: BestRule) -> Row | None:
 
 
 def write_summary_csv(rows: Sequence[Row], path: Path) -> Path:
-    """One line per combination; empty cells for missing figures."""
+    """One line per combination; empty cells for missing figures (and an error's figures)."""
+    fieldnames = list(dict.fromkeys(key for row in rows for key in row))
     with Path(path).open("w", newline="") as stream:
-        writer = csv.DictWriter(stream, fieldnames=list(rows[0]))
+        writer = csv.DictWriter(stream, fieldnames=fieldnames, restval="")
         writer.writeheader()
         writer.writerows(rows)
     return Path(path)

@@ -129,7 +129,8 @@ def time_split_s(log: TrialLog) -> dict[str, float]:
 def job_block(
     log: TrialLog, patches: list[dict[str, Any]], covered: float | None
 ) -> dict[str, Any]:
-    """``job``: patch and station counts, the time split, the area cleaned and its rate.
+    """``job``: patch and station counts, the time split, the area cleaned and its rate, the
+    highest contact against the wash line and each figure's worst patch (``worst``).
 
     The area cleaned is the covered fraction of the target area (``meta["region"]``) times its
     area; the rate divides it by the whole job's robot time, rail moves and transitions in.
@@ -144,6 +145,9 @@ def job_block(
     cleaned_m2 = None if area_m2 is None or covered is None else covered * area_m2
     minutes = times["total_s"] / 60.0
     rate = None if cleaned_m2 is None or minutes <= 0 else cleaned_m2 / minutes
+    in_contact = np.isin(log.columns["phase"], [PHASES.index("contact"), PHASES.index("sweep")])
+    heights_m = log.columns["pz_m"][in_contact]
+    heights_m = heights_m[np.isfinite(heights_m)]
     return {
         "patches": len(patches),
         "patches_completed": sum(patch["status"] == "completed" for patch in patches),
@@ -152,4 +156,35 @@ def job_block(
         "target_area_m2": area_m2,
         "cleaned_area_m2": cleaned_m2,
         "area_rate_m2_per_min": rate,
+        "wash_line_m": log.meta.get("wash_line_m"),
+        "max_contact_height_m": float(np.max(heights_m)) if heights_m.size else None,
+        "worst": worst_patch_figures(patches),
     }
+
+
+WORST_OF = (  # (figure of the job's worst patch, block and key of a patch, the worst is the max)
+    ("force_std_n", "force", "std_n", True),
+    ("mean_projected_error_m", "trajectory", "mean_projected_error_m", True),
+    ("max_projected_error_m", "trajectory", "max_projected_error_m", True),
+    ("mean_tracking_error_m", "trajectory", "mean_tracking_error_m", True),
+    ("mean_pad_tilt_deg", "alignment", "mean_pad_tilt_deg", True),
+    ("max_pad_tilt_deg", "alignment", "max_pad_tilt_deg", True),
+    ("overshoot_fraction", "transition", "overshoot_fraction", True),
+    ("covered_fraction", "coverage", "covered_fraction", False),
+    ("removed_fraction", "cleanliness", "removed_fraction", False),
+)
+
+
+def worst_patch_figures(patches: list[dict[str, Any]]) -> dict[str, Any]:
+    """Each figure's worst value over the patches, and which patch it is (``*_patch``)."""
+    worst: dict[str, Any] = {}
+    for name, block, key, highest in WORST_OF:
+        values = [
+            (patch[block][key], patch["index"])
+            for patch in patches
+            if patch.get(block) and patch[block].get(key) is not None
+        ]
+        pick = max if highest else min
+        value, index = pick(values) if values else (None, None)
+        worst[name], worst[f"{name}_patch"] = value, index
+    return worst

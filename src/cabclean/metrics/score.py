@@ -258,6 +258,33 @@ def patch_block(log: TrialLog, entry: dict[str, Any], soil: SoilRecord | None) -
     }
 
 
+_JOB_REASONS = {
+    "cleaned_area_m2": "no covered fraction of the target area (coverage.covered_fraction)",
+    "area_rate_m2_per_min": "no area cleaned, or no robot time",
+    "target_area_m2": "no target region in the log metadata",
+    "wash_line_m": "no wash line in the log metadata",
+    "max_contact_height_m": "no contact or sweep phase in the log",
+}
+
+
+def job_missing(job: Block) -> list[Missing]:
+    """Why each None figure of the ``job`` block is missing."""
+    missing = [
+        _missing(f"job.{key}", reason) for key, reason in _JOB_REASONS.items() if job[key] is None
+    ]
+    missing += [
+        _missing(f"job.worst.{key}", "no patch has this figure")
+        for key, value in job["worst"].items()
+        if value is None and not key.endswith("_patch")
+    ]
+    missing += [
+        _missing(f"job.worst.{key}", "no patch has the figure it names")
+        for key, value in job["worst"].items()
+        if value is None and key.endswith("_patch")
+    ]
+    return missing
+
+
 def force_limit_n(log: TrialLog) -> float:
     """The safety limit on the contact force: ``meta["force_limit_n"]``, else 1.5 x set point."""
     return float(log.meta.get("force_limit_n", 1.5 * nominal_setpoint_n(log)))
@@ -402,6 +429,7 @@ def score_trial(
     alignment, alignment_missing = alignment_block(log, sweep)
     safety, safety_missing = safety_block(log)
     timing, timing_missing = timing_block(log, wall_time_s)
+    job = job_block(log, patches, coverage["covered_fraction"])
     metrics = {
         "format": METRICS_FORMAT,
         "status": status,
@@ -416,7 +444,7 @@ def score_trial(
         "safety": safety,
         "timing": timing,
         "patches": patches,
-        "job": job_block(log, patches, coverage["covered_fraction"]),
+        "job": job,
         "missing": missing
         + trajectory_missing
         + soil_missing
@@ -424,7 +452,8 @@ def score_trial(
         + transition_missing
         + alignment_missing
         + safety_missing
-        + timing_missing,
+        + timing_missing
+        + job_missing(job),
     }
     return json_ready(metrics)
 

@@ -28,6 +28,7 @@ class Tolerances:
     overshoot_fraction: float = 0.10  # of the set point, at the contact transition
     covered_fraction: float = 0.995  # at least, soil map and image alike
     removed_fraction: float = 0.995  # at least: the soil taken off the region (cleanliness)
+    widest_gap_m: float = 0.005  # the widest strip left uncovered (a seam between patches)
 
 
 DEFAULT_TOLERANCES = Tolerances()
@@ -43,8 +44,11 @@ class Criterion(NamedTuple):
 
 
 AT_LEAST = frozenset(
-    {"coverage.covered_fraction", "coverage.image_covered_fraction", "cleanliness.removed_fraction"}
-)
+    {
+        "coverage.covered_fraction", "coverage.image_covered_fraction",
+        "cleanliness.removed_fraction", "job.worst.covered_fraction", "job.worst.removed_fraction",
+    }
+)  # fmt: skip
 
 CRITERION_LABELS: dict[str, str] = {
     "force.std_n": "contact force standard deviation",
@@ -63,6 +67,17 @@ CRITERION_LABELS: dict[str, str] = {
     "cleanliness.removed_fraction": "soil removed (cleanliness)",
     "safety.total.max_n": "peak true total contact force (the limit)",
     "safety.normal.max_n": "peak true normal contact force (the limit)",
+    "coverage.widest_gap_m": "widest strip left uncovered",
+    "job.max_contact_height_m": "highest contact (the wash line)",
+    "job.worst.force_std_n": "worst patch: contact force standard deviation",
+    "job.worst.mean_projected_error_m": "worst patch: mean projected trajectory error",
+    "job.worst.max_projected_error_m": "worst patch: max projected trajectory error",
+    "job.worst.mean_tracking_error_m": "worst patch: mean tracking error",
+    "job.worst.mean_pad_tilt_deg": "worst patch: mean tilt from the plane under the pad",
+    "job.worst.max_pad_tilt_deg": "worst patch: max tilt from the plane under the pad",
+    "job.worst.overshoot_fraction": "worst patch: force overshoot at contact",
+    "job.worst.covered_fraction": "worst patch: area covered (soil map)",
+    "job.worst.removed_fraction": "worst patch: soil removed",
 }
 
 
@@ -115,4 +130,18 @@ def verdict(
         "safety.total.max_n": figure(metrics, "safety.limit_n"),
         "safety.normal.max_n": figure(metrics, "safety.limit_n"),
     }
+    bounds["coverage.widest_gap_m"] = tol.widest_gap_m
+    bounds["job.max_contact_height_m"] = figure(metrics, "job.wash_line_m")
+    if (figure(metrics, "job.patches") or 1) > 1:  # a job of many patches: each is judged too
+        bounds |= {
+            "job.worst.force_std_n": bounds["force.std_n"],
+            "job.worst.mean_projected_error_m": tol.mean_projected_error_m,
+            "job.worst.max_projected_error_m": tol.max_projected_error_m,
+            "job.worst.mean_tracking_error_m": tol.mean_tracking_error_m,
+            "job.worst.mean_pad_tilt_deg": tol.mean_tilt_deg,
+            "job.worst.max_pad_tilt_deg": tol.max_tilt_deg,
+            "job.worst.overshoot_fraction": tol.overshoot_fraction,
+            "job.worst.covered_fraction": tol.covered_fraction,
+            "job.worst.removed_fraction": tol.removed_fraction,
+        }
     return [judge(metrics, criterion, bound) for criterion, bound in bounds.items()]

@@ -15,8 +15,10 @@ import numpy as np
 from cabclean.config import RailConfig, RegionConfig, TrialConfig
 from cabclean.planning.raster import RasterPlan
 from cabclean.planning.stations import Rail, StationPlan, plan_stations
-from cabclean.prior import FrontPrior, PriorKnowledge, front_prior
+from cabclean.prior import FrontPrior, PriorKnowledge, ReferencePlane, coarse_point, front_prior
 from cabclean.rail import rail_axis_0
+
+TRANSFER_CLEARANCE_M = 0.10  # between stations, this far in front of the coarse shape
 
 
 class PatchJob(NamedTuple):
@@ -32,11 +34,17 @@ class PatchJob(NamedTuple):
 
 
 class JobPlan(NamedTuple):
-    """The patches in the order they are cleaned, and the area they clean together."""
+    """The patches in the order they are cleaned, and the area they clean together.
+
+    Between stations the tool travels at ``transfer_depth_m`` along the cab plane's normal,
+    ``TRANSFER_CLEARANCE_M`` in front of the coarse shape's nearest point over the target.
+    """
 
     patches: tuple[PatchJob, ...]
     target: RegionConfig  # the area judged for coverage, on the cab's reference plane
     rail_axis_0: np.ndarray | None  # (3,) unit vector of the rail in the world; None: no rail
+    cab_plane: ReferencePlane
+    transfer_depth_m: float
 
     @property
     def stations(self) -> int:
@@ -50,9 +58,10 @@ class JobPlan(NamedTuple):
 
 
 def single_patch_job(prior: PriorKnowledge, raster: RasterPlan) -> JobPlan:
-    """The job of one patch on the reference plane, from a fixed base."""
+    """The job of one patch on the reference plane, from a fixed base (it has no transfer)."""
     patch = PatchJob(0, 0, 0, prior, raster, prior.region, None)
-    return JobPlan((patch,), prior.region, None)
+    transfer_depth_m = prior.nearest_depth_m - TRANSFER_CLEARANCE_M
+    return JobPlan((patch,), prior.region, None, prior.plane, transfer_depth_m)
 
 
 def job_rail(config: TrialConfig) -> RailConfig:
@@ -84,4 +93,12 @@ def front_job(plan: StationPlan, front: FrontPrior, rail: RailConfig) -> JobPlan
             patches.append(
                 PatchJob(index, patch.row, patch.column, prior, patch.raster, patch.area, rail_m)
             )
-    return JobPlan(tuple(patches), plan.target, rail_axis_0(rail))
+    target = plan.target
+    u_m, v_m = np.meshgrid(
+        np.linspace(target.u_min_m, target.u_max_m, 61),
+        np.linspace(target.v_min_m, target.v_max_m, 61),
+    )
+    nearest_m = float(coarse_point(front, u_m, v_m).depth_m.min())
+    return JobPlan(
+        tuple(patches), target, rail_axis_0(rail), front.plane, nearest_m - TRANSFER_CLEARANCE_M
+    )

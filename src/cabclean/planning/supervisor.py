@@ -98,7 +98,7 @@ def minimum_jerk(x: float) -> tuple[float, float, float]:
     )
 
 
-class _Line(NamedTuple):
+class MinimumJerkLine(NamedTuple):
     """A straight minimum-jerk move of S from ``start`` to ``end`` beginning at ``t0_s``."""
 
     start_0: np.ndarray
@@ -131,6 +131,15 @@ def _slerp(R_a: np.ndarray, R_b: np.ndarray, s: float) -> np.ndarray:
     K = np.array([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]], [-axis[1], axis[0], 0]])
     a = s * angle
     return (np.eye(3) + np.sin(a) * K + (1 - np.cos(a)) * K @ K) @ R_a
+
+
+def free_motion_contact(obs: Observation, limit_n: float) -> str | None:
+    """Why a free move must stop: a force on the tool above the limit (it has hit something)."""
+    fx, fy, fz = obs.force_unfiltered_S.tolist()
+    force_n = math.sqrt(fx * fx + fy * fy + fz * fz)
+    if force_n > limit_n:
+        return f"a force of {force_n:.1f} N on the tool during a free move (limit {limit_n:.1f} N)"
+    return None
 
 
 def facing_orientation(plane: ReferencePlane) -> np.ndarray:
@@ -168,7 +177,7 @@ class Supervisor:
         self.start_uv_m = start_uv.copy()
         approach_depth_m = prior.nearest_depth_m - task.standoff_m
         self.p_start_0 = prior.plane.to_world(start_uv[0], start_uv[1], approach_depth_m)
-        self._line: _Line | None = None
+        self._line: MinimumJerkLine | None = None
         self._R_from = self.R_work
         self._phase_t0_s = 0.0
         self._above_threshold_s = 0.0
@@ -188,6 +197,10 @@ class Supervisor:
         self._last_t_s = obs.t_s
         if self.phase in (Phase.APPROACH, Phase.CONTACT, Phase.SWEEP):
             self._check_safety(obs, dt)
+        elif self.phase == Phase.MOVE:
+            reason = free_motion_contact(obs, self.safety.force_limit_factor * self.task.force_n)
+            if reason is not None:
+                self.request_abort(reason, obs)
         if self.phase == Phase.MOVE:
             return self._move(obs)
         if self.phase == Phase.APPROACH:
@@ -204,7 +217,7 @@ class Supervisor:
         if self._line is None:
             distance_m = float(np.linalg.norm(self.p_start_0 - obs.p_0S))
             duration_s = move_duration_s(distance_m, self.task.move_speed_m_s)
-            self._line = _Line(obs.p_0S.copy(), self.p_start_0, obs.t_s, duration_s)
+            self._line = MinimumJerkLine(obs.p_0S.copy(), self.p_start_0, obs.t_s, duration_s)
             self._R_from = obs.R_0S.copy()
         p, v, a, done = self._line.at(obs.t_s)
         s, _, _ = minimum_jerk((obs.t_s - self._line.t0_s) / self._line.duration_s)
@@ -316,7 +329,7 @@ class Supervisor:
     def _start_retract(self, obs: Observation, phase: Phase) -> None:
         self.phase = phase
         end = obs.p_0S - self.task.retract_m * self.prior.plane.normal
-        self._line = _Line(obs.p_0S.copy(), end, obs.t_s, RETRACT_DURATION_S)
+        self._line = MinimumJerkLine(obs.p_0S.copy(), end, obs.t_s, RETRACT_DURATION_S)
         self._R_from = obs.R_0S.copy()
 
     def _projected(self, sample: RasterSample, obs: Observation) -> MotionTarget:

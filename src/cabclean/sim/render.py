@@ -9,6 +9,7 @@ surface) is drawn, so the arm never hides the ink and a pixel maps linearly to p
 from __future__ import annotations
 
 from pathlib import Path
+from typing import NamedTuple
 
 import imageio.v3 as iio
 import mujoco
@@ -75,3 +76,46 @@ class ImageRecorder:
 
     def save_after(self, out_dir: Path, data: mujoco.MjData, soil: SoilMap) -> None:
         iio.imwrite(out_dir / AFTER_FILE, self.surface_image(data, soil))
+
+
+class CameraView(NamedTuple):
+    """A free camera of MuJoCo's viewer: it looks at ``lookat_m`` from ``distance_m`` away,
+    along azimuth and elevation in degrees (MuJoCo's convention: forward is
+    ``(cos el cos az, cos el sin az, sin el)``)."""
+
+    lookat_m: np.ndarray  # (3,) world
+    distance_m: float
+    azimuth_deg: float
+    elevation_deg: float
+
+
+FOLLOW_AZIMUTH_DEG = 35.0  # off the line from the base to the patch: arm and patch side by side
+FOLLOW_ELEVATION_DEG = -18.0  # a little from above
+FOLLOW_DISTANCE_M = 2.8  # the arm's reach and a 0.6 m patch in a 45 deg field of view
+
+
+def follow_view(cell: Cell, data: mujoco.MjData, patch_index: int) -> CameraView:
+    """A view of the arm and the patch it cleans: looking from behind and beside the base at
+    the point half way between the shoulder and the patch's centre."""
+    first_joint = mujoco.mj_name2id(cell.model, mujoco.mjtObj.mjOBJ_JOINT, cell.arm.joint_names[0])
+    shoulder_0 = data.xpos[cell.model.jnt_bodyid[first_joint]]
+    patch = cell.job.patches[patch_index].prior
+    region = patch.region
+    centre_0 = patch.plane.to_world(
+        0.5 * (region.u_min_m + region.u_max_m), 0.5 * (region.v_min_m + region.v_max_m)
+    )
+    towards = centre_0 - shoulder_0
+    heading_deg = float(np.degrees(np.arctan2(towards[1], towards[0])))
+    return CameraView(
+        0.5 * (shoulder_0 + centre_0), FOLLOW_DISTANCE_M, heading_deg + FOLLOW_AZIMUTH_DEG,
+        FOLLOW_ELEVATION_DEG,
+    )  # fmt: skip
+
+
+def set_free_camera(camera: mujoco.MjvCamera, view: CameraView) -> None:
+    """Point a free camera (the viewer's, or a renderer's) at ``view``."""
+    camera.type = mujoco.mjtCamera.mjCAMERA_FREE
+    camera.lookat[:] = view.lookat_m
+    camera.distance = view.distance_m
+    camera.azimuth = view.azimuth_deg
+    camera.elevation = view.elevation_deg

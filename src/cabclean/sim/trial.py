@@ -29,7 +29,7 @@ from cabclean.run_files import LOG_FILE, SOIL_FILE
 from cabclean.sim.arm import ARM_PREFIX, MujocoArm, mujoco_reading
 from cabclean.sim.faults import Delay, SensorFaults
 from cabclean.sim.rail import RailServo, rail_position_m
-from cabclean.sim.render import ImageRecorder
+from cabclean.sim.render import ImageRecorder, follow_view, set_free_camera
 from cabclean.sim.scene import Cell, build_cell
 from cabclean.sim.soil import SoilMap
 from cabclean.stack import CleaningStack, StackStep
@@ -408,17 +408,25 @@ def _describe(loop: TrialLoop) -> str:
 
 @contextmanager
 def _viewer(enabled: bool, loop: TrialLoop) -> Iterator[Callable[[], None]]:
-    """MuJoCo's passive viewer, paced to real time (needs a screen)."""
+    """MuJoCo's passive viewer, paced to real time (needs a screen), framed on the arm and its
+    patch, and framed afresh on each new patch (the user may move the camera in between)."""
     if not enabled:
         yield lambda: None
         return
     import mujoco.viewer
 
     wall_start = time.perf_counter()
+    framed = {"patch": -1}  # the patch the camera was last framed on
     with mujoco.viewer.launch_passive(loop.model, loop.data) as handle:
 
         def sync() -> None:
             if loop.steps % 16 == 0:
+                if loop.stack.patch_index != framed["patch"]:  # a new patch: frame it
+                    framed["patch"] = loop.stack.patch_index
+                    with handle.lock():
+                        set_free_camera(
+                            handle.cam, follow_view(loop.cell, loop.data, framed["patch"])
+                        )
                 handle.sync()
                 ahead_s = loop.data.time - (time.perf_counter() - wall_start)
                 if ahead_s > 0:
