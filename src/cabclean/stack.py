@@ -156,9 +156,9 @@ class CleaningStack:
 
     @property
     def finished(self) -> bool:
-        return self._abort_reason is not None or (
-            self.supervisor.finished and self.patch_index == len(self.job.patches) - 1
-        )
+        last = self.patch_index == len(self.job.patches) - 1
+        stopped = self.supervisor.phase == Phase.ABORT
+        return self._abort_reason is not None or (self.supervisor.finished and (last or stopped))
 
     @property
     def completed(self) -> bool:

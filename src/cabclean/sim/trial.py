@@ -133,19 +133,20 @@ class TrialLoop:
         self.data = mujoco.MjData(cell.model)
         self.data.qpos[cell.arm.qpos_adr] = cell.start_q_rad
         mujoco.mj_forward(self.model, self.data)
+        # The rail holds the base where it is until the job asks for a move (its servo's
+        # control is set here, before the reading below: a zero control would fling the base).
+        rail = cell.config.robot.rail
+        self.rail = (
+            RailServo(self.model, self.data, cell.rail, rail)
+            if cell.rail is not None and rail is not None
+            else None
+        )
         # The first F/T reading must be that of an arm holding itself up, not of one in free
         # fall with zero torques: it primes the estimator's low-pass filter.
         self.data.ctrl[cell.arm.actuator_ids] = self.data.qfrc_bias[cell.arm.dof_adr]
         mujoco.mj_forward(self.model, self.data)
         dt = config.sim.timestep_s
         self.robot = MujocoArm(self.model, self.data, cell.arm)
-        rail = cell.config.robot.rail
-        # The rail holds the base where it is until the job asks for a move.
-        self.rail = (
-            RailServo(self.model, self.data, cell.rail, rail)
-            if cell.rail is not None and rail is not None
-            else None
-        )
         names = tuple(name.removeprefix(ARM_PREFIX) for name in cell.arm.joint_names)
         self.stack = CleaningStack(
             cell.job, task=config.task, control=config.control,
