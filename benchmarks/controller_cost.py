@@ -70,7 +70,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--steps", type=int, default=2000)
     args = parser.parse_args()
-    config = load_config(None, ["surface.kind=plane", "output.images=false"])
+    config = load_config(None, ["task.scope=patch", "surface.kind=plane", "output.images=false"])
     for case, phase, extra in (("free", Phase.MOVE, 50), ("contact", Phase.SWEEP, 200)):
         loop = TrialLoop(config, build_cell(config))
         _settle_into(loop, phase, extra)

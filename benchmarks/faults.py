@@ -62,7 +62,8 @@ def run_one(
     name: str, overrides: tuple[str, ...], out: Path, base: tuple[str, ...] = ()
 ) -> dict[str, Any]:
     """Run one fault's trial; its metrics.json dict."""
-    config = load_config(None, [*base, *overrides, "output.report=false", "output.images=false"])
+    quiet = ["task.scope=patch", "output.report=false", "output.images=false"]
+    config = load_config(None, [*quiet, *base, *overrides])
     folder = out / name.replace(" ", "_").replace(",", "").replace("/", "_per_")
     return run_trial(config, folder, progress=False).metrics
 

@@ -25,7 +25,9 @@ def main() -> None:
     parser.add_argument("--surface", default="cab_front")
     parser.add_argument("--steps", type=int, default=3000)
     args = parser.parse_args()
-    config = load_config(None, [f"surface.kind={args.surface}", "output.images=false"])
+    config = load_config(
+        None, ["task.scope=patch", f"surface.kind={args.surface}", "output.images=false"]
+    )
     loop = TrialLoop(config, build_cell(config))
     while loop.phase != Phase.SWEEP:
         loop.step(interrupt=False)
