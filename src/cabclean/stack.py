@@ -20,6 +20,7 @@ from cabclean.control.hybrid import ControlOutput, HybridController, MotionTarge
 from cabclean.control.sensing import ContactWrenchEstimator
 from cabclean.control.tool import ToolModel
 from cabclean.planning.job import JobPlan
+from cabclean.planning.stations import RAIL_SETTLE_S, at_depth
 from cabclean.planning.supervisor import (
     ArmLimits,
     Command,
@@ -32,8 +33,7 @@ from cabclean.planning.supervisor import (
 )
 from cabclean.robot import ArmDynamics, RobotState
 
-RAIL_IN_POSITION_M = 0.0005  # the rail has arrived within this of its target ...
-RAIL_SETTLE_S = 0.2  # ... for this long
+RAIL_IN_POSITION_M = 0.0005  # the rail has arrived within this of its target for RAIL_SETTLE_S
 _NO_REFERENCE = np.full(2, np.nan)  # a transfer follows no raster
 
 
@@ -68,16 +68,11 @@ class _Transfer:
         self.move_speed_m_s = move_speed_m_s
         self.R_hold_0 = obs.R_0S.copy()
         self.stage = "park"
-        self.front_0 = self._at_transfer_depth(next_start_0)
-        self.line = self._line(obs.p_0S, self._at_transfer_depth(obs.p_0S), obs.t_s)
+        depth_m = job.transfer_depth_m
+        self.front_0 = at_depth(job.cab_plane, next_start_0, depth_m)
+        self.line = self._line(obs.p_0S, at_depth(job.cab_plane, obs.p_0S, depth_m), obs.t_s)
         self.rail_from_m = 0.0
         self.in_position_s = 0.0
-
-    def _at_transfer_depth(self, p_0: np.ndarray) -> np.ndarray:
-        """``p_0`` moved back along the cab's normal to the transfer depth (if it is deeper)."""
-        plane = self.job.cab_plane
-        depth_m = float(plane.to_plane(p_0)[2])
-        return p_0 + (min(depth_m, self.job.transfer_depth_m) - depth_m) * plane.normal
 
     def _line(self, start_0: np.ndarray, end_0: np.ndarray, t_s: float) -> MinimumJerkLine:
         distance_m = float(np.linalg.norm(end_0 - start_0))

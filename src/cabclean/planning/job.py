@@ -14,11 +14,9 @@ import numpy as np
 
 from cabclean.config import RailConfig, RegionConfig, TrialConfig
 from cabclean.planning.raster import RasterPlan
-from cabclean.planning.stations import Rail, StationPlan, plan_stations
-from cabclean.prior import FrontPrior, PriorKnowledge, ReferencePlane, coarse_point, front_prior
+from cabclean.planning.stations import TRANSFER_CLEARANCE_M, Rail, StationPlan, plan_stations
+from cabclean.prior import FrontPrior, PriorKnowledge, ReferencePlane, front_prior
 from cabclean.rail import rail_axis_0
-
-TRANSFER_CLEARANCE_M = 0.10  # between stations, this far in front of the coarse shape
 
 
 class PatchJob(NamedTuple):
@@ -37,7 +35,8 @@ class JobPlan(NamedTuple):
     """The patches in the order they are cleaned, and the area they clean together.
 
     Between stations the tool travels at ``transfer_depth_m`` along the cab plane's normal,
-    ``TRANSFER_CLEARANCE_M`` in front of the coarse shape's nearest point over the target.
+    ``stations.TRANSFER_CLEARANCE_M`` in front of the coarse shape's nearest point over the
+    target.
     """
 
     patches: tuple[PatchJob, ...]
@@ -93,12 +92,6 @@ def front_job(plan: StationPlan, front: FrontPrior, rail: RailConfig) -> JobPlan
             patches.append(
                 PatchJob(index, patch.row, patch.column, prior, patch.raster, patch.area, rail_m)
             )
-    target = plan.target
-    u_m, v_m = np.meshgrid(
-        np.linspace(target.u_min_m, target.u_max_m, 61),
-        np.linspace(target.v_min_m, target.v_max_m, 61),
-    )
-    nearest_m = float(coarse_point(front, u_m, v_m).depth_m.min())
     return JobPlan(
-        tuple(patches), target, rail_axis_0(rail), front.plane, nearest_m - TRANSFER_CLEARANCE_M
+        tuple(patches), plan.target, rail_axis_0(rail), front.plane, plan.transfer_depth_m
     )

@@ -46,6 +46,8 @@ from cabclean.prior import FrontPrior, ReferencePlane, coarse_point
 from cabclean.rail import TrapezoidMove
 
 WASH_LINE_CLEARANCE_M = 0.01  # the target area's top lies this far below the wash line
+TRANSFER_CLEARANCE_M = 0.10  # between stations, this far in front of the coarse shape
+RAIL_SETTLE_S = 0.2  # a rail move ends once in position this long
 COVERAGE_CELL_M = 0.005  # grid step of the measured coverage
 EDGE_SAMPLES = 33  # points per edge of a patch's area put on the coarse shape
 _TOLERANCE_M = 1e-9
@@ -131,6 +133,7 @@ class StationPlan(NamedTuple):
     stations: tuple[Station, ...]
     times: PlanTimes
     covered_fraction: float
+    transfer_depth_m: float  # between stations the tool travels at this depth on the cab's n
 
     @property
     def patches(self) -> tuple[Patch, ...]:
@@ -346,19 +349,33 @@ def plan_stations(
     fractions = _rail_fractions(front, rail, centres_u_m)
     start, end = _rail_points_m(rail)
     rail_length_m = float(np.linalg.norm(end - start))
+    transfer_depth_m = nearest_depth_m(front, target) - TRANSFER_CLEARANCE_M
     stations = []
     previous: tuple[np.ndarray, np.ndarray] | None = None  # base and retract end, world
     for column in np.argsort(fractions, kind="stable"):
         base_m = start + fractions[column] * (end - start)
-        rail_s = 0.0 if previous is None else rail_move_s(_distance(base_m, previous[0]), rail)
-        patches = []
+        rail_s = 0.0
+        if previous is not None:
+            rail_s = rail_move_s(_distance(base_m, previous[0]), rail) + RAIL_SETTLE_S
+        patches: list[Patch] = []
         for row, col, area, plane, region in grid.cells:
             if col != column:
                 continue
             raster = plan_for_task(task.model_copy(update={"region": region}), pad_width_m)
             approach_start = _off_plane_m(plane, raster.vertices_uv_m[0], -task.standoff_m)
-            carried = approach_start if previous is None else previous[1] + base_m - previous[0]
-            move_s = move_duration_s(_distance(approach_start, carried), task.move_speed_m_s)
+            if previous is None:  # the start pose lies just behind the approach start
+                moves_m = [0.0]
+            elif not patches:  # the transfer from the last station: back, (rail), across, in
+                park = at_depth(front.plane, previous[1], transfer_depth_m)
+                in_front = at_depth(front.plane, approach_start, transfer_depth_m)
+                moves_m = [
+                    _distance(park, previous[1]),
+                    _distance(in_front, park + base_m - previous[0]),
+                    _distance(approach_start, in_front),
+                ]
+            else:
+                moves_m = [_distance(approach_start, previous[1])]
+            move_s = sum(move_duration_s(m, task.move_speed_m_s) for m in moves_m)
             patches.append(Patch(row, col, area, plane, region, raster, move_s, transition_s(task)))
             previous = (base_m, _off_plane_m(plane, raster.vertices_uv_m[-1], -task.retract_m))
         position_m = float(fractions[column]) * rail_length_m
@@ -374,8 +391,24 @@ def plan_stations(
     )
     covered = covered_fraction(front, target, all_patches, pad_width_m)
     return StationPlan(
-        target, pad_width_m, seam_m, task.speed_m_s, rail, tuple(stations), times, covered
+        target, pad_width_m, seam_m, task.speed_m_s, rail, tuple(stations), times, covered,
+        transfer_depth_m,
+    )  # fmt: skip
+
+
+def nearest_depth_m(front: FrontPrior, target: RegionConfig) -> float:
+    """The coarse shape's nearest depth along the cab's normal over the target area."""
+    u_m, v_m = np.meshgrid(
+        np.linspace(target.u_min_m, target.u_max_m, 61),
+        np.linspace(target.v_min_m, target.v_max_m, 61),
     )
+    return float(coarse_point(front, u_m, v_m).depth_m.min())
+
+
+def at_depth(plane: ReferencePlane, p_0: np.ndarray, depth_m: float) -> np.ndarray:
+    """World point ``p_0`` moved back along ``plane``'s normal to ``depth_m``, if it is deeper."""
+    depth_now_m = float(plane.to_plane(p_0)[2])
+    return p_0 + (min(depth_now_m, depth_m) - depth_now_m) * plane.normal
 
 
 def _off_plane_m(plane: ReferencePlane, uv_m: np.ndarray, depth_m: float) -> np.ndarray:
@@ -439,6 +472,7 @@ def plan_to_dict(plan: StationPlan) -> dict[str, Any]:
         "pad_width_m": plan.pad_width_m,
         "seam_m": plan.seam_m,
         "speed_m_s": plan.speed_m_s,
+        "transfer_depth_m": plan.transfer_depth_m,
         "times_s": {**plan.times._asdict(), "total_s": plan.times.total_s},
         "rail": {
             key: list(value) if isinstance(value, tuple) else value
@@ -482,6 +516,7 @@ def plan_from_dict(tree: dict[str, Any]) -> StationPlan:
         stations=tuple(_station_from_dict(station) for station in tree["stations"]),
         times=PlanTimes(**{k: v for k, v in tree["times_s"].items() if k != "total_s"}),
         covered_fraction=tree["covered_fraction"],
+        transfer_depth_m=tree["transfer_depth_m"],
     )
 
 
