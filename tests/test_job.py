@@ -11,6 +11,7 @@ moves, the soil map itself in the seam between the two patches.
 from __future__ import annotations
 
 import json
+from pathlib import Path
 from typing import Any
 
 import mujoco
@@ -27,6 +28,7 @@ from cabclean.sim.arm import ARM_PREFIX
 from cabclean.sim.render import follow_view, set_free_camera
 from cabclean.sim.scene import SURFACE_GEOM, build_cell
 from cabclean.sim.trial import TrialLoop
+from cabclean.sweep import parse_grid, plan_sweep, run_sweep, write_summary_csv
 
 REDUCED_FRONT = [  # two columns of one row: two stations, two patches
     "prior.width_m=1.0",
@@ -278,3 +280,18 @@ def test_the_viewer_frames_the_arm_and_the_patch_it_cleans() -> None:
         assert np.mean(np.isin(ids, arm_geoms)) > 0.03
         assert np.mean(ids == surface) > 0.2
     renderer.close()
+
+
+# --- sweeps over jobs -----------------------------------------------------------------------------
+def test_a_sweep_of_whole_front_jobs_summarises_each_job(tmp_path: Path) -> None:
+    points = plan_sweep(
+        [parse_grid("task.force_n=20")],
+        lambda extra: load_config(None, [*REDUCED_FRONT, "output.images=false", *extra]),
+    )
+    (row,) = run_sweep(points, tmp_path, workers=1)
+    write_summary_csv([row], tmp_path / "summary.csv")
+    assert row["status"] == "completed", row["abort_reason"]
+    assert (row["job.patches"], row["job.patches_completed"], row["job.stations"]) == (2, 2, 2)
+    assert row["job.time.rail_s"] > 0.2 and row["job.area_rate_m2_per_min"] > 0.0
+    header = (tmp_path / "summary.csv").read_text().splitlines()[0].split(",")
+    assert {"job.time.sweep_s", "job.area_rate_m2_per_min", "coverage.widest_gap_m"} <= set(header)

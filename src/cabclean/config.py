@@ -199,7 +199,9 @@ class TaskConfig(_Section):
     contact_debounce_s: float = Field(0.005, ge=0, description="threshold must hold this long")
     force_ramp_s: float = Field(0.6, gt=0, description="set point ramp after contact")
     settle_s: float = Field(0.4, ge=0, description="hold still after the ramp, before sweeping")
-    move_speed_m_s: float = Field(0.25, gt=0, description="free motion to the start pose")
+    move_speed_m_s: float = Field(
+        0.8, gt=0, le=1.0, description="peak speed of the free moves (to a patch, between them)"
+    )
     retract_m: float = Field(0.08, gt=0, description="lift-off distance along -n")
 
 

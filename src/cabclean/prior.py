@@ -55,6 +55,12 @@ class PriorKnowledge:
     region: RegionConfig
     wash_line_m: float  # height above the rail (world z) the contact must stay under
     nearest_depth_m: float  # the surface is known to start no nearer than this along n
+    start_depth_m: float | None = None  # where it is expected under the raster's first vertex
+
+    @property
+    def expected_start_depth_m(self) -> float:
+        """Where the approach expects contact along n: ``start_depth_m``, else the nearest."""
+        return self.nearest_depth_m if self.start_depth_m is None else self.start_depth_m
 
 
 @dataclass(frozen=True)

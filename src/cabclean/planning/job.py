@@ -82,12 +82,15 @@ def front_job(plan: StationPlan, front: FrontPrior, rail: RailConfig) -> JobPlan
     """The whole front's job from its station plan, in plan order.
 
     Every patch's plane is tangent to the convex coarse shape, so the surface is expected to
-    start at depth 0 along its normal (``stations`` module docstring).
+    start at depth 0 along its normal (``stations`` module docstring), and under the raster's
+    first vertex where the coarse shape lies there (``Patch.start_depth_m``).
     """
     patches = []
     for index, station in enumerate(plan.stations):
         for patch in station.patches:
-            prior = PriorKnowledge(patch.plane, patch.region, front.wash_line_m, 0.0)
+            prior = PriorKnowledge(
+                patch.plane, patch.region, front.wash_line_m, 0.0, patch.start_depth_m
+            )
             rail_m = station.rail_position_m
             patches.append(
                 PatchJob(index, patch.row, patch.column, prior, patch.raster, patch.area, rail_m)

@@ -91,6 +91,7 @@ class Patch(NamedTuple):
     plane: ReferencePlane  # tangent to the coarse shape at the area's centre
     region: RegionConfig  # the raster's region, in the plane's own coordinates
     raster: RasterPlan
+    start_depth_m: float  # the coarse shape along the plane's normal under the first vertex
     move_s: float  # free move to its approach start
     transition_s: float  # approach, contact, force ramp, settle and lift-off
 
@@ -362,7 +363,10 @@ def plan_stations(
             if col != column:
                 continue
             raster = plan_for_task(task.model_copy(update={"region": region}), pad_width_m)
-            approach_start = _off_plane_m(plane, raster.vertices_uv_m[0], -task.standoff_m)
+            start_depth = coarse_depth_m(front, plane, raster.vertices_uv_m[0])
+            approach_start = _off_plane_m(
+                plane, raster.vertices_uv_m[0], start_depth - task.standoff_m
+            )
             if previous is None:  # the start pose lies just behind the approach start
                 moves_m = [0.0]
             elif not patches:  # the transfer from the last station: back, (rail), across, in
@@ -376,8 +380,13 @@ def plan_stations(
             else:
                 moves_m = [_distance(approach_start, previous[1])]
             move_s = sum(move_duration_s(m, task.move_speed_m_s) for m in moves_m)
-            patches.append(Patch(row, col, area, plane, region, raster, move_s, transition_s(task)))
-            previous = (base_m, _off_plane_m(plane, raster.vertices_uv_m[-1], -task.retract_m))
+            patch = Patch(
+                row, col, area, plane, region, raster, start_depth, move_s, transition_s(task)
+            )
+            patches.append(patch)
+            end_uv_m = raster.vertices_uv_m[-1]  # the lift-off from the coarse shape there
+            end_depth_m = coarse_depth_m(front, plane, end_uv_m) - task.retract_m
+            previous = (base_m, _off_plane_m(plane, end_uv_m, end_depth_m))
         position_m = float(fractions[column]) * rail_length_m
         stations.append(Station(int(column), base_m, position_m, rail_s, tuple(patches)))
     rows = len(grid.cells) // grid.columns
@@ -403,6 +412,19 @@ def nearest_depth_m(front: FrontPrior, target: RegionConfig) -> float:
         np.linspace(target.v_min_m, target.v_max_m, 61),
     )
     return float(coarse_point(front, u_m, v_m).depth_m.min())
+
+
+def coarse_depth_m(front: FrontPrior, plane: ReferencePlane, uv_m: np.ndarray) -> float:
+    """Depth of the coarse shape along ``plane``'s normal under plane coordinates ``uv_m``.
+
+    The coarse point at the cab coordinates of the plane's point: on a patch plane within
+    10 deg of the cab's, the line along the patch's normal meets the shape within a few
+    hundredths of a millimetre of it.
+    """
+    point_0 = plane.to_world(float(uv_m[0]), float(uv_m[1]))
+    cab_uv_m = front.plane.to_plane(point_0)[:2]
+    coarse_0 = coarse_point(front, cab_uv_m[0], cab_uv_m[1]).point_0
+    return float((coarse_0 - point_0) @ plane.normal)
 
 
 def at_depth(plane: ReferencePlane, p_0: np.ndarray, depth_m: float) -> np.ndarray:
@@ -500,6 +522,7 @@ def _patch_to_dict(patch: Patch) -> dict[str, Any]:
         "plane": {"origin_m": patch.plane.origin_m.tolist(), "R_0P": patch.plane.R_0P.tolist()},
         "region": patch.region.model_dump(),
         "raster": {name: getattr(patch.raster, name).tolist() for name in _RASTER_ARRAYS},
+        "start_depth_m": patch.start_depth_m,
         "times_s": {"move_s": patch.move_s, "transition_s": patch.transition_s,
                     "sweep_s": patch.sweep_s},
     }  # fmt: skip
@@ -540,5 +563,6 @@ def _patch_from_dict(tree: dict[str, Any]) -> Patch:
     times = tree["times_s"]
     return Patch(
         tree["row"], tree["column"], RegionConfig(**tree["area"]), plane,
-        RegionConfig(**tree["region"]), raster, times["move_s"], times["transition_s"],
+        RegionConfig(**tree["region"]), raster, tree["start_depth_m"], times["move_s"],
+        times["transition_s"],
     )  # fmt: skip

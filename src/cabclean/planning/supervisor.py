@@ -25,7 +25,7 @@ from cabclean.prior import PriorKnowledge, ReferencePlane
 NO_CONTACT_TRAVEL_M = 0.25  # approach this far past the expected surface before giving up
 SATURATION_LIMIT_S = 0.05  # torques pinned at their limits this long: the arm is overwhelmed
 JOINT_LIMIT_MARGIN_RAD = 0.02
-RETRACT_DURATION_S = 1.0
+RETRACT_DURATION_S = 0.6
 APPROACH_HOLD_S = 0.4  # the approach first holds the tool still, so the sensor can be zeroed
 APPROACH_RAMP_S = 0.2  # then ramps up to the approach speed
 TARE_AT_S = 0.35  # zero the sensor this far into the hold, once the move's transient is gone
@@ -175,7 +175,7 @@ class Supervisor:
         self.R_work = facing_orientation(prior.plane)
         start_uv = plan.vertices_uv_m[0]
         self.start_uv_m = start_uv.copy()
-        approach_depth_m = prior.nearest_depth_m - task.standoff_m
+        approach_depth_m = prior.expected_start_depth_m - task.standoff_m
         self.p_start_0 = prior.plane.to_world(start_uv[0], start_uv[1], approach_depth_m)
         self._line: MinimumJerkLine | None = None
         self._R_from = self.R_work

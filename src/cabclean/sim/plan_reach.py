@@ -78,11 +78,11 @@ def reach_patch(
 
     The patch's plane is tangent to the coarse shape at its centre and the shape is convex, so
     contact lies at depth 0 or beyond along the plane's normal (``contact_depths_m(0)``); the
-    approach starts ``task.standoff_m`` in front of the plane.
+    approach starts ``task.standoff_m`` in front of the coarse shape under the first vertex.
     """
     pose = ToolPose(arm.tool.p_NS(config.task.force_n), facing_orientation(patch.plane))
     raster_uv_m = patch.raster.vertices_uv_m
-    approach_depth_m = -config.task.standoff_m
+    approach_depth_m = patch.start_depth_m - config.task.standoff_m
     start_uvd_m = (*raster_uv_m[0].tolist(), approach_depth_m - READY_BACKOFF_M)
     depths_m = (approach_depth_m, *contact_depths_m(0.0))
     return place_arm(
