@@ -11,6 +11,7 @@ import pytest
 
 from cabclean.config import ConfigError, TaskConfig, TrialConfig
 from cabclean.planning.stations import (
+    RAIL_SETTLE_S,
     WASH_LINE_CLEARANCE_M,
     Patch,
     PatchLimits,
@@ -163,12 +164,12 @@ def test_the_job_time_adds_up(cab_plan: StationPlan) -> None:
     times = cab_plan.times
     patches = cab_plan.patches
     assert times.sweep_s == pytest.approx(sum(patch.raster.duration_s for patch in patches))
-    # approach 0.4 + 0.2 / 2 + 0.05 / 0.04, debounce 0.005, ramp 0.6, settle 0.4, lift-off 1.0
-    assert times.transition_s == pytest.approx(len(patches) * 3.755)
+    # approach 0.4 + 0.2 / 2 + 0.05 / 0.04, debounce 0.005, ramp 0.6, settle 0.4, lift-off 0.6
+    assert times.transition_s == pytest.approx(len(patches) * 3.355)
     # 0.516 m between stations: 0.516 / 0.25 + 0.25 / 0.25 = 3.064 s, four moves
     pitch_m = cab_plan.stations[1].base_m[1] - cab_plan.stations[0].base_m[1]
     assert rail_move_s(pitch_m, RAIL) == pytest.approx(pitch_m / 0.25 + 1.0)
-    assert times.rail_move_s == pytest.approx(4 * rail_move_s(pitch_m, RAIL))
+    assert times.rail_move_s == pytest.approx(4 * (rail_move_s(pitch_m, RAIL) + RAIL_SETTLE_S))
     assert rail_move_s(0.04, RAIL) == pytest.approx(2 * math.sqrt(0.04 / 0.25))  # a triangle
     faster = plan_stations(CAB, RAIL, TASK.model_copy(update={"speed_m_s": 0.2}), PAD_M)
     assert faster.times.sweep_s < 0.7 * times.sweep_s  # the ramps take their share

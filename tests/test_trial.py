@@ -193,6 +193,9 @@ def test_region_out_of_reach_names_the_placement() -> None:
         build_cell(load_config(None, [*PATCH, "robot.base_pos_m=[-2.5, 0.62, 1.02]"]))
 
 
+PLANE_PATCH = (*PATCH, "surface.kind=plane", "output.report=false")
+
+
 @pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
 def test_a_signal_during_a_trial_still_writes_log_and_aborted_metrics(
     signum: signal.Signals, tmp_path: Path
@@ -200,7 +203,7 @@ def test_a_signal_during_a_trial_still_writes_log_and_aborted_metrics(
     env = dict(os.environ, PYTHONUNBUFFERED="1")
     command = [sys.executable, "-m", "cabclean.cli", "run", "--out", str(tmp_path)]
     process = subprocess.Popen(
-        [*command, "--set", "surface.kind=plane", "--set", "output.report=false"],
+        [*command, *(arg for key in PLANE_PATCH for arg in ("--set", key))],
         env=env,
         stdout=subprocess.DEVNULL,
         stderr=subprocess.DEVNULL,
