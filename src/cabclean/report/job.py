@@ -45,7 +45,7 @@ def front_figure(soil: SoilRecord, log: TrialLog) -> Figure:
     """The whole front: ink left, and the cells wiped with the path, patches and wash line."""
     rows, cols = soil.remaining.shape
     extent = (soil.u0_m, soil.u0_m + cols * soil.cell_m, soil.v0_m, soil.v0_m + rows * soil.cell_m)
-    figure = new_figure(13.0, 4.2 + 4.0 * (extent[3] - extent[2]) / (extent[1] - extent[0]))
+    figure = new_figure(13.0, 1.6 + 5.0 * (extent[3] - extent[2]) / (extent[1] - extent[0]))
     ink_axes, wiped_axes = figure.subplots(1, 2, sharex=True, sharey=True)
     image = ink_axes.imshow(
         soil.remaining, origin="lower", extent=extent, cmap="Blues", vmin=0.0, vmax=1.0

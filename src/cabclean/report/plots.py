@@ -148,8 +148,12 @@ def _draw_region(axes: Axes, meta: dict[str, Any]) -> None:
 
 
 def _sweep_path_uv_m(log: TrialLog) -> np.ndarray:
-    """The contact path over the sweep on the log's reference plane (the cab's, for a job)."""
-    return front_uv_m(log, log.phase_mask("sweep"))
+    """The contact path over the sweep on the log's reference plane (the cab's, for a job),
+    a NaN row between two sweeps (so a plotted line breaks between patches)."""
+    sweep = log.phase_mask("sweep")
+    path_uv_m = front_uv_m(log, sweep)
+    breaks = np.flatnonzero(np.diff(np.flatnonzero(sweep)) > 1) + 1
+    return np.insert(path_uv_m, breaks, np.nan, axis=0)
 
 
 def _rasters_uv_m(log: TrialLog) -> list[np.ndarray]:
