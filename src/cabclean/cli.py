@@ -221,7 +221,17 @@ def _status_line(
     timing = metrics.get("timing", {})
     sim_s, wall_s = _format(timing.get("sim_time_s")), _format(timing.get("wall_time_s"))
     where = escape(str(out_dir))
-    return f"status: [bold]{status}[/bold]{reason}; sim {sim_s} s, wall {wall_s} s; in {where}"
+    job = metrics.get("job") or {}
+    done = ""
+    if (job.get("patches") or 1) > 1:
+        rate = job.get("area_rate_m2_per_min")
+        done = (
+            f"; {job['patches_completed']} of {job['patches']} patches from {job['stations']} "
+            f"stations, {_format(rate)} m²/min"
+        )
+    return (
+        f"status: [bold]{status}[/bold]{reason}{done}; sim {sim_s} s, wall {wall_s} s; in {where}"
+    )
 
 
 def _trial(config_path: Path | None, overrides: list[str] | None, out: Path, viewer: bool) -> None:
