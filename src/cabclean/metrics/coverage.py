@@ -13,7 +13,6 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from scipy import ndimage
 
 from cabclean.config import RegionConfig
 
@@ -103,19 +102,16 @@ def wiped_fraction(soil: SoilRecord, region: RegionConfig | None = None) -> floa
 
 
 def widest_gap_m(soil: SoilRecord, region: RegionConfig | None = None) -> float:
-    """Width of the widest patch of soiled cells left uncovered in the region (0 if none).
+    """Width of the widest strip of soiled cells left uncovered in the region (0 if none).
 
-    Each connected patch of uncovered cells (sides touching) is as wide as the shorter side of
-    its bounding box, in cells times ``cell_m``: a seam missed between two rasters is a long
-    strip whose width is the strip's. A patch bent into an L counts as wide as its box: the
-    figure errs towards a gap wider than it is.
+    The width is the side of the largest square of uncovered cells, in cells times ``cell_m``:
+    a seam missed between two rasters, or a band along an edge, is as wide as its narrow side,
+    whatever its length or shape (an L of two thin strips is as wide as the strips).
     """
     gaps = region_cells(soil, region) & (soil.initial >= CLEAN_BELOW)
     gaps &= soil.remaining >= CLEAN_BELOW
-    labels, count = ndimage.label(gaps)
-    if count == 0:
-        return 0.0
-    boxes = ndimage.find_objects(labels)
-    return soil.cell_m * max(
-        min(rows.stop - rows.start, cols.stop - cols.start) for rows, cols in boxes
-    )
+    side = 0
+    while gaps.any():  # gaps: where a square of side + 1 cells, anchored there, is all gap
+        side += 1
+        gaps = gaps[:-1, :-1] & gaps[1:, :-1] & gaps[:-1, 1:] & gaps[1:, 1:]
+    return soil.cell_m * side
