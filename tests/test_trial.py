@@ -21,6 +21,7 @@ from cabclean.runner import run_trial
 from cabclean.sim.arm import ArmModelError
 from cabclean.sim.placement import PlacementError
 from cabclean.sim.scene import build_cell
+from cabclean.sim.trial import TrialLoop
 
 REPO = Path(__file__).resolve().parents[1]
 PATCH = ["task.scope=patch"]  # task.region alone, from the fixed base
@@ -93,6 +94,45 @@ def test_true_total_force_stays_well_under_the_limit(plane_trial) -> None:
     assert safety["limit_n"] == 30.0
     assert safety["total"]["max_n"] <= 24.0
     assert safety["total"]["over_limit_s"] == 0.0
+
+
+def test_a_slower_controller_holds_its_torque_over_the_physics_steps_between() -> None:
+    config = load_config(None, [*SMALL_PLANE, "output.images=false", "control.rate_hz=250"])
+    loop = TrialLoop(config, build_cell(config))
+    physics_step = loop._physics_step
+    torques: list[np.ndarray] = []
+
+    def recorded(first: bool) -> None:
+        torques.append(loop.data.ctrl[loop.cell.arm.actuator_ids].copy())
+        physics_step(first)
+
+    loop._physics_step = recorded  # type: ignore[method-assign]
+    for step in range(1, 4):
+        loop.step(interrupt=False)
+        assert loop.data.time == pytest.approx(0.004 * step)
+        assert loop.physics_steps == 4 * step
+        assert all(np.array_equal(tau, torques[-4]) for tau in torques[-4:])
+    assert not np.array_equal(torques[-4], torques[-8])  # a new torque each control step
+
+
+def test_a_500_hz_controller_with_4_ms_latency_keeps_the_trial_bounds(tmp_path: Path) -> None:
+    """UR's RTDE rate and a latency of 2 ms each way: the bounds of the 1 kHz trial above."""
+    extra = ["output.images=false", "control.rate_hz=500", "faults.delay_s=0.002"]
+    result = run_trial(load_config(None, [*SMALL_PLANE, *extra]), tmp_path, progress=False)
+    metrics = result.metrics
+    assert result.status == "completed", result.abort_reason
+    assert metrics["force"]["std_n"] <= 0.5 and abs(metrics["force"]["mean_n"] - 20.0) <= 0.05
+    assert metrics["trajectory"]["mean_projected_error_m"] <= 0.6e-3
+    assert metrics["alignment"]["max_pad_tilt_deg"] <= 1.2
+    assert metrics["transition"]["overshoot_fraction"] <= 0.09
+    assert metrics["timing"]["control_steps"] == pytest.approx(
+        500 * metrics["timing"]["sim_time_s"], abs=2
+    )
+
+
+def test_a_control_rate_off_the_physics_steps_is_refused() -> None:
+    with pytest.raises(ConfigError, match=r"control\.rate_hz"):
+        load_config(None, ["control.rate_hz=300"])
 
 
 def test_the_default_force_cleans_the_whole_region(plane_trial) -> None:

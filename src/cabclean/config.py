@@ -235,8 +235,13 @@ class PriorConfig(_Section):
 
 
 class ControlConfig(_Section):
-    """Gains of the PID loops of Fig. 2 (accelerations per unit error)."""
+    """Gains of the PID loops of Fig. 2 (accelerations per unit error) and the control rate."""
 
+    rate_hz: float = Field(
+        1000.0, gt=0, le=1000,
+        description="control rate; the physics keeps sim.timestep_s and holds the torque "
+        "between control steps (a UR e-Series arm: 500)",
+    )  # fmt: skip
     position_kp: float = Field(1600.0, ge=0, description="1/s^2, tool x, y")
     position_kd: float = Field(80.0, ge=0, description="1/s")
     position_ki: float = Field(4000.0, ge=0, description="1/s^3")
@@ -331,6 +336,16 @@ class TrialConfig(_Section):
     soil: SoilConfig = SoilConfig()
     sim: SimConfig = SimConfig()
     output: OutputConfig = OutputConfig()
+
+    @model_validator(mode="after")
+    def _control_on_physics_steps(self) -> TrialConfig:
+        per_control = 1.0 / (self.control.rate_hz * self.sim.timestep_s)
+        if per_control < 1.0 - 1e-9 or abs(per_control - round(per_control)) > 1e-6:
+            raise ValueError(
+                f"control.rate_hz: {self.control.rate_hz} Hz is not a whole fraction of the "
+                f"physics rate 1 / sim.timestep_s = {1.0 / self.sim.timestep_s:g} Hz"
+            )
+        return self
 
     @model_validator(mode="after")
     def _region_below_wash_line(self) -> TrialConfig:

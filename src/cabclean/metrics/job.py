@@ -84,8 +84,9 @@ def raster_on_front_uv_m(log: TrialLog, entry: Mapping[str, Any]) -> np.ndarray:
 
 
 def sample_s(log: TrialLog) -> float:
-    """Time one log row stands for."""
-    return float(log.meta.get("timestep_s", 0.001)) * int(log.meta.get("log_every", 1))
+    """Time one log row stands for: the control period (else the timestep) times ``log_every``."""
+    period_s = log.meta.get("control_period_s", log.meta.get("timestep_s", 0.001))
+    return float(period_s) * int(log.meta.get("log_every", 1))
 
 
 def turning_rows(log: TrialLog) -> np.ndarray:

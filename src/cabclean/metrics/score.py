@@ -31,7 +31,14 @@ from cabclean.metrics.coverage import (
 )
 from cabclean.metrics.force import force_stats, per_pass_force_stats
 from cabclean.metrics.image import ImagePair, image_covered_fraction, load_images
-from cabclean.metrics.job import job_block, patch_entries, patch_log, patch_rows, patch_status
+from cabclean.metrics.job import (
+    job_block,
+    patch_entries,
+    patch_log,
+    patch_rows,
+    patch_status,
+    sample_s,
+)
 from cabclean.metrics.safety import limit_stats
 from cabclean.metrics.trajectory import distance_to_polyline_m, error_stats, tracking_error_m
 from cabclean.metrics.transition import (
@@ -299,7 +306,7 @@ def safety_block(log: TrialLog) -> tuple[Block, list[Missing]]:
     controller used (the supervisor judges the same reading before its low-pass).
     """
     limit = force_limit_n(log)
-    sample_s = float(log.meta.get("timestep_s", 0.001)) * int(log.meta.get("log_every", 1))
+    step_s = sample_s(log)
     every = np.ones(len(log), dtype=bool)
     net = _ground_truth(log, ("true_fx_n", "true_fy_n", "true_fz_n"), every)
     normal = _ground_truth(log, ("true_force_n",), every)
@@ -317,7 +324,7 @@ def safety_block(log: TrialLog) -> tuple[Block, list[Missing]]:
     block: Block = {"limit_n": limit}
     missing = []
     for name, force_n in signals.items():
-        stats = None if force_n is None else limit_stats(force_n, limit, sample_s)
+        stats = None if force_n is None else limit_stats(force_n, limit, step_s)
         block[name] = None if stats is None else stats._asdict()
         if stats is None:
             missing.append(_missing(f"safety.{name}", reasons[name]))

@@ -71,6 +71,11 @@ def _signals_as_stop_requests() -> Iterator[_StopRequests]:
         signal.signal(signal.SIGINT, previous_int)
 
 
+def control_period_s(config: TrialConfig) -> float:
+    """The control step: ``1 / control.rate_hz``, a whole number of physics steps."""
+    return 1.0 / config.control.rate_hz
+
+
 def log_meta(config: TrialConfig, cell: Cell) -> dict[str, Any]:
     """What the judge needs beside the time series: planes, regions, rasters, set point.
 
@@ -85,6 +90,7 @@ def log_meta(config: TrialConfig, cell: Cell) -> dict[str, Any]:
         "format": 1,
         "ground_truth": True,
         "timestep_s": config.sim.timestep_s,
+        "control_period_s": control_period_s(config),
         "log_every": config.sim.log_every,
         "scope": config.task.scope,
         "plane": _plane_dict(plane),
@@ -145,7 +151,8 @@ class TrialLoop:
         # fall with zero torques: it primes the estimator's low-pass filter.
         self.data.ctrl[cell.arm.actuator_ids] = self.data.qfrc_bias[cell.arm.dof_adr]
         mujoco.mj_forward(self.model, self.data)
-        dt = config.sim.timestep_s
+        dt = control_period_s(config)
+        self.physics_per_control = round(dt / config.sim.timestep_s)
         self.robot = MujocoArm(self.model, self.data, cell.arm)
         names = tuple(name.removeprefix(ARM_PREFIX) for name in cell.arm.joint_names)
         self.stack = CleaningStack(
@@ -161,7 +168,8 @@ class TrialLoop:
         self.sensor_delay = Delay(delay_steps)
         self.torque_delay = Delay(delay_steps)
         self.phase = Phase.MOVE
-        self.steps = 0
+        self.steps = 0  # control steps
+        self.physics_steps = 0
         self._cells_uv_prev = self._cells_uv()
         columns = log_columns(cell.arm.qpos_adr.size)
         self._col = {name: i for i, name in enumerate(columns)}
@@ -177,7 +185,11 @@ class TrialLoop:
         ]
 
     def step(self, interrupt: bool) -> np.ndarray:
-        """Advance one control step; returns the log row (valid until the next call)."""
+        """Advance one control step; returns the log row (valid until the next call).
+
+        The stack runs once, then the physics steps ``physics_per_control`` times with its
+        torque held (a zero-order hold, as a robot's controller holds a command between cycles).
+        """
         m, d, cell = self.model, self.data, self.cell
         mujoco.mj_step1(m, d)
         raw = mujoco_reading(d, cell.force_adr, cell.torque_adr)
@@ -188,14 +200,25 @@ class TrialLoop:
         out = self.stack.step(state, self.robot.dynamics(), self._abort_reason(interrupt), rail_m)
         self._on_phase(out.command.phase, d.time)
         self.robot.apply_torque(self.torque_delay(out.control.tau_nm))
-        if self.rail is not None:
-            if out.rail_target_m is not None and out.rail_target_m != self.rail.target_m:
-                self.rail.move_to(out.rail_target_m, d.time)
-            self.rail.update(d.time)
-        mujoco.mj_step2(m, d)
+        if self.rail is not None and out.rail_target_m not in (None, self.rail.target_m):
+            self.rail.move_to(out.rail_target_m, d.time)
+        self._physics_step(first=True)
+        for _ in range(self.physics_per_control - 1):
+            self._physics_step(first=False)
         self.steps += 1
-        self._update_soil()
         return self._fill_row(out, state)
+
+    def _physics_step(self, first: bool) -> None:
+        """One physics step: the second half of the control step's, or a whole held one."""
+        m, d = self.model, self.data
+        if self.rail is not None:
+            self.rail.update(d.time)
+        if first:
+            mujoco.mj_step2(m, d)
+        else:
+            mujoco.mj_step(m, d)
+        self.physics_steps += 1
+        self._update_soil()
 
     def _abort_reason(self, interrupt: bool) -> str | None:
         """Why the loop stops the stack this step: Ctrl-C/SIGTERM, the time budget, divergence."""
@@ -219,7 +242,7 @@ class TrialLoop:
         The slide is the chord between the two samples: 0.5 mm at 0.1 m/s, where the path's
         curvature leaves it equal to the arc.
         """
-        if self.steps % SOIL_EVERY != 0:
+        if self.physics_steps % SOIL_EVERY != 0:
             return
         cells_uv = self._cells_uv()
         slide_m = np.sqrt(np.square(cells_uv - self._cells_uv_prev).sum(axis=1))
@@ -345,7 +368,7 @@ class TrialRun:
         images, loop = self._images, self.loop
         if on_frame is None or images is None:
             return lambda: None
-        every = max(round(1.0 / (self.config.output.video_fps * self.config.sim.timestep_s)), 1)
+        every = max(round(1.0 / (self.config.output.video_fps * control_period_s(self.config))), 1)
 
         def film() -> None:
             if loop.steps % every == 0:
