@@ -5,6 +5,10 @@ from __future__ import annotations
 import csv
 import json
 import shutil
+import signal
+import subprocess
+import sys
+import time
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -28,6 +32,7 @@ from cabclean.sweep import (
     run_sweep,
     split_finished,
     summary_row,
+    unfinished,
 )
 
 # A tiny trial (a 0.12 m x 0.10 m patch of a plane: two passes, a few seconds of sim time)
@@ -364,3 +369,38 @@ def test_console_summary_shows_both_max_tilts_side_by_side() -> None:
     header = next(line for line in text.splitlines() if "status" in line)
     assert header.index("max tilt, centre deg") < header.index("max tilt, pad deg")
     assert "3.52" in text and "1.77" in text
+
+
+def test_a_sweep_stopped_by_sigterm_keeps_its_trials_and_a_rerun_runs_each_once_more(
+    tiny_config: Path, tmp_path: Path
+) -> None:
+    """SIGTERM half way: the finished trials stay, the running one retracts, the rest are
+    listed; the rerun into the same folder runs exactly the unfinished ones."""
+    sweep_dir = tmp_path / "sweep"
+    grid = "task.force_n=14,16,18,20"
+    command = [sys.executable, "-m", "cabclean.cli", "sweep", str(tiny_config), "--grid", grid]
+    command += ["--out", str(sweep_dir), "--workers", "1"]
+    process = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    first = sweep_dir / "task.force_n=14" / "metrics.json"
+    deadline = time.monotonic() + 120
+    while not first.exists() and time.monotonic() < deadline:
+        time.sleep(0.1)
+    process.send_signal(signal.SIGTERM)
+    _, stderr = process.communicate(timeout=120)
+    assert process.returncode == 130, stderr
+    points = plan(tiny_config, [grid])
+    left = unfinished(points, sweep_dir)
+    assert "task.force_n=14" not in left and 0 < len(left) < 4
+    assert f"unfinished: {', '.join(left)};" in stderr
+    modified = {
+        point.name: (sweep_dir / point.name / "metrics.json").stat().st_mtime_ns
+        for point in points
+        if point.name not in left
+    }
+    result = CliRunner().invoke(app, command[3:])
+    assert result.exit_code == 0, result.output
+    for name, mtime in modified.items():  # not run again
+        assert (sweep_dir / name / "metrics.json").stat().st_mtime_ns == mtime
+    rows = list(csv.DictReader((sweep_dir / "summary.csv").open()))
+    assert [row["folder"] for row in rows] == [point.name for point in points]
+    assert {row["status"] for row in rows} == {"completed"}

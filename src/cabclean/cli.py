@@ -374,8 +374,9 @@ def sweep(
     output.report off unless the configuration sets it. A trial that aborts or crashes is
     recorded and the sweep goes on. Writes summary.csv, best.json and plots of force spread,
     coverage and duration (heat maps for a 2-D grid). Exit status: 0 every trial ran (completed or
-    aborted), 1 a trial crashed (status error), 2 invalid input, 130 interrupted (re-run with the
-    same --out to resume).
+    aborted), 1 a trial crashed (status error), 2 invalid input, 130 interrupted by Ctrl-C or
+    SIGTERM (the running trials retract and keep their logs; the unfinished ones are listed;
+    re-run with the same --out to run only those).
     """
     from cabclean import sweep as sweeps
 
@@ -385,9 +386,14 @@ def sweep(
         axes = [sweeps.parse_grid(text) for text in grid or []]
         points = sweeps.plan_sweep(axes, partial(_with_overrides, config, overrides or []))
         try:
-            rows = _sweep_with_progress(points, sweep_dir, workers, scheduler)
+            with sweeps.sigterm_as_interrupt():
+                rows = _sweep_with_progress(points, sweep_dir, workers, scheduler)
         except KeyboardInterrupt:
-            _interrupted(f"run again with --out {sweep_dir} to resume the sweep")
+            left = sweeps.unfinished(points, sweep_dir)
+            _interrupted(
+                f"{len(points) - len(left)} of {len(points)} trials finished; unfinished: "
+                f"{', '.join(left)}; run again with --out {sweep_dir} to run only those"
+            )
     summary = sweeps.write_summary(rows, axes, sweep_dir, rule)
     console.print(summary_table(rows, [axis.key for axis in axes]))
     choice = summary.best["folder"] if summary.best else "none qualifies"

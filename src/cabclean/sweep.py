@@ -19,8 +19,10 @@ import json
 import math
 import multiprocessing
 import re
+import signal
 from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from concurrent.futures import Future, ProcessPoolExecutor, as_completed
+from contextlib import contextmanager
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, NamedTuple, Protocol
 
@@ -275,8 +277,39 @@ def _run_local(points: Sequence[SweepPoint], sweep_dir: Path, workers: int) -> I
         }
         for future in as_completed(futures):
             yield _collect(futures[future], future)
+    except BaseException:
+        # Ctrl-C or SIGTERM in the sweep: no new trial starts, and each running one gets
+        # SIGTERM, answers it with its retract and writes its log and metrics (reason
+        # "interrupted", so a rerun runs it again).
+        pool.shutdown(wait=False, cancel_futures=True)
+        for worker in multiprocessing.active_children():
+            worker.terminate()
+        raise
     finally:
         pool.shutdown(wait=True, cancel_futures=True)
+
+
+def unfinished(points: Sequence[SweepPoint], sweep_dir: Path) -> list[str]:
+    """The folder names of the combinations that have not run to their end."""
+    return [point.name for point in split_finished(points, sweep_dir)[1]]
+
+
+@contextmanager
+def sigterm_as_interrupt() -> Iterator[None]:
+    """SIGTERM raises KeyboardInterrupt, as Ctrl-C does, while the block runs (main thread)."""
+
+    def interrupt(signum: int, frame: object) -> None:
+        raise KeyboardInterrupt
+
+    try:
+        previous = signal.signal(signal.SIGTERM, interrupt)
+    except ValueError:  # not the main thread
+        yield
+        return
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
 
 
 def _run_dask(points: Sequence[SweepPoint], sweep_dir: Path, scheduler: str) -> Iterator[Row]:

@@ -1,0 +1,251 @@
+"""A soak: many short single-patch trials of random surfaces, faults and tasks, and invariants.
+
+Each trial draws from ``--seed`` and its index (so any one is reproduced alone): a surface of
+every kind with random shape parameters (steps, gaps and offsets among them; heightmap and mesh
+surfaces are written into the soak folder), a combination of faults, a force set point, a speed
+and a region inside the default patch (where the default arm's placement is known to hold). The
+trials run through the sweep engine (``cabclean.sweep.run_sweep``: local processes or Dask),
+each in its own folder, so a rerun into the same folder runs only what is missing. Then every
+trial is checked against the invariants:
+
+- the trial ended ``completed`` or ``aborted``: no exception escaped (no ``error`` row);
+- its folder holds a readable ``trial.parquet`` and ``metrics.json``;
+- an abort's reason is one of ``cabclean.stop_reasons.STOP_REASONS``;
+- the true normal force never exceeds the safety limit by more than ``ALLOWANCE_FRACTION`` of
+  it, nor stays above the limit longer than ``ALLOWANCE_S`` (a snag is stopped within a few
+  steps; the fault table's worst is 1.65x the limit for 2 ms, on the total force);
+- the contact never rises above the wash line.
+
+A trial that breaks one is written to ``OUT/breaks/NAME.yaml`` (its resolved configuration; the
+seed and index in its name), to become a regression test. The table goes to ``OUT/soak.md``.
+
+    python benchmarks/soak.py --trials 300 --seed 1 [--workers 2] [--scheduler tcp://...]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import shutil
+import time
+from collections import Counter
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import trimesh
+
+from cabclean.config import ConfigError, TrialConfig, dump_config, load_config
+from cabclean.log import PHASES, read_log
+from cabclean.run_files import CONFIG_FILE, LOG_FILE, METRICS_FILE
+from cabclean.stop_reasons import stop_kind
+from cabclean.sweep import SweepPoint, run_sweep
+
+ALLOWANCE_FRACTION = 0.5  # the true normal force may pass the limit by at most this much ...
+ALLOWANCE_S = 0.010  # ... and for at most this long at a stretch
+CLOSE_FRACTION = 0.9  # a peak above this fraction of the limit counts as "came close"
+KINDS = ("plane", "cylinder", "wavy", "cab_front", "heightmap", "mesh")
+PATCH = {"u_min_m": 0.32, "u_max_m": 0.92, "v_min_m": 0.90, "v_max_m": 1.30}  # the default
+
+
+def _uniform(rng: np.random.Generator, low: float, high: float) -> float:
+    return round(float(rng.uniform(low, high)), 4)
+
+
+def draw(seed: int, index: int, surfaces_dir: Path) -> list[str]:
+    """The ``--set`` overrides of trial ``index``: surface, faults, task and region."""
+    rng = np.random.default_rng([seed, index])
+    kind = KINDS[int(rng.integers(len(KINDS)))]
+    sets = ["task.scope=patch", "output.report=false", "output.images=false", f"sim.seed={index}"]
+    sets += _surface(rng, kind, surfaces_dir / f"{index:04d}")
+    sets += _faults(rng)
+    sets += [
+        f"task.force_n={_uniform(rng, 10.0, 30.0)}",
+        f"task.speed_m_s={_uniform(rng, 0.05, 0.3)}",
+    ]
+    width_m, height_m = _uniform(rng, 0.15, 0.35), _uniform(rng, 0.12, 0.25)
+    u_min = _uniform(rng, PATCH["u_min_m"], PATCH["u_max_m"] - width_m)
+    v_min = _uniform(rng, PATCH["v_min_m"], PATCH["v_max_m"] - height_m)
+    region = {"u_min_m": u_min, "u_max_m": round(u_min + width_m, 4),
+              "v_min_m": v_min, "v_max_m": round(v_min + height_m, 4)}  # fmt: skip
+    return [*sets, "task.region=" + json.dumps(region)]
+
+
+def _surface(rng: np.random.Generator, kind: str, stem: Path) -> list[str]:
+    """The surface's kind and random shape within the documented ranges."""
+    sets = [f"surface.kind={kind}"]
+    if kind == "cylinder":
+        sets.append(f"surface.cylinder_radius_m={_uniform(rng, 0.9, 3.0)}")
+    elif kind == "wavy":
+        sets += [f"surface.wavy_amplitude_m={_uniform(rng, 0.0, 0.01)}",
+                 f"surface.wavy_wavelength_m={_uniform(rng, 0.3, 0.8)}"]  # fmt: skip
+    elif kind == "cab_front":
+        sets += [f"surface.cab_front.plan_radius_m={_uniform(rng, 3.0, 5.0)}",
+                 f"surface.cab_front.headlight_u_m={_uniform(rng, 0.4, 0.9)}",
+                 f"surface.cab_front.headlight_v_m={_uniform(rng, 0.95, 1.25)}",
+                 f"surface.cab_front.headlight_bulge_m={_uniform(rng, 0.0, 0.025)}"]  # fmt: skip
+    elif kind in ("heightmap", "mesh"):
+        sets.append(f"surface.file={_write_surface_file(rng, kind, stem)}")
+    if rng.random() < 0.3:
+        sets.append(f"surface.depth_offset_m={_uniform(rng, 0.0, 0.02)}")
+    if rng.random() < 0.25:
+        sets += [f"surface.step_m={_uniform(rng, -0.01, 0.01)}",
+                 f"surface.step_u_m={_uniform(rng, 0.4, 0.85)}"]  # fmt: skip
+    if rng.random() < 0.2:
+        sets += [f"surface.gap_width_m={_uniform(rng, 0.005, 0.03)}",
+                 f"surface.gap_u_m={_uniform(rng, 0.4, 0.85)}"]  # fmt: skip
+    return sets
+
+
+def _bumps_m(rng: np.random.Generator, u: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """A smooth random depth map: a tilt and three Gaussian bumps of at most 1 cm."""
+    depth = _uniform(rng, -0.02, 0.02) * (u - 0.62) + _uniform(rng, -0.02, 0.02) * (v - 1.10)
+    for _ in range(3):
+        u0, v0 = _uniform(rng, 0.3, 0.95), _uniform(rng, 0.85, 1.35)
+        width, height = _uniform(rng, 0.08, 0.3), _uniform(rng, -0.01, 0.01)
+        depth = depth + height * np.exp(-((u - u0) ** 2 + (v - v0) ** 2) / (2 * width**2))
+    return depth - depth.min()
+
+
+def _write_surface_file(rng: np.random.Generator, kind: str, stem: Path) -> Path:
+    """A depth map (.npy) over the default patch surface, or the same as an STL mesh."""
+    stem.parent.mkdir(parents=True, exist_ok=True)
+    u, v = np.meshgrid(np.linspace(-0.18, 1.42, 81), np.linspace(0.40, 1.80, 71))
+    depth = _bumps_m(rng, u, v)
+    if kind == "heightmap":
+        path = stem.with_suffix(".npy")
+        np.save(path, depth)
+        return path
+    # the mesh a little larger than the patch, in world axes: x = depth, y = u, z = v
+    u, v = np.meshgrid(np.linspace(-0.25, 1.49, 88), np.linspace(0.33, 1.87, 78))
+    depth = _bumps_m(rng, u, v)
+    vertices = np.column_stack([depth.ravel(), u.ravel(), v.ravel()])
+    rows, cols = u.shape
+    corner = (np.arange(rows - 1)[:, None] * cols + np.arange(cols - 1)[None, :]).ravel()
+    faces = np.concatenate(
+        [np.column_stack([corner, corner + 1, corner + cols]),
+         np.column_stack([corner + 1, corner + cols + 1, corner + cols])]
+    )  # fmt: skip
+    path = stem.with_suffix(".stl")
+    trimesh.Trimesh(vertices, faces).export(path)
+    return path
+
+
+def _faults(rng: np.random.Generator) -> list[str]:
+    """A random combination of faults, each on with probability one in three."""
+    choices = {
+        "faults.force_noise_std_n": lambda: _uniform(rng, 0.0, 1.5),
+        "faults.force_bias_n": lambda: _uniform(rng, -3.0, 3.0),
+        "faults.force_drift_n_per_s": lambda: _uniform(rng, -0.5, 0.5),
+        "faults.dropout_s": lambda: _uniform(rng, 0.0, 0.05),
+        "faults.dropout_mode": lambda: ["hold", "nan"][int(rng.integers(2))],
+        "faults.delay_s": lambda: [0.001, 0.002][int(rng.integers(2))],
+        "faults.stiffness_scale": lambda: _uniform(rng, 0.5, 3.0),
+        "faults.friction_scale": lambda: _uniform(rng, 0.5, 2.0),
+        "faults.payload_kg": lambda: _uniform(rng, 0.0, 1.5),
+    }
+    return [f"{key}={value()}" for key, value in choices.items() if rng.random() < 1 / 3]
+
+
+def check(folder: Path, row: dict[str, Any], config: TrialConfig) -> list[str]:
+    """The invariants a trial breaks (see the module docstring); empty if none."""
+    if row["status"] not in ("completed", "aborted"):
+        return [f"the trial raised: {row.get('abort_reason')}"]
+    broken = []
+    try:
+        log = read_log(folder / LOG_FILE)
+        metrics = json.loads((folder / METRICS_FILE).read_text())
+    except (OSError, ValueError) as exc:
+        return [f"unreadable log or metrics: {type(exc).__name__}: {exc}"]
+    reason = metrics.get("abort_reason")
+    if metrics["status"] == "aborted" and (reason is None or stop_kind(reason) is None):
+        broken.append(f"an abort reason outside the documented list: {reason!r}")
+    normal = (metrics.get("safety") or {}).get("normal") or {}
+    limit_n = metrics["safety"]["limit_n"]
+    if (normal.get("max_n") or 0.0) > (1.0 + ALLOWANCE_FRACTION) * limit_n:
+        broken.append(f"true normal force {normal['max_n']:.1f} N, limit {limit_n:.1f} N")
+    if (normal.get("longest_over_limit_s") or 0.0) > ALLOWANCE_S:
+        broken.append(f"true normal force over the limit for {normal['longest_over_limit_s']} s")
+    touching = np.isin(log["phase"], [PHASES.index("contact"), PHASES.index("sweep")])
+    heights_m = log["pz_m"][touching]
+    if heights_m.size and np.nanmax(heights_m) > config.surface.wash_line_m:
+        broken.append(f"contact at {np.nanmax(heights_m):.3f} m, above the wash line")
+    return broken
+
+
+def summary(rows: list[dict[str, Any]], breaks: dict[str, list[str]], wall_s: float) -> str:
+    """The soak's table in Markdown."""
+    completed = [row for row in rows if row["status"] == "completed"]
+    kinds = Counter(
+        stop_kind(row["abort_reason"]) or row["abort_reason"]
+        for row in rows
+        if row["status"] == "aborted"
+    )
+    peaks = [row["peak_fraction"] for row in rows if row["peak_fraction"] is not None]
+    coverage = [row["coverage.covered_fraction"] for row in completed
+                if row["coverage.covered_fraction"] is not None]  # fmt: skip
+    lines = [
+        f"{len(rows)} trials in {wall_s / 60:.1f} min; {len(completed)} completed, "
+        f"{len(rows) - len(completed)} aborted; {len(breaks)} broke an invariant.",
+        "",
+        "| ended | trials |",
+        "|---|---|",
+        f"| completed | {len(completed)} |",
+        *(f"| aborted: {kind} | {count} |" for kind, count in kinds.most_common()),
+        "",
+        f"Largest true normal force against the limit: {max(peaks, default=math.nan):.3f}x; "
+        f"{sum(peak > CLOSE_FRACTION for peak in peaks)} trials above {CLOSE_FRACTION}x. "
+        f"Worst coverage among completed trials: {min(coverage, default=math.nan):.4f}.",
+    ]
+    for name, broken in breaks.items():
+        lines.append(f"- {name}: {'; '.join(broken)}")
+    return "\n".join(lines) + "\n"
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--trials", type=int, default=300)
+    parser.add_argument("--seed", type=int, default=1)
+    parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--scheduler", default=None, metavar="tcp://HOST:PORT")
+    parser.add_argument("--out", type=Path, default=Path("runs/soak"))
+    args = parser.parse_args()
+    out = args.out.resolve()
+    points = []
+    for index in range(args.trials):
+        overrides = draw(args.seed, index, out / "surfaces")
+        try:
+            config = load_config(None, overrides)
+        except ConfigError as exc:  # a draw outside what the configuration admits is a defect
+            parser.error(f"trial {index} draws an invalid configuration: {exc}")
+        points.append(SweepPoint(f"seed{args.seed}-{index:04d}", {"index": index}, config))
+    start_s = time.perf_counter()
+    rows = run_sweep(points, out, args.workers, args.scheduler)
+    wall_s = time.perf_counter() - start_s
+    by_name = {point.name: point for point in points}
+    breaks: dict[str, list[str]] = {}
+    for row in rows:
+        folder = out / row["folder"]
+        metrics_path = folder / METRICS_FILE
+        metrics = json.loads(metrics_path.read_text()) if metrics_path.is_file() else {}
+        safety = metrics.get("safety") or {}
+        normal = safety.get("normal") or {}
+        row["peak_fraction"] = normal.get("max_fraction")
+        broken = check(folder, row, by_name[row["folder"]].config)
+        if broken:
+            breaks[row["folder"]] = broken
+            (out / "breaks").mkdir(exist_ok=True)
+            config_path = folder / CONFIG_FILE
+            target = out / "breaks" / f"{row['folder']}.yaml"
+            if config_path.is_file():
+                shutil.copyfile(config_path, target)
+            else:
+                target.write_text(dump_config(by_name[row["folder"]].config))
+    table = summary(rows, breaks, wall_s)
+    (out / "soak.md").write_text(table)
+    print(table, end="")
+
+
+if __name__ == "__main__":
+    main()

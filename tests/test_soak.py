@@ -1,0 +1,168 @@
+"""The soak's draws, its invariants and the documented list of abort reasons.
+
+``benchmarks/soak.py`` is loaded from its file; one tiny real trial gives a folder whose
+``metrics.json`` is then broken on purpose, to show that each invariant can fail.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+import shutil
+from pathlib import Path
+from types import ModuleType
+
+import numpy as np
+import pytest
+
+from cabclean.config import load_config
+from cabclean.runner import TrialResult, run_trial
+from cabclean.stop_reasons import STOP_REASONS, stop_kind
+
+REPO = Path(__file__).resolve().parents[1]
+TINY = [  # a 0.12 m x 0.10 m patch of a plane: a few seconds simulated
+    "task.scope=patch",
+    "surface.kind=plane",
+    'task.region={"u_min_m": 0.56, "u_max_m": 0.68, "v_min_m": 1.05, "v_max_m": 1.15}',
+    "output.images=false",
+    "output.report=false",
+]
+
+
+def load_soak() -> ModuleType:
+    spec = importlib.util.spec_from_file_location("soak", REPO / "benchmarks" / "soak.py")
+    assert spec is not None and spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+soak = load_soak()
+
+
+# --- the documented abort reasons ------------------------------------------------------------
+@pytest.mark.parametrize(
+    ("reason", "kind"),
+    [
+        ("force 31.2 N above the limit 30.0 N", "force limit"),
+        ("sideways force 20.4 N above 20.0 N (the pad snagged)", "sideways force (a snag)"),
+        (
+            "joint wrist_2_joint at 3.02 rad/s, above robot.max_joint_speed_rad_s = 3.0",
+            "joint too fast",
+        ),
+        (
+            "joint elbow_joint at its position limit (3.120 rad in [-3.142, 3.142])",
+            "joint at its position limit",
+        ),
+        ("no contact within 0.30 m of the approach start", "no contact on approach"),
+        ("patch 3 (station S1, row 3, column 1): contact lost for over 1.00 s", "contact lost"),
+        (
+            "a force of 963.4 N on the tool during a free move (limit 30.0 N)",
+            "force in a free move",
+        ),
+        ("error: ValueError: boom", "error"),
+        ("interrupted", "interrupted"),
+    ],
+)
+def test_each_abort_reason_the_code_gives_is_on_the_documented_list(reason: str, kind: str) -> None:
+    assert stop_kind(reason) == kind
+
+
+def test_a_reason_off_the_list_is_not_recognised() -> None:
+    assert stop_kind("the robot felt unwell") is None
+    assert stop_kind("force 31.2 N above the limit 30.0 N, and more") is None
+    assert len(STOP_REASONS) == len(set(STOP_REASONS.values()))
+
+
+# --- the draws --------------------------------------------------------------------------------
+def test_a_draw_is_reproduced_from_its_seed_and_index(tmp_path: Path) -> None:
+    first = soak.draw(1, 7, tmp_path / "a")
+    again = soak.draw(1, 7, tmp_path / "b")
+    assert [s.split("=")[0] for s in first] == [s.split("=")[0] for s in again]
+    assert [s for s in first if "surface.file" not in s] == [
+        s for s in again if "surface.file" not in s
+    ]
+    assert soak.draw(1, 8, tmp_path / "c") != first
+
+
+def test_every_draw_is_a_valid_configuration_and_every_kind_is_drawn(tmp_path: Path) -> None:
+    kinds = set()
+    for index in range(40):
+        config = load_config(None, soak.draw(3, index, tmp_path))
+        kinds.add(config.surface.kind)
+        region = config.task.region
+        assert 0.32 <= region.u_min_m < region.u_max_m <= 0.92
+        assert 0.90 <= region.v_min_m < region.v_max_m <= 1.30
+        assert 10.0 <= config.task.force_n <= 30.0 and 0.05 <= config.task.speed_m_s <= 0.3
+    assert kinds == set(soak.KINDS)
+
+
+def test_a_drawn_depth_map_is_smooth_and_within_a_few_centimetres(tmp_path: Path) -> None:
+    rng = np.random.default_rng(0)
+    path = soak._write_surface_file(rng, "heightmap", tmp_path / "map")
+    depth = np.load(path)
+    assert depth.shape == (71, 81) and depth.min() == 0.0 and depth.max() < 0.05
+
+
+# --- the invariants can fail ------------------------------------------------------------------
+@pytest.fixture(scope="module")
+def tiny_trial(tmp_path_factory: pytest.TempPathFactory) -> TrialResult:
+    return run_trial(load_config(None, TINY), tmp_path_factory.mktemp("tiny"), progress=False)
+
+
+def broken_copy(trial: TrialResult, tmp_path: Path, **changes: object) -> Path:
+    """The trial's folder copied, its metrics.json changed at dotted paths."""
+    folder = tmp_path / "copy"
+    shutil.copytree(trial.out_dir, folder)
+    metrics = json.loads((folder / "metrics.json").read_text())
+    for dotted, value in changes.items():
+        *parents, leaf = dotted.split("__")
+        node = metrics
+        for key in parents:
+            node = node[key]
+        node[leaf] = value
+    (folder / "metrics.json").write_text(json.dumps(metrics))
+    return folder
+
+
+def test_a_sound_trial_breaks_no_invariant(tiny_trial: TrialResult) -> None:
+    row = {"status": tiny_trial.status, "abort_reason": tiny_trial.abort_reason}
+    assert soak.check(tiny_trial.out_dir, row, load_config(None, TINY)) == []
+
+
+@pytest.mark.parametrize(
+    ("changes", "expected"),
+    [
+        ({"status": "aborted", "abort_reason": "the robot felt unwell"}, "outside the documented"),
+        ({"safety__normal__max_n": 46.0}, "true normal force 46.0 N"),
+        ({"safety__normal__longest_over_limit_s": 0.05}, "over the limit for 0.05 s"),
+    ],
+)
+def test_each_invariant_fails_on_a_trial_that_breaks_it(
+    tiny_trial: TrialResult, tmp_path: Path, changes: dict[str, object], expected: str
+) -> None:
+    folder = broken_copy(tiny_trial, tmp_path, **changes)
+    row = {"status": "completed", "abort_reason": None}
+    broken = soak.check(folder, row, load_config(None, TINY))
+    assert any(expected in line for line in broken), broken
+
+
+def test_a_contact_above_the_wash_line_breaks_an_invariant(tiny_trial: TrialResult) -> None:
+    row = {"status": tiny_trial.status, "abort_reason": None}
+    config = load_config(None, TINY)  # the pad centre's top pass: 1.10 m
+    lower = config.model_copy(
+        update={"surface": config.surface.model_copy(update={"wash_line_m": 1.05})}
+    )
+    broken = soak.check(tiny_trial.out_dir, row, lower)
+    assert any("above the wash line" in line for line in broken), broken
+
+
+def test_a_trial_that_raised_or_left_no_metrics_breaks_an_invariant(
+    tiny_trial: TrialResult, tmp_path: Path
+) -> None:
+    config = load_config(None, TINY)
+    raised = {"status": "error", "abort_reason": "error: RuntimeError: boom"}
+    assert soak.check(tiny_trial.out_dir, raised, config)
+    folder = broken_copy(tiny_trial, tmp_path)
+    (folder / "metrics.json").unlink()
+    assert soak.check(folder, {"status": "completed", "abort_reason": None}, config)
