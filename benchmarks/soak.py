@@ -16,6 +16,8 @@ trial is checked against the invariants:
   steps; the fault table's worst is 1.65x the limit for 2 ms, on the total force);
 - the contact never rises above the wash line.
 
+Ctrl-C or SIGTERM stops the soak as it stops a sweep: the running trials retract and keep their
+logs, the count of unfinished ones is printed, and a rerun into the same folder runs only those.
 A trial that breaks one is written to ``OUT/breaks/NAME.yaml`` (its resolved configuration; the
 seed and index in its name), to become a regression test. The table goes to ``OUT/soak.md``.
 
@@ -40,7 +42,7 @@ from cabclean.config import ConfigError, TrialConfig, dump_config, load_config
 from cabclean.log import PHASES, read_log
 from cabclean.run_files import CONFIG_FILE, LOG_FILE, METRICS_FILE
 from cabclean.stop_reasons import stop_kind
-from cabclean.sweep import SweepPoint, run_sweep
+from cabclean.sweep import SweepPoint, run_sweep, sigterm_as_interrupt, unfinished
 
 ALLOWANCE_FRACTION = 0.5  # the true normal force may pass the limit by at most this much ...
 ALLOWANCE_S = 0.010  # ... and for at most this long at a stretch
@@ -221,7 +223,15 @@ def main() -> None:
             parser.error(f"trial {index} draws an invalid configuration: {exc}")
         points.append(SweepPoint(f"seed{args.seed}-{index:04d}", {"index": index}, config))
     start_s = time.perf_counter()
-    rows = run_sweep(points, out, args.workers, args.scheduler)
+    try:
+        with sigterm_as_interrupt():
+            rows = run_sweep(points, out, args.workers, args.scheduler)
+    except KeyboardInterrupt:
+        left = unfinished(points, out)
+        raise SystemExit(
+            f"interrupted: {len(points) - len(left)} of {len(points)} trials finished, "
+            f"{len(left)} unfinished; run again with --out {out} to run only those"
+        ) from None
     wall_s = time.perf_counter() - start_s
     by_name = {point.name: point for point in points}
     breaks: dict[str, list[str]] = {}
