@@ -3,7 +3,8 @@
 Each trial draws from ``--seed`` and its index (so any one is reproduced alone): a surface of
 every kind with random shape parameters (steps, gaps and offsets among them; heightmap and mesh
 surfaces are written into the soak folder), a combination of faults, a force set point, a speed
-and a region inside the default patch (where the default arm's placement is known to hold). The
+and a region inside the default patch (where the default arm's placement from its default base
+is known to hold), with the wash line drawn just above it (up to 3 cm). The
 trials run through the sweep engine (``cabclean.sweep.run_sweep``: local processes or Dask),
 each in its own folder, so a rerun into the same folder runs only what is missing. Then every
 trial is checked against the invariants:
@@ -56,7 +57,7 @@ def _uniform(rng: np.random.Generator, low: float, high: float) -> float:
 
 
 def draw(seed: int, index: int, surfaces_dir: Path) -> list[str]:
-    """The ``--set`` overrides of trial ``index``: surface, faults, task and region."""
+    """The ``--set`` overrides of trial ``index``: surface, faults, task, region, wash line."""
     rng = np.random.default_rng([seed, index])
     kind = KINDS[int(rng.integers(len(KINDS)))]
     sets = ["task.scope=patch", "output.report=false", "output.images=false", f"sim.seed={index}"]
@@ -71,7 +72,8 @@ def draw(seed: int, index: int, surfaces_dir: Path) -> list[str]:
     v_min = _uniform(rng, PATCH["v_min_m"], PATCH["v_max_m"] - height_m)
     region = {"u_min_m": u_min, "u_max_m": round(u_min + width_m, 4),
               "v_min_m": v_min, "v_max_m": round(v_min + height_m, 4)}  # fmt: skip
-    return [*sets, "task.region=" + json.dumps(region)]
+    wash_line_m = round(region["v_max_m"] + _uniform(rng, 0.0, 0.03), 4)  # just above the patch
+    return [*sets, "task.region=" + json.dumps(region), f"surface.wash_line_m={wash_line_m}"]
 
 
 def _surface(rng: np.random.Generator, kind: str, stem: Path) -> list[str]:

@@ -94,6 +94,7 @@ def test_every_draw_is_a_valid_configuration_and_every_kind_is_drawn(tmp_path: P
         assert 0.32 <= region.u_min_m < region.u_max_m <= 0.92
         assert 0.90 <= region.v_min_m < region.v_max_m <= 1.30
         assert 10.0 <= config.task.force_n <= 30.0 and 0.05 <= config.task.speed_m_s <= 0.3
+        assert region.v_max_m <= config.surface.wash_line_m <= region.v_max_m + 0.03
     assert kinds == set(soak.KINDS)
 
 

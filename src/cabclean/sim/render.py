@@ -16,7 +16,7 @@ import mujoco
 import numpy as np
 
 from cabclean.run_files import AFTER_FILE, BEFORE_FILE, CLEAN_FILE, MASK_FILE
-from cabclean.sim.scene import FRONT_CAMERA, OVERVIEW_CAMERA, Cell
+from cabclean.sim.scene import FRONT_CAMERA, Cell
 from cabclean.sim.soil import SoilMap, SoilTexture, update_soil_texture
 
 IMAGE_WIDTH_PX = 640
@@ -33,6 +33,7 @@ class ImageRecorder:
         self.surface_only = mujoco.MjvOption()
         self.surface_only.geomgroup[:] = 0
         self.surface_only.geomgroup[0] = 1
+        self._camera = mujoco.MjvCamera()
 
     def close(self) -> None:
         self.renderer.close()
@@ -47,10 +48,11 @@ class ImageRecorder:
         self.renderer.update_scene(data, camera=FRONT_CAMERA, scene_option=self.surface_only)
         return self.renderer.render().copy()
 
-    def overview_frame(self, data: mujoco.MjData, soil: SoilMap) -> np.ndarray:
-        """The whole cell from the overview camera, soil as it is now, for the trial's video."""
+    def follow_frame(self, data: mujoco.MjData, soil: SoilMap, patch_index: int) -> np.ndarray:
+        """The arm and the patch it cleans (``follow_view``), soil as it is now: a video frame."""
         self._paint(soil)
-        self.renderer.update_scene(data, camera=OVERVIEW_CAMERA)
+        set_free_camera(self._camera, follow_view(self.cell, data, patch_index))
+        self.renderer.update_scene(data, camera=self._camera)
         return self.renderer.render().copy()
 
     def region_mask(self) -> np.ndarray:

@@ -321,7 +321,7 @@ class TrialOutcome(NamedTuple):
     contact_loss: dict[str, Any]  # search events and seconds searched (Sec. 3.3)
 
 
-FrameSink = Callable[[np.ndarray], None]  # takes one overview frame (H, W, 3) of the video
+FrameSink = Callable[[np.ndarray], None]  # takes one frame (H, W, 3) of the video
 
 
 class TrialRun:
@@ -364,7 +364,8 @@ class TrialRun:
             _run(loop, self._writer, self.config, after_step, requests)
 
     def _filming(self, on_frame: FrameSink | None) -> Callable[[], None]:
-        """Hands ``on_frame`` the overview camera's view at ``output.video_fps`` (sim time)."""
+        """Hands ``on_frame`` the follow camera's view at ``output.video_fps`` (sim time): the
+        arm and its patch, framed afresh on each patch of a job."""
         images, loop = self._images, self.loop
         if on_frame is None or images is None:
             return lambda: None
@@ -372,7 +373,7 @@ class TrialRun:
 
         def film() -> None:
             if loop.steps % every == 0:
-                on_frame(images.overview_frame(loop.data, loop.soil))
+                on_frame(images.follow_frame(loop.data, loop.soil, loop.stack.patch_index))
 
         return film
 
