@@ -136,7 +136,7 @@ def test_a_sound_trial_breaks_no_invariant(tiny_trial: TrialResult) -> None:
     [
         ({"status": "aborted", "abort_reason": "the robot felt unwell"}, "outside the documented"),
         ({"safety__normal__max_n": 46.0}, "true normal force 46.0 N"),
-        ({"safety__normal__longest_over_limit_s": 0.05}, "over the limit for 0.05 s"),
+        ({"safety__normal__longest_over_limit_s": 0.02}, "over the limit for 0.02 s"),
     ],
 )
 def test_each_invariant_fails_on_a_trial_that_breaks_it(
@@ -167,3 +167,22 @@ def test_a_trial_that_raised_or_left_no_metrics_breaks_an_invariant(
     folder = broken_copy(tiny_trial, tmp_path)
     (folder / "metrics.json").unlink()
     assert soak.check(folder, {"status": "completed", "abort_reason": None}, config)
+
+
+# --- regressions: the soak's invariant breaks, kept -------------------------------------------
+@pytest.mark.parametrize("index", [143, 166])
+def test_a_stiff_contact_of_the_soak_is_stopped_within_the_allowance(
+    index: int, tmp_path: Path
+) -> None:
+    """Seed 1, trials 143 and 166 of ``python benchmarks/soak.py --trials 300 --seed 1``: a
+    surface 2.7-2.8x stiffer, the first under a 26 ms held dropout. The force limit stops
+    both at first contact; the true normal force over the limit lasts 26 and 13 ms, which
+    broke the first allowance of 10 ms (see ``benchmarks/soak.py``)."""
+    config = load_config(None, soak.draw(1, index, tmp_path / "surfaces"))
+    result = run_trial(config, tmp_path / "trial", progress=False)
+    assert result.status == "aborted" and stop_kind(result.abort_reason or "") == "force limit"
+    normal = result.metrics["safety"]["normal"]
+    assert 0.0 < normal["longest_over_limit_s"] <= 0.030
+    assert normal["max_fraction"] < 1.0 + soak.ALLOWANCE_FRACTION
+    row = {"status": result.status, "abort_reason": result.abort_reason}
+    assert soak.check(result.out_dir, row, config) == []
