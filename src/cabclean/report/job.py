@@ -14,7 +14,13 @@ from matplotlib.patches import Patch, Rectangle
 from cabclean.log import TrialLog
 from cabclean.metrics.coverage import SoilRecord
 from cabclean.metrics.job import front_uv_m, patch_entries, patch_rows
-from cabclean.report.plots import PHASE_COLOURS, new_figure, phase_segments
+from cabclean.report.plots import (
+    PHASE_COLOURS,
+    new_figure,
+    phase_segments,
+    soil_extent_m,
+    soil_maps,
+)
 
 PATCH_EDGE = "#6a3d9a"
 
@@ -43,16 +49,10 @@ def draw_patches(axes: Axes, log: TrialLog, label: bool = True) -> None:
 
 def front_figure(soil: SoilRecord, log: TrialLog) -> Figure:
     """The whole front: ink left, and the cells wiped with the path, patches and wash line."""
-    rows, cols = soil.remaining.shape
-    extent = (soil.u0_m, soil.u0_m + cols * soil.cell_m, soil.v0_m, soil.v0_m + rows * soil.cell_m)
+    extent = soil_extent_m(soil)
     figure = new_figure(13.0, 1.6 + 5.0 * (extent[3] - extent[2]) / (extent[1] - extent[0]))
-    ink_axes, wiped_axes = figure.subplots(1, 2, sharex=True, sharey=True)
-    image = ink_axes.imshow(
-        soil.remaining, origin="lower", extent=extent, cmap="Blues", vmin=0.0, vmax=1.0
-    )
-    figure.colorbar(image, ax=ink_axes, label="ink left (1 = as soiled)", shrink=0.7)
+    ink_axes, wiped_axes = soil_maps(soil, figure, 0.7)
     ink_axes.set_title("Soil left on the front")
-    wiped_axes.imshow(soil.wiped, origin="lower", extent=extent, cmap="Greens", vmin=0, vmax=1.5)
     path_uv_m = front_uv_m(log, log.phase_mask("sweep"))
     wiped_axes.plot(path_uv_m[:, 0], path_uv_m[:, 1], ",", color="#08519c", alpha=0.4)
     wiped_axes.set_title("Area covered: cells wiped under load, path, patches")

@@ -229,23 +229,30 @@ def path_figure(log: TrialLog, tolerances: Tolerances) -> Figure:
     return figure
 
 
-def coverage_figure(soil: SoilRecord, log: TrialLog) -> Figure:
-    """The soil map: ink left per cell, and the cells the loaded pad wiped, with the path."""
+def soil_extent_m(soil: SoilRecord) -> tuple[float, float, float, float]:
+    """The soil grid's (u_min, u_max, v_min, v_max) on its plane."""
     rows, cols = soil.remaining.shape
-    extent = (
-        soil.u0_m,
-        soil.u0_m + cols * soil.cell_m,
-        soil.v0_m,
-        soil.v0_m + rows * soil.cell_m,
-    )
-    figure = new_figure(12.0, 5.0)
+    return (soil.u0_m, soil.u0_m + cols * soil.cell_m, soil.v0_m, soil.v0_m + rows * soil.cell_m)
+
+
+def soil_maps(soil: SoilRecord, figure: Figure, colorbar_shrink: float) -> tuple[Axes, Axes]:
+    """Two panels side by side: the ink left per cell, and the cells the loaded pad wiped."""
+    extent = soil_extent_m(soil)
     ink_axes, wiped_axes = figure.subplots(1, 2, sharex=True, sharey=True)
     image = ink_axes.imshow(
         soil.remaining, origin="lower", extent=extent, cmap="Blues", vmin=0.0, vmax=1.0
     )
-    figure.colorbar(image, ax=ink_axes, label="ink left (1 = as soiled)", shrink=0.8)
-    ink_axes.set_title("Cleanliness: ink left")
+    figure.colorbar(image, ax=ink_axes, label="ink left (1 = as soiled)", shrink=colorbar_shrink)
     wiped_axes.imshow(soil.wiped, origin="lower", extent=extent, cmap="Greens", vmin=0, vmax=1.5)
+    return ink_axes, wiped_axes
+
+
+def coverage_figure(soil: SoilRecord, log: TrialLog) -> Figure:
+    """The soil map: ink left per cell, and the cells the loaded pad wiped, with the path."""
+    extent = soil_extent_m(soil)
+    figure = new_figure(12.0, 5.0)
+    ink_axes, wiped_axes = soil_maps(soil, figure, 0.8)
+    ink_axes.set_title("Cleanliness: ink left")
     path_uv_m = _sweep_path_uv_m(log)
     wiped_axes.plot(path_uv_m[:, 0], path_uv_m[:, 1], color="#08519c", lw=0.6, label="path")
     wiped_axes.set_title("Coverage: cells wiped under load")
