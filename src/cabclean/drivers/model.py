@@ -1,0 +1,40 @@
+"""Our model of an arm and its tool as a driver's dynamics: MuJoCo on the arm alone.
+
+A real controller reports joint state, not the terms of Eq. 1; ``MujocoArmModel`` computes them
+from the configured arm model and tool (``sim/plan_reach.arm_on_base``, the base at the world
+origin of the arm's own frame): M, C + g, the flange's Jacobian and bias acceleration at a
+state, and the gravity torque alone (the state at rest).
+"""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+
+from cabclean.config import TrialConfig
+from cabclean.robot import ArmDynamics
+from cabclean.sim.arm import MujocoArm
+from cabclean.sim.plan_reach import arm_on_base
+
+
+class MujocoArmModel:
+    """The ``ArmModel`` of ``drivers.ur`` from the configuration's arm and tool."""
+
+    def __init__(self, config: TrialConfig, base_pos_m: np.ndarray) -> None:
+        built = arm_on_base(config, base_pos_m)
+        self.model, self.index = built.model, built.arm
+        self.data = mujoco.MjData(self.model)
+        self._arm = MujocoArm(self.model, self.data, self.index)
+
+    def _set(self, q_rad: np.ndarray, qdot_rad_s: np.ndarray) -> None:
+        self.data.qpos[self.index.qpos_adr] = q_rad
+        self.data.qvel[self.index.dof_adr] = qdot_rad_s
+        mujoco.mj_forward(self.model, self.data)
+
+    def dynamics(self, q_rad: np.ndarray, qdot_rad_s: np.ndarray) -> ArmDynamics:
+        self._set(q_rad, qdot_rad_s)
+        return self._arm.dynamics()
+
+    def gravity_nm(self, q_rad: np.ndarray) -> np.ndarray:
+        self._set(q_rad, np.zeros(len(self.index.dof_adr)))
+        return np.asarray(self.data.qfrc_bias[self.index.dof_adr], dtype=float).copy()

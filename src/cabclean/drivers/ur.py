@@ -1,0 +1,199 @@
+"""A ``Robot`` for a UR e-Series arm over RTDE (``ur_rtde``), for the same stack as the simulator.
+
+Not yet run on a real arm by this project: everything here is tested against a recorded
+stand-in of the two ``ur_rtde`` interfaces (``tests/test_ur_driver.py``).
+
+- **State** from ``RTDEReceiveInterface``: ``getActualQ``, ``getActualQd``, ``getTimestamp``.
+- **The F/T reading**: an external wrist sensor's, through the user's callback, already in our
+  convention (what the tool exerts on the sensor, in frame F); or the built-in one,
+  ``getActualTCPForce``: the wrench at the TCP in UR's base axes, payload compensated, which
+  ``tcp_wrench_to_reading_F`` turns into ours (its sign, ``URConfig.tcp_force_sign``, is to be
+  checked once on the arm: pressing the pad on a surface must read a positive normal force).
+- **Dynamics** from our own model of the arm and tool (``ArmModel``: M, C + g, J, J-dot q-dot
+  at the measured state): ``getMassMatrix`` costs 7-15 ms a call from Python, more than a cycle.
+- **Torques** through ``directTorque`` at the interface's rate, less the model's gravity torque:
+  UR's script manual (``direct_torque``, PolyScope 5.23 and later) says the controller always
+  compensates gravity, so the torque sent must not include it. Clipped to the joints' limits.
+- **A watchdog**: a cycle later than ``URConfig.watchdog_s`` or a reading that is not finite
+  stops the arm (``speedStop``, then ``stopScript``) and raises ``URStopError`` with the reason.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Protocol
+
+import numpy as np
+
+from cabclean.robot import ArmDynamics, RobotState
+
+UR10E_TORQUE_LIMIT_NM = (330.0, 330.0, 150.0, 56.0, 56.0, 56.0)  # UR's figures for the UR10e
+UR10E_JOINT_RANGE_RAD = ((-2 * math.pi, 2 * math.pi),) * 6  # +-360 deg on every joint
+
+
+class RTDEReceive(Protocol):
+    """The part of ``rtde_receive.RTDEReceiveInterface`` the driver uses."""
+
+    def getActualQ(self) -> list[float]: ...  # ur_rtde's names, camel case
+
+    def getActualQd(self) -> list[float]: ...
+
+    def getActualTCPForce(self) -> list[float]: ...
+
+    def getTimestamp(self) -> float: ...
+
+
+class RTDEControl(Protocol):
+    """The part of ``rtde_control.RTDEControlInterface`` the driver uses."""
+
+    def directTorque(self, torque: list[float], friction_comp: bool) -> bool: ...
+
+    def speedStop(self, a: float) -> None: ...
+
+    def stopScript(self) -> None: ...
+
+    def zeroFtSensor(self) -> bool: ...
+
+
+class ArmModel(Protocol):
+    """Our model of the arm and tool: the dynamics at a state, and the gravity torque alone."""
+
+    def dynamics(self, q_rad: np.ndarray, qdot_rad_s: np.ndarray) -> ArmDynamics: ...
+
+    def gravity_nm(self, q_rad: np.ndarray) -> np.ndarray: ...
+
+
+@dataclass(frozen=True)
+class URConfig:
+    """The driver's settings."""
+
+    watchdog_s: float = 0.010  # a cycle this late stops the arm (five cycles at 500 Hz)
+    friction_comp: bool = True  # the controller's friction compensation on direct torques
+    tcp_force_sign: float = 1.0  # +1: getActualTCPForce is the environment's wrench on the tool
+    stop_deceleration_rad_s2: float = 10.0  # speedStop's joint deceleration
+    torque_limit_nm: tuple[float, ...] = UR10E_TORQUE_LIMIT_NM
+    joint_range_rad: tuple[tuple[float, float], ...] = UR10E_JOINT_RANGE_RAD
+
+
+class URStopError(RuntimeError):
+    """The driver stopped the arm; the message says why."""
+
+
+FTReader = Callable[[], np.ndarray]  # an external sensor: (6,) what the tool exerts on it, in F
+
+
+def tcp_wrench_to_reading_F(
+    wrench_B: np.ndarray,
+    R_0B: np.ndarray,
+    R_0F: np.ndarray,
+    p_F_tcp_F: np.ndarray,
+    weight_wrench_F: np.ndarray,
+    sign: float = 1.0,
+) -> np.ndarray:
+    """Our F/T reading from UR's built-in one.
+
+    ``wrench_B`` (6,): ``sign`` times the wrench the environment applies to the tool at the TCP,
+    force and moment in UR's base axes B (``R_0B``: B in the world), payload compensated. The
+    tool then exerts on the sensor that wrench carried to F's origin (``p_F_tcp_F``: the TCP in
+    F) plus its own weight (``weight_wrench_F``: the weight's wrench about F, in F), in F's axes.
+    """
+    R_FB = R_0F.T @ R_0B
+    force_F = R_FB @ (sign * np.asarray(wrench_B[:3], dtype=float))
+    moment_tcp_F = R_FB @ (sign * np.asarray(wrench_B[3:], dtype=float))
+    moment_F = moment_tcp_F + np.cross(p_F_tcp_F, force_F)
+    return np.concatenate([force_F, moment_F]) + weight_wrench_F
+
+
+class URArm:
+    """The ``Robot`` protocol on a UR e-Series arm; call ``start_cycle`` once per control cycle.
+
+    ``state()`` reads the joints and the F/T sensor; ``dynamics()`` comes from ``model`` at that
+    state; ``apply_torque`` sends ``tau - g(q)`` (the controller adds gravity itself).
+    """
+
+    def __init__(
+        self,
+        receive: RTDEReceive,
+        control: RTDEControl,
+        model: ArmModel,
+        config: URConfig,
+        read_ft_F: FTReader,
+        clock: Callable[[], float],
+    ) -> None:
+        """``read_ft_F`` gives the reading in our convention (an external sensor, or
+        ``tcp_wrench_to_reading_F`` of the built-in one); ``clock`` the wall time in seconds."""
+        self.receive, self.control, self.model, self.config = receive, control, model, config
+        self.read_ft_F = read_ft_F
+        self.clock = clock
+        self._last_cycle_s: float | None = None
+        self._q = np.zeros(len(config.torque_limit_nm))
+        self._stopped: str | None = None
+
+    @property
+    def n_joints(self) -> int:
+        return len(self.config.torque_limit_nm)
+
+    @property
+    def torque_limit_nm(self) -> np.ndarray:
+        return np.array(self.config.torque_limit_nm)
+
+    @property
+    def joint_range_rad(self) -> np.ndarray:
+        return np.array(self.config.joint_range_rad)
+
+    def start_cycle(self) -> None:
+        """Check the cycle's timing; a late one stops the arm."""
+        now_s = self.clock()
+        if self._last_cycle_s is not None and now_s - self._last_cycle_s > self.config.watchdog_s:
+            self.stop(
+                f"a control cycle came {1e3 * (now_s - self._last_cycle_s):.1f} ms after the "
+                f"last, over the watchdog's {1e3 * self.config.watchdog_s:.1f} ms"
+            )
+        self._last_cycle_s = now_s
+
+    def state(self) -> RobotState:
+        q = np.array(self.receive.getActualQ(), dtype=float)
+        qdot = np.array(self.receive.getActualQd(), dtype=float)
+        reading_F = np.asarray(self.read_ft_F(), dtype=float)
+        n = self.n_joints
+        for name, values, size in (
+            ("joint angles", q, n), ("joint speeds", qdot, n), ("F/T reading", reading_F, 6)
+        ):  # fmt: skip
+            if values.shape != (size,) or not np.all(np.isfinite(values)):
+                self.stop(f"the robot reported {name} that are not {size} finite values")
+        self._q = q
+        return RobotState(float(self.receive.getTimestamp()), q, qdot, reading_F)
+
+    def dynamics(self) -> ArmDynamics:
+        return self.model.dynamics(self._q, np.array(self.receive.getActualQd(), dtype=float))
+
+    def apply_torque(self, tau_nm: np.ndarray) -> None:
+        """Send ``tau - g(q)``, clipped to the joints' limits; refuse anything not finite."""
+        if self._stopped is not None:
+            return
+        tau = np.asarray(tau_nm, dtype=float)
+        if tau.shape != (self.n_joints,) or not np.all(np.isfinite(tau)):
+            self.stop("the controller gave a torque that is not finite")
+        limit = self.torque_limit_nm
+        command = np.clip(tau - self.model.gravity_nm(self._q), -limit, limit)
+        self.control.directTorque(command.tolist(), self.config.friction_comp)
+
+    def stop(self, reason: str) -> None:
+        """Stop the arm (speed stop, then the script) and raise ``URStopError(reason)``."""
+        if self._stopped is None:
+            self._stopped = reason
+            self.control.speedStop(self.config.stop_deceleration_rad_s2)
+            self.control.stopScript()
+        raise URStopError(reason)
+
+
+def connect(host: str) -> tuple[RTDEReceive, RTDEControl]:
+    """The two RTDE interfaces of the arm at ``host`` (needs ``pip install 'cabclean[ur]'``)."""
+    try:
+        import rtde_control
+        import rtde_receive
+    except ImportError as exc:
+        raise URStopError("ur://: ur-rtde is not installed; pip install 'cabclean[ur]'") from exc
+    return rtde_receive.RTDEReceiveInterface(host), rtde_control.RTDEControlInterface(host)

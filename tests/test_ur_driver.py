@@ -1,0 +1,206 @@
+"""The UR e-Series driver against a recorded stand-in of ``ur_rtde``'s two interfaces.
+
+No robot and no ``ur-rtde`` are needed: the stand-in plays back joint states and F/T readings
+and records every command the driver sends, with the time it was sent. The driver has not been
+run on a real arm by this project.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+from dataclasses import dataclass, field
+
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+
+from cabclean.config import load_config
+from cabclean.control.frames import gravity_wrench_F
+from cabclean.control.sensing import ContactWrenchEstimator
+from cabclean.control.tool import ToolModel
+from cabclean.drivers.model import MujocoArmModel
+from cabclean.drivers.ur import URArm, URConfig, URStopError, connect, tcp_wrench_to_reading_F
+
+Q_HOME = np.array([0.0, -1.4, 1.6, -1.8, -1.57, 0.0])
+
+
+@dataclass
+class StandIn:
+    """Both RTDE interfaces: plays ``q``/``qd``/``tcp`` back, records what is sent."""
+
+    q: list[float] = field(default_factory=lambda: Q_HOME.tolist())
+    qd: list[float] = field(default_factory=lambda: [0.0] * 6)
+    tcp: list[float] = field(default_factory=lambda: [0.0] * 6)
+    t_s: float = 0.0
+    sent: list[tuple[str, tuple[object, ...]]] = field(default_factory=list)
+
+    def getActualQ(self) -> list[float]:
+        return self.q
+
+    def getActualQd(self) -> list[float]:
+        return self.qd
+
+    def getActualTCPForce(self) -> list[float]:
+        return self.tcp
+
+    def getTimestamp(self) -> float:
+        return self.t_s
+
+    def directTorque(self, torque: list[float], friction_comp: bool) -> bool:
+        self.sent.append(("directTorque", (list(torque), friction_comp)))
+        return True
+
+    def speedStop(self, a: float) -> None:
+        self.sent.append(("speedStop", (a,)))
+
+    def stopScript(self) -> None:
+        self.sent.append(("stopScript", ()))
+
+    def zeroFtSensor(self) -> bool:
+        self.sent.append(("zeroFtSensor", ()))
+        return True
+
+    def names(self) -> list[str]:
+        return [name for name, _ in self.sent]
+
+
+class Clock:
+    def __init__(self) -> None:
+        self.now_s = 0.0
+
+    def __call__(self) -> float:
+        return self.now_s
+
+
+@pytest.fixture(scope="module")
+def model() -> MujocoArmModel:
+    return MujocoArmModel(load_config(None, ["task.scope=patch"]), np.zeros(3))
+
+
+def driver(model: MujocoArmModel, stand_in: StandIn, reading: np.ndarray | None = None) -> URArm:
+    ft = np.zeros(6) if reading is None else reading
+    return URArm(stand_in, stand_in, model, URConfig(), lambda: ft, Clock())
+
+
+# --- torques out ---------------------------------------------------------------------------
+def test_a_holding_torque_is_sent_as_zero_since_the_controller_adds_gravity(
+    model: MujocoArmModel,
+) -> None:
+    stand_in = StandIn()
+    arm = driver(model, stand_in)
+    state = arm.state()
+    holding_nm = arm.dynamics().bias_q  # at rest: gravity alone, from the model's own state
+    arm.apply_torque(holding_nm)
+    (name, (torque, friction_comp)), *_ = stand_in.sent
+    assert name == "directTorque" and friction_comp is True
+    assert np.allclose(torque, 0.0, atol=1e-9) and np.linalg.norm(holding_nm) > 10.0
+    assert np.array_equal(state.q_rad, Q_HOME)
+
+
+def test_torques_are_clipped_to_the_joint_limits(model: MujocoArmModel) -> None:
+    stand_in = StandIn()
+    arm = driver(model, stand_in)
+    arm.state()
+    arm.apply_torque(model.gravity_nm(Q_HOME) + np.array([1e4, -1e4, 0, 0, 0, 100.0]))
+    torque = np.array(stand_in.sent[0][1][0])
+    assert torque[0] == 330.0 and torque[1] == -330.0 and torque[5] == 56.0
+    assert np.allclose(torque[2:5], 0.0, atol=1e-9)
+
+
+def test_the_dynamics_are_the_model_at_the_measured_state(model: MujocoArmModel) -> None:
+    stand_in = StandIn(qd=[0.1, -0.2, 0.3, 0.0, 0.1, -0.1])
+    arm = driver(model, stand_in)
+    arm.state()
+    dynamics = arm.dynamics()
+    q_dot = np.array(stand_in.qd)
+    # the Coriolis and centrifugal part is what the bias adds to gravity at this speed
+    assert not np.allclose(dynamics.bias_q, model.gravity_nm(Q_HOME))
+    assert np.allclose(dynamics.M, dynamics.M.T) and np.all(np.linalg.eigvalsh(dynamics.M) > 0)
+    assert dynamics.J_0N.shape == (6, 6) and np.isfinite(dynamics.J_0N @ q_dot).all()
+
+
+# --- the watchdog and bad readings -------------------------------------------------------------
+def test_a_late_cycle_stops_the_arm_once_and_sends_nothing_more(model: MujocoArmModel) -> None:
+    stand_in = StandIn()
+    clock = Clock()
+    arm = URArm(stand_in, stand_in, model, URConfig(), lambda: np.zeros(6), clock)
+    for step in range(3):  # 500 Hz: on time
+        clock.now_s = 0.002 * step
+        arm.start_cycle()
+        arm.state()
+        arm.apply_torque(model.gravity_nm(Q_HOME))
+    clock.now_s += 0.020
+    with pytest.raises(URStopError, match=r"20\.0 ms after the last"):
+        arm.start_cycle()
+    arm.apply_torque(model.gravity_nm(Q_HOME))
+    assert stand_in.names() == ["directTorque"] * 3 + ["speedStop", "stopScript"]
+
+
+@pytest.mark.parametrize(
+    ("field_name", "value", "expected"),
+    [
+        ("q", [0.0, np.nan, 0.0, 0.0, 0.0, 0.0], "joint angles"),
+        ("qd", [0.0] * 5, "joint speeds"),
+    ],
+)
+def test_a_reading_that_is_not_finite_stops_the_arm(
+    model: MujocoArmModel, field_name: str, value: list[float], expected: str
+) -> None:
+    stand_in = StandIn(**{field_name: value})
+    with pytest.raises(URStopError, match=expected):
+        driver(model, stand_in).state()
+    assert stand_in.names() == ["speedStop", "stopScript"]
+
+
+def test_a_nan_force_reading_stops_the_arm(model: MujocoArmModel) -> None:
+    stand_in = StandIn()
+    with pytest.raises(URStopError, match="F/T reading"):
+        driver(model, stand_in, np.full(6, np.nan)).state()
+
+
+def test_a_torque_that_is_not_finite_is_never_sent(model: MujocoArmModel) -> None:
+    stand_in = StandIn()
+    arm = driver(model, stand_in)
+    arm.state()
+    with pytest.raises(URStopError, match="not finite"):
+        arm.apply_torque(np.full(6, np.inf))
+    assert "directTorque" not in stand_in.names()
+
+
+# --- frames: UR's built-in reading into ours ---------------------------------------------------
+def test_a_push_on_the_pad_reads_as_the_force_the_pad_applies() -> None:
+    """The surface pushes back on the pad with 20 N against the tool axis; after the conversion
+    and the estimator (Eq. 8-11) the pad applies +20 N along its own z and no moment at S."""
+    config = load_config(None, ["task.scope=patch"])
+    tool = ToolModel.from_config(config.tool)
+    R_0B = Rotation.from_euler("z", 180, degrees=True).as_matrix()  # UR's base, yawed 180 deg
+    R_0F = Rotation.from_euler("xyz", [20, -35, 50], degrees=True).as_matrix()
+    p_F_S = np.array([0.0, 0.0, tool.face_offset_F_m - 20.0 / tool.pad_stiffness_n_m])
+    force_env_0 = -20.0 * R_0F[:, 2]  # the surface on the pad, at S
+    wrench_B = np.concatenate([R_0B.T @ force_env_0, np.zeros(3)])  # UR's TCP set at S
+    estimator = ContactWrenchEstimator(tool, 40.0, 0.002)
+    weight_F = gravity_wrench_F(tool.mass_kg, tool.com_F(20.0), R_0F)
+    reading_F = tcp_wrench_to_reading_F(wrench_B, R_0B, R_0F, p_F_S, weight_F)
+    R_0N = R_0F  # the sensor's axes are the flange's
+    for _ in range(200):  # let the low-pass filter settle on the constant reading
+        wrench_S = estimator(reading_F, R_0N, 20.0)
+    assert np.allclose(wrench_S, [0.0, 0.0, 20.0, 0.0, 0.0, 0.0], atol=1e-6)
+
+
+def test_a_moment_at_the_tcp_moves_to_the_sensor_with_its_lever() -> None:
+    R = np.eye(3)
+    lever_F = np.array([0.0, 0.0, 0.2])
+    force = np.array([5.0, 0.0, 0.0])
+    reading_F = tcp_wrench_to_reading_F(
+        np.concatenate([force, [0.0, 0.0, 1.0]]), R, R, lever_F, np.zeros(6)
+    )
+    assert np.allclose(reading_F, [5.0, 0.0, 0.0, 0.0, 1.0, 1.0])  # 0.2 m x 5 N about y
+
+
+# --- without ur-rtde -------------------------------------------------------------------------
+@pytest.mark.skipif(
+    importlib.util.find_spec("rtde_control") is not None, reason="ur-rtde is installed"
+)
+def test_connecting_without_ur_rtde_says_what_to_install() -> None:
+    with pytest.raises(URStopError, match=r"pip install 'cabclean\[ur\]'"):
+        connect("192.0.2.1")
