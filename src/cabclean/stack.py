@@ -11,15 +11,18 @@ driver would drive the same object. It sits above ``control/`` and
 
 from __future__ import annotations
 
-from typing import NamedTuple
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any, NamedTuple
 
 import numpy as np
 
-from cabclean.config import ControlConfig, SafetyConfig, TaskConfig
+from cabclean.config import ControlConfig, SafetyConfig, TaskConfig, TrialConfig
 from cabclean.control.hybrid import ControlOutput, HybridController, MotionTarget
 from cabclean.control.sensing import ContactWrenchEstimator
 from cabclean.control.tool import ToolModel
-from cabclean.planning.job import JobPlan
+from cabclean.log import log_columns
+from cabclean.planning.job import JobPlan, PatchJob
 from cabclean.planning.stations import RAIL_SETTLE_S, at_depth
 from cabclean.planning.supervisor import (
     ArmLimits,
@@ -31,6 +34,7 @@ from cabclean.planning.supervisor import (
     free_motion_contact,
     move_duration_s,
 )
+from cabclean.prior import ReferencePlane
 from cabclean.robot import ArmDynamics, RobotState
 
 RAIL_IN_POSITION_M = 0.0005  # the rail has arrived within this of its target for RAIL_SETTLE_S
@@ -253,3 +257,96 @@ class CleaningStack:
             self._transfer = None
             self._start_patch(self.patch_index + 1, obs.t_s, self._next)
         return command
+
+
+class LogRows:
+    """The log row of each control step (``cabclean.log.log_columns`` order) from the stack's
+    output: what a simulated and a real robot's log share. Ground-truth columns stay NaN; the
+    simulator fills its own."""
+
+    def __init__(self, job: JobPlan, n_joints: int) -> None:
+        columns = log_columns(n_joints)
+        self.col = {name: i for i, name in enumerate(columns)}
+        self.row = np.full(len(columns), np.nan)
+        self._planes = [patch.prior.plane for patch in job.patches]
+        self._first_pass = job.passes_before
+
+    def fill(self, out: StackStep, state: RobotState, force_n: float) -> np.ndarray:
+        """The row of this step (valid until the next call); ``force_n``: the set point."""
+        row, c = self.row, self.col
+        command, p_0S, R_0S = out.command, out.p_0S, out.R_0S
+        row[c["t_s"]] = state.t_s
+        row[c["phase"]] = int(command.phase)
+        row[c["patch_index"]] = out.patch_index
+        local_pass = command.pass_index
+        first_pass = self._first_pass[out.patch_index]
+        row[c["pass_index"]] = -1 if local_pass < 0 else local_pass + first_pass
+        row[c["setpoint_n"]] = force_n
+        row[c["sensor_fx_n"] : c["sensor_fx_n"] + 6] = out.wrench_S
+        row[c["px_m"] : c["px_m"] + 3] = p_0S
+        row[c["zx"] : c["zx"] + 3] = R_0S[:, 2]
+        row[c["xx"] : c["xx"] + 3] = R_0S[:, 0]
+        row[c["ref_u_m"] : c["ref_u_m"] + 2] = command.ref_uv_m
+        row[c["pos_u_m"] : c["pos_u_m"] + 3] = self._planes[out.patch_index].to_plane(p_0S)
+        n = state.q_rad.size
+        row[c["q0_rad"] : c["q0_rad"] + n] = state.q_rad
+        row[c["tau0_nm"] : c["tau0_nm"] + n] = out.control.tau_nm
+        return row
+
+
+def control_period_s(config: TrialConfig) -> float:
+    """The control step: ``1 / control.rate_hz``, a whole number of physics steps."""
+    return 1.0 / config.control.rate_hz
+
+
+def log_meta(
+    config: TrialConfig, job: JobPlan, joint_names: Sequence[str], ground_truth: bool = True
+) -> dict[str, Any]:
+    """What the judge needs beside the time series: planes, regions, rasters, set point.
+
+    ``plane`` and ``region`` are the cab's reference plane and the area judged for coverage;
+    ``patches`` describes each patch of the job (its station, its own plane, raster region and
+    raster, the area it cleans on the cab's plane). A single patch also keeps its raster as
+    ``raster_uv_m``.
+    """
+    meta: dict[str, Any] = {
+        "format": 1,
+        "ground_truth": ground_truth,
+        "timestep_s": config.sim.timestep_s,
+        "control_period_s": control_period_s(config),
+        "log_every": config.sim.log_every,
+        "scope": config.task.scope,
+        "plane": _plane_dict(job.cab_plane),
+        "region": job.target.model_dump(),
+        "wash_line_m": config.surface.wash_line_m,
+        "pad_width_m": config.tool.pad_width_m,
+        "force_setpoint_n": config.task.force_n,
+        "force_limit_n": config.safety.force_limit_factor * config.task.force_n,
+        "speed_m_s": config.task.speed_m_s,
+        "robot": "ur10e" if config.robot.mjcf is None else Path(config.robot.mjcf).stem,
+        "joint_names": list(joint_names),
+        "surface_kind": config.surface.kind,
+        "stations": job.stations,
+        "patches": [
+            _patch_meta(index, patch, first_pass)
+            for index, (patch, first_pass) in enumerate(
+                zip(job.patches, job.passes_before, strict=True)
+            )
+        ],
+    }
+    if len(job.patches) == 1:
+        meta["raster_uv_m"] = job.patches[0].raster.vertices_uv_m.tolist()
+    return meta
+
+
+def _patch_meta(index: int, patch: PatchJob, first_pass_index: int) -> dict[str, Any]:
+    return {
+        "index": index, "station": patch.station, "row": patch.row, "column": patch.column,
+        "rail_position_m": patch.rail_position_m, "plane": _plane_dict(patch.prior.plane),
+        "region": patch.prior.region.model_dump(), "area": patch.area.model_dump(),
+        "raster_uv_m": patch.raster.vertices_uv_m.tolist(), "first_pass_index": first_pass_index,
+    }  # fmt: skip
+
+
+def _plane_dict(plane: ReferencePlane) -> dict[str, Any]:
+    return {"origin_m": plane.origin_m.tolist(), "R_0P": plane.R_0P.tolist()}

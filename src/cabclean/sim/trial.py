@@ -9,7 +9,6 @@ Ctrl-C/SIGTERM or an error. Scoring and the report are the runner's (``cabclean.
 
 from __future__ import annotations
 
-import signal
 import time
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
@@ -21,112 +20,19 @@ import numpy as np
 
 from cabclean.config import TrialConfig
 from cabclean.log import LogWriter, log_columns
-from cabclean.planning.job import PatchJob
 from cabclean.planning.supervisor import ArmLimits, Phase
-from cabclean.prior import ReferencePlane
 from cabclean.robot import RobotState
 from cabclean.run_files import LOG_FILE, SOIL_FILE
+from cabclean.signals import StopRequests, signals_as_stop_requests
 from cabclean.sim.arm import ARM_PREFIX, MujocoArm, mujoco_reading
 from cabclean.sim.faults import Delay, SensorFaults
 from cabclean.sim.rail import RailServo, rail_position_m
 from cabclean.sim.render import ImageRecorder, follow_view, set_free_camera
 from cabclean.sim.scene import Cell, build_cell
 from cabclean.sim.soil import SoilMap
-from cabclean.stack import CleaningStack, StackStep
+from cabclean.stack import CleaningStack, LogRows, StackStep, control_period_s, log_meta
 
 SOIL_EVERY = 5  # steps between soil updates
-
-
-class _StopRequests:
-    """Ctrl-C and SIGTERM as requests that the loop answers between two steps.
-
-    The first asks for a stop (the supervisor retracts with the reason ``interrupted``); a
-    second, during that retract, raises KeyboardInterrupt and stops at once. Answering between
-    steps, never inside one, keeps a signal from cutting a physics step or a log write in half.
-    """
-
-    def __init__(self) -> None:
-        self.count = 0
-
-    def handler(self, signum: int, frame: object) -> None:
-        self.count += 1
-        if self.count > 1:
-            raise KeyboardInterrupt
-
-
-@contextmanager
-def _signals_as_stop_requests() -> Iterator[_StopRequests]:
-    requests = _StopRequests()
-    try:
-        previous_term = signal.signal(signal.SIGTERM, requests.handler)
-    except ValueError:  # not the main thread: leave signals alone
-        yield requests
-        return
-    # A shell starts background jobs with SIGINT ignored; a trial always answers Ctrl-C.
-    previous_int = signal.signal(signal.SIGINT, requests.handler)
-    try:
-        yield requests
-    finally:
-        signal.signal(signal.SIGTERM, previous_term)
-        signal.signal(signal.SIGINT, previous_int)
-
-
-def control_period_s(config: TrialConfig) -> float:
-    """The control step: ``1 / control.rate_hz``, a whole number of physics steps."""
-    return 1.0 / config.control.rate_hz
-
-
-def log_meta(config: TrialConfig, cell: Cell) -> dict[str, Any]:
-    """What the judge needs beside the time series: planes, regions, rasters, set point.
-
-    ``plane`` and ``region`` are the cab's reference plane and the area judged for coverage;
-    ``patches`` describes each patch of the job (its station, its own plane, raster region and
-    raster, the area it cleans on the cab's plane). A single patch also keeps its raster as
-    ``raster_uv_m``.
-    """
-    plane = cell.surface.plane
-    job = cell.job
-    meta: dict[str, Any] = {
-        "format": 1,
-        "ground_truth": True,
-        "timestep_s": config.sim.timestep_s,
-        "control_period_s": control_period_s(config),
-        "log_every": config.sim.log_every,
-        "scope": config.task.scope,
-        "plane": _plane_dict(plane),
-        "region": cell.soil_region.model_dump(),
-        "wash_line_m": config.surface.wash_line_m,
-        "pad_width_m": config.tool.pad_width_m,
-        "force_setpoint_n": config.task.force_n,
-        "force_limit_n": config.safety.force_limit_factor * config.task.force_n,
-        "speed_m_s": config.task.speed_m_s,
-        "robot": "ur10e" if config.robot.mjcf is None else Path(config.robot.mjcf).stem,
-        "joint_names": list(cell.arm.joint_names),
-        "surface_kind": config.surface.kind,
-        "stations": job.stations,
-        "patches": [
-            _patch_meta(index, patch, first_pass)
-            for index, (patch, first_pass) in enumerate(
-                zip(job.patches, job.passes_before, strict=True)
-            )
-        ],
-    }
-    if len(job.patches) == 1:
-        meta["raster_uv_m"] = job.patches[0].raster.vertices_uv_m.tolist()
-    return meta
-
-
-def _patch_meta(index: int, patch: PatchJob, first_pass_index: int) -> dict[str, Any]:
-    return {
-        "index": index, "station": patch.station, "row": patch.row, "column": patch.column,
-        "rail_position_m": patch.rail_position_m, "plane": _plane_dict(patch.prior.plane),
-        "region": patch.prior.region.model_dump(), "area": patch.area.model_dump(),
-        "raster_uv_m": patch.raster.vertices_uv_m.tolist(), "first_pass_index": first_pass_index,
-    }  # fmt: skip
-
-
-def _plane_dict(plane: ReferencePlane) -> dict[str, Any]:
-    return {"origin_m": plane.origin_m.tolist(), "R_0P": plane.R_0P.tolist()}
 
 
 class TrialLoop:
@@ -171,12 +77,9 @@ class TrialLoop:
         self.steps = 0  # control steps
         self.physics_steps = 0
         self._cells_uv_prev = self._cells_uv()
-        columns = log_columns(cell.arm.qpos_adr.size)
-        self._col = {name: i for i, name in enumerate(columns)}
-        self._row = np.full(len(columns), np.nan)
+        self._rows = LogRows(cell.job, cell.arm.qpos_adr.size)
+        self._col = self._rows.col
         self._cell_area_m2 = cell.pad.cell_side_m**2
-        self._patch_planes = [patch.prior.plane for patch in cell.job.patches]
-        self._first_pass = cell.job.passes_before
 
     def _cells_uv(self) -> np.ndarray:
         """The pad cells' centres on the cab's reference plane, where the soil lies."""
@@ -254,26 +157,9 @@ class TrialLoop:
 
     def _fill_row(self, out: StackStep, state: RobotState) -> np.ndarray:
         """One log row in ``log_columns`` order; the true normal force waits for the flush."""
-        row, c = self._row, self._col
-        command, p_0S, R_0S = out.command, out.p_0S, out.R_0S
-        row[c["t_s"]] = state.t_s
-        row[c["phase"]] = int(command.phase)
-        row[c["patch_index"]] = out.patch_index
-        local_pass = command.pass_index
-        first_pass = self._first_pass[out.patch_index]
-        row[c["pass_index"]] = -1 if local_pass < 0 else local_pass + first_pass
-        row[c["setpoint_n"]] = self.stack.force_n
-        row[c["sensor_fx_n"] : c["sensor_fx_n"] + 6] = out.wrench_S
-        row[c["px_m"] : c["px_m"] + 3] = p_0S
-        row[c["zx"] : c["zx"] + 3] = R_0S[:, 2]
-        row[c["xx"] : c["xx"] + 3] = R_0S[:, 0]
-        row[c["ref_u_m"] : c["ref_u_m"] + 2] = command.ref_uv_m
-        row[c["pos_u_m"] : c["pos_u_m"] + 3] = self._patch_planes[out.patch_index].to_plane(p_0S)
-        adr = self.cell.contact_force_adr
+        row = self._rows.fill(out, state, self.stack.force_n)
+        adr, c = self.cell.contact_force_adr, self._col
         row[c["true_fx_n"] : c["true_fx_n"] + 3] = self.data.sensordata[adr : adr + 3]
-        n = state.q_rad.size
-        row[c["q0_rad"] : c["q0_rad"] + n] = state.q_rad
-        row[c["tau0_nm"] : c["tau0_nm"] + n] = out.control.tau_nm
         return row
 
     def ground_truth(self, block: np.ndarray) -> None:
@@ -338,7 +224,7 @@ class TrialRun:
         self.loop = TrialLoop(config, cell)
         self._writer = LogWriter(
             out_dir / LOG_FILE, log_columns(cell.arm.qpos_adr.size),
-            log_meta(config, cell), before_flush=self.loop.ground_truth,
+            log_meta(config, cell.job, cell.arm.joint_names), before_flush=self.loop.ground_truth,
         )  # fmt: skip
         renders = config.output.images or config.output.video
         self._images = ImageRecorder(cell, cell.soil_texture) if renders else None
@@ -351,7 +237,7 @@ class TrialRun:
         loop = self.loop
         film = self._filming(on_frame)
         with (
-            _signals_as_stop_requests() as requests,
+            signals_as_stop_requests() as requests,
             _progress(progress, loop) as tick,
             _viewer(viewer, loop) as sync,
         ):
@@ -465,7 +351,7 @@ def _run(
     writer: LogWriter,
     config: TrialConfig,
     after_step: Callable[[], None],
-    requests: _StopRequests,
+    requests: StopRequests,
 ) -> None:
     log_every = config.sim.log_every
     while not loop.stack.finished:
