@@ -40,6 +40,7 @@ from cabclean.run_files import LOG_FILE, METRICS_FILE
 
 if TYPE_CHECKING:
     from cabclean.planning.stations import StationPlan
+    from cabclean.runner import TrialResult as RunResult
     from cabclean.sim.plan_reach import PatchReach
     from cabclean.sweep import Row, SweepPoint
 
@@ -259,6 +260,20 @@ def run(
     config: ConfigArg = None,
     overrides: SetOption = None,
     out: OutOption = None,
+    robot: Annotated[
+        str | None,
+        typer.Option(
+            "--robot",
+            metavar="ur://HOST",
+            help="Run on a real UR e-Series arm over RTDE instead of the simulator (the 'ur' "
+            "extra; task.scope: patch; not yet run on a real arm by this project).",
+            show_default=False,
+        ),
+    ] = None,
+    confirm: Annotated[
+        bool,
+        typer.Option("--confirm-real-robot", help="Required with --robot: this moves a real arm."),
+    ] = False,
 ) -> None:
     """Run one cleaning trial and judge it by the paper's criteria.
 
@@ -267,7 +282,63 @@ def run(
     stop (metrics.json gives the reason), 2 invalid input, 130 interrupted by Ctrl-C (the arm
     retracts and metrics.json is still written; a second Ctrl-C stops at once).
     """
+    if robot is not None:
+        _real_trial(config, overrides, out or _default_out("robot-"), robot, confirm)
+        return
     _trial(config, overrides, out or _default_out(), viewer=False)
+
+
+def _real_trial(
+    config_path: Path | None, overrides: list[str] | None, out: Path, robot: str, confirm: bool
+) -> None:
+    """The job on a real arm: refused without --confirm-real-robot, which the limits justify."""
+    with _invalid_input_exits():
+        config = load_trial_config(config_path, overrides or [])
+        host = robot.removeprefix("ur://")
+        if not robot.startswith("ur://") or not host:
+            raise ConfigError(f"--robot {robot}: expected ur://HOST (a UR e-Series arm)")
+        safety = config.safety
+        limits = (
+            f"force limit {safety.force_limit_factor * config.task.force_n:.1f} N, sideways "
+            f"{safety.sideways_limit_factor * config.task.force_n:.1f} N, joint speed "
+            f"{config.robot.max_joint_speed_rad_s} rad/s, torques at most "
+            f"{safety.torque_limit_fraction:.0%} of the joints', control at "
+            f"{config.control.rate_hz:g} Hz"
+        )
+        if not confirm:
+            raise ConfigError(
+                f"--robot: this moves a real arm; the limits in force: {limits}; run again with "
+                "--confirm-real-robot"
+            )
+        console.print(f"limits in force: {limits}")
+        result = _run_real(config, host, out)
+    console.print(criteria_table(result.metrics))
+    console.print(_status_line(result.status, result.abort_reason, result.metrics, out))
+    if result.status != "completed":
+        raise typer.Exit(EXIT_ABORTED)
+
+
+def _run_real(config: TrialConfig, host: str, out: Path) -> RunResult:
+    """Connect to the arm at ``host`` and run the job on it (``hardware.run_on_robot``)."""
+    import time
+
+    import numpy as np
+
+    from cabclean.control.tool import ToolModel
+    from cabclean.drivers.model import MujocoArmModel
+    from cabclean.drivers.ur import BuiltinFT, RTDEPacer, URArm, URConfig, URStopError, connect
+    from cabclean.hardware import run_on_robot
+
+    try:
+        receive, control = connect(host)
+    except URStopError as exc:
+        raise ConfigError(str(exc)) from exc
+    model = MujocoArmModel(config, np.array(config.robot.base_pos_m))
+    reading = BuiltinFT(
+        receive, model, ToolModel.from_config(config.tool), config.robot.base_yaw_deg
+    )
+    arm = URArm(receive, control, model, URConfig(), reading, time.perf_counter)
+    return run_on_robot(config, arm, RTDEPacer(control), out)
 
 
 @app.command()

@@ -28,6 +28,7 @@ STOP_REASONS: dict[str, str] = {
     "simulation diverged": r"simulation diverged",
     "stopped early": r"stopped before the trial finished",
     "error": r"error: .+",
+    "driver stop": r"driver stop: .+",  # a real arm's driver stopped it (its watchdog, a NaN)
 }
 _PATCH_PREFIX = re.compile(r"patch \d+ \(station S\d+, row \d+, column \d+\): ")
 

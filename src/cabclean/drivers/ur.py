@@ -27,10 +27,16 @@ from typing import Protocol
 
 import numpy as np
 
+from cabclean.control.frames import gravity_wrench_F
+from cabclean.control.tool import ToolModel
 from cabclean.robot import ArmDynamics, RobotState
 
 UR10E_TORQUE_LIMIT_NM = (330.0, 330.0, 150.0, 56.0, 56.0, 56.0)  # UR's figures for the UR10e
 UR10E_JOINT_RANGE_RAD = ((-2 * math.pi, 2 * math.pi),) * 6  # +-360 deg on every joint
+UR_JOINT_NAMES = (
+    "shoulder_pan_joint", "shoulder_lift_joint", "elbow_joint",
+    "wrist_1_joint", "wrist_2_joint", "wrist_3_joint",
+)  # fmt: skip
 
 
 class RTDEReceive(Protocol):
@@ -56,6 +62,10 @@ class RTDEControl(Protocol):
 
     def zeroFtSensor(self) -> bool: ...
 
+    def initPeriod(self) -> object: ...
+
+    def waitPeriod(self, t_cycle_start: object) -> None: ...
+
 
 class ArmModel(Protocol):
     """Our model of the arm and tool: the dynamics at a state, and the gravity torque alone."""
@@ -75,6 +85,7 @@ class URConfig:
     stop_deceleration_rad_s2: float = 10.0  # speedStop's joint deceleration
     torque_limit_nm: tuple[float, ...] = UR10E_TORQUE_LIMIT_NM
     joint_range_rad: tuple[tuple[float, float], ...] = UR10E_JOINT_RANGE_RAD
+    joint_names: tuple[str, ...] = UR_JOINT_NAMES
 
 
 class URStopError(RuntimeError):
@@ -134,6 +145,21 @@ class URArm:
     @property
     def n_joints(self) -> int:
         return len(self.config.torque_limit_nm)
+
+    @property
+    def joint_names(self) -> tuple[str, ...]:
+        return self.config.joint_names
+
+    def zero_sensor(self) -> None:
+        """Zero the F/T sensor (the arm at rest): ``zeroFtSensor``."""
+        self.control.zeroFtSensor()
+
+    def end(self) -> None:
+        """The job is done: stop sending torques and hand the arm back (``stopScript``)."""
+        if self._stopped is None:
+            self._stopped = "ended"
+            self.control.speedStop(self.config.stop_deceleration_rad_s2)
+            self.control.stopScript()
 
     @property
     def torque_limit_nm(self) -> np.ndarray:
@@ -197,3 +223,45 @@ def connect(host: str) -> tuple[RTDEReceive, RTDEControl]:
     except ImportError as exc:
         raise URStopError("ur://: ur-rtde is not installed; pip install 'cabclean[ur]'") from exc
     return rtde_receive.RTDEReceiveInterface(host), rtde_control.RTDEControlInterface(host)
+
+
+class RTDEPacer:
+    """The control rate of the UR controller itself: ``initPeriod`` and ``waitPeriod``."""
+
+    def __init__(self, control: RTDEControl) -> None:
+        self.control = control
+
+    def start(self) -> object:
+        return self.control.initPeriod()
+
+    def wait(self, token: object) -> None:
+        self.control.waitPeriod(token)
+
+
+class BuiltinFT:
+    """The UR's own wrist F/T reading, in our convention (``tcp_wrench_to_reading_F``).
+
+    Assumes UR's TCP set at the flange (a zero TCP offset in PolyScope), the tool's payload set
+    there (the reading is payload compensated, so the tool's weight is added back for our
+    estimator to remove), and our arm model's base frame as UR's base frame, turned by
+    ``robot.base_yaw_deg`` in the world.
+    """
+
+    def __init__(
+        self, receive: RTDEReceive, model: ArmModel, tool: ToolModel, base_yaw_deg: float,
+        sign: float = 1.0,
+    ) -> None:  # fmt: skip
+        self.receive, self.model, self.tool, self.sign = receive, model, tool, sign
+        yaw = math.radians(base_yaw_deg)
+        self.R_0B = np.array(
+            [[math.cos(yaw), -math.sin(yaw), 0.0], [math.sin(yaw), math.cos(yaw), 0.0], [0, 0, 1]]
+        )
+
+    def __call__(self) -> np.ndarray:
+        q_rad = np.array(self.receive.getActualQ(), dtype=float)
+        R_0F = self.model.dynamics(q_rad, np.zeros_like(q_rad)).R_0N  # F's axes are N's
+        weight_F = gravity_wrench_F(self.tool.mass_kg, self.tool.com_F(0.0), R_0F)
+        wrench_B = np.array(self.receive.getActualTCPForce(), dtype=float)
+        return tcp_wrench_to_reading_F(
+            wrench_B, self.R_0B, R_0F, -self.tool.p_NF, weight_F, self.sign
+        )

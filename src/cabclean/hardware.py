@@ -1,0 +1,140 @@
+"""One patch on a real arm: the simulator's software stack, log and metrics, without the world.
+
+``run_on_robot`` drives ``CleaningStack`` with a real robot's signals (``drivers/``) at the
+robot's own rate and writes the run folder as ``cabclean run`` does: ``config.yaml``,
+``trial.parquet`` (``meta.ground_truth`` false, the truth columns NaN) and ``metrics.json``,
+whose figures that need ground truth are listed as missing. Before anything moves it checks,
+with no torque sent, that the readings are finite and the arm at rest; it zeroes the F/T sensor;
+and it refuses a start pose too far from the patch's approach start. Ctrl-C and SIGTERM stop it
+with a retract, as in simulation; the driver's watchdog stops the arm on a late cycle.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import time
+from pathlib import Path
+from typing import Protocol
+
+import numpy as np
+
+from cabclean.config import ConfigError, TrialConfig, dump_config
+from cabclean.control.tool import ToolModel
+from cabclean.drivers.ur import URStopError
+from cabclean.log import LogWriter, log_columns
+from cabclean.metrics.score import score_run_dir, write_metrics
+from cabclean.planning.supervisor import ArmLimits
+from cabclean.robot import Robot
+from cabclean.run_files import CONFIG_FILE, LOG_FILE
+from cabclean.runner import TrialResult
+from cabclean.signals import signals_as_stop_requests
+from cabclean.sim.scene import cell_setup
+from cabclean.stack import CleaningStack, LogRows, control_period_s, log_meta
+
+AT_REST_CYCLES = 250  # read this many cycles with no torque before anything moves (0.5 s)
+AT_REST_RAD_S = 0.01  # the arm counts as at rest below this joint speed
+MAX_START_DISTANCE_M = 0.30  # the first free move may be at most this long
+DRIVER_STOP = "driver stop: "  # the abort reason's prefix when the driver stopped the arm
+
+
+class CycledRobot(Robot, Protocol):
+    """A real robot: the ``Robot`` protocol, a cycle to start, a sensor to zero, a way to stop."""
+
+    @property
+    def joint_names(self) -> tuple[str, ...]: ...
+
+    def start_cycle(self) -> None: ...
+
+    def zero_sensor(self) -> None: ...
+
+    def stop(self, reason: str) -> None: ...  # stops the arm and raises URStopError
+
+    def end(self) -> None: ...  # the job is done: hand the arm back to the controller
+
+
+class Pacer(Protocol):
+    """Keeps the loop at the control rate (``initPeriod`` / ``waitPeriod`` on a UR arm)."""
+
+    def start(self) -> object: ...
+
+    def wait(self, token: object) -> None: ...
+
+
+def check_at_rest(robot: CycledRobot, pacer: Pacer, cycles: int = AT_REST_CYCLES) -> np.ndarray:
+    """Read ``cycles`` cycles with no torque sent; the joint angles, or ConfigError if moving."""
+    q_rad = np.zeros(robot.n_joints)
+    for _ in range(cycles):
+        token = pacer.start()
+        robot.start_cycle()
+        state = robot.state()  # the driver stops on a reading that is not finite
+        speed = float(np.max(np.abs(state.qdot_rad_s)))
+        if speed > AT_REST_RAD_S:
+            raise ConfigError(
+                f"--robot: the arm moves ({speed:.3f} rad/s) before the start; it must be at rest"
+            )
+        q_rad = state.q_rad
+        pacer.wait(token)
+    return q_rad
+
+
+def run_on_robot(
+    config: TrialConfig, robot: CycledRobot, pacer: Pacer, out_dir: Path
+) -> TrialResult:
+    """Clean ``task.region`` with ``robot`` (see the module docstring); the run folder's result."""
+    if config.task.scope != "patch":
+        raise ConfigError("task.scope: a real arm runs task.scope: patch (there is no rail driver)")
+    config, job = cell_setup(config)
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    (out_dir / CONFIG_FILE).write_text(dump_config(config))
+    start_q_rad = check_at_rest(robot, pacer)
+    robot.zero_sensor()
+    stack = CleaningStack(
+        job, task=config.task, control=config.control, safety=config.safety,
+        tool=ToolModel.from_config(config.tool),
+        arm=ArmLimits(robot.joint_names, config.robot.max_joint_speed_rad_s),
+        torque_limit_nm=robot.torque_limit_nm, joint_range_rad=robot.joint_range_rad,
+        start_q_rad=start_q_rad, dt_s=control_period_s(config),
+    )  # fmt: skip
+    state = robot.state()
+    p_0S = stack.controller.contact_kinematics(state, robot.dynamics(), 0.0).p_0
+    distance_m = float(np.linalg.norm(stack.supervisor.p_start_0 - p_0S))
+    if distance_m > MAX_START_DISTANCE_M:
+        raise ConfigError(
+            f"--robot: the pad is {distance_m:.2f} m from the patch's approach start (at most "
+            f"{MAX_START_DISTANCE_M} m): move the arm near its start pose first"
+        )
+    meta = log_meta(config, job, robot.joint_names, ground_truth=False)
+    writer = LogWriter(out_dir / LOG_FILE, log_columns(robot.n_joints), meta)
+    rows = LogRows(job, robot.n_joints)
+    error: str | None = None
+    start_s = time.perf_counter()
+    try:
+        with signals_as_stop_requests() as requests:
+            while not stack.finished:
+                token = pacer.start()
+                robot.start_cycle()
+                state = robot.state()
+                interrupt = "interrupted" if requests.count else None
+                out = stack.step(state, robot.dynamics(), interrupt)
+                robot.apply_torque(out.control.tau_nm)
+                writer.append(rows.fill(out, state, stack.force_n))
+                pacer.wait(token)
+    except URStopError as exc:  # the driver stopped the arm, with the reason
+        error = f"{DRIVER_STOP}{exc}"
+    except BaseException as exc:  # anything else: stop the arm first, then let it propagate
+        error = f"error: {type(exc).__name__}: {exc}"
+        with contextlib.suppress(URStopError):
+            robot.stop(error)
+        raise
+    else:
+        robot.end()
+    finally:
+        writer.close()
+        if error is not None and not error.startswith(DRIVER_STOP):  # it propagates: keep metrics
+            write_metrics(out_dir, score_run_dir(out_dir, "aborted", error, None))
+    reason = error or stack.abort_reason
+    status = "completed" if reason is None and stack.completed else "aborted"
+    metrics = score_run_dir(out_dir, status, reason, time.perf_counter() - start_s)
+    write_metrics(out_dir, metrics)
+    return TrialResult(status, reason, metrics, out_dir)
