@@ -33,6 +33,7 @@ class StandIn:
     tcp: list[float] = field(default_factory=lambda: [0.0] * 6)
     t_s: float = 0.0
     sent: list[tuple[str, tuple[object, ...]]] = field(default_factory=list)
+    sent_at_s: list[float] = field(default_factory=list)  # the stand-in's time of each command
 
     def getActualQ(self) -> list[float]:
         return self.q
@@ -48,6 +49,7 @@ class StandIn:
 
     def directTorque(self, torque: list[float], friction_comp: bool) -> bool:
         self.sent.append(("directTorque", (list(torque), friction_comp)))
+        self.sent_at_s.append(self.t_s)
         return True
 
     def speedStop(self, a: float) -> None:
