@@ -3,19 +3,24 @@
 The whole loop is what ``run_trial`` runs each step: physics, faults, the F/T estimate, the
 supervisor, the controller, soil and the log row. Both figures are measured in one run on the
 same model and states (the raw step timed again from every state the loop went through), and
-the real-time factor comes from the same run.
+the real-time factor comes from the same run. ``--job`` also runs a whole-front job and gives
+its simulated time, wall time and real-time factor (``reduced``: the prior cut to two stations
+of one patch, as in tests/test_job.py; ``full``: the default job, about 5 minutes).
 
-    python benchmarks/trial_speed.py [--surface cab_front] [--steps 3000]
+    python benchmarks/trial_speed.py [--surface cab_front] [--steps 3000] [--job reduced|full]
 """
 
 from __future__ import annotations
 
 import argparse
+import tempfile
+from pathlib import Path
 
 from replay import raw_physics_us, record_and_time
 
 from cabclean.config import load_config
 from cabclean.planning.supervisor import Phase
+from cabclean.runner import run_trial
 from cabclean.sim.scene import build_cell
 from cabclean.sim.trial import TrialLoop
 
@@ -24,6 +29,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--surface", default="cab_front")
     parser.add_argument("--steps", type=int, default=3000)
+    parser.add_argument("--job", choices=("reduced", "full"), default=None)
     args = parser.parse_args()
     config = load_config(
         None, ["task.scope=patch", f"surface.kind={args.surface}", "output.images=false"]
@@ -39,6 +45,23 @@ def main() -> None:
     print(
         f"sweep on {args.surface}: trial loop {loop_us:.1f} us/step, physics {raw_us:.1f} us/step, "
         f"ratio {loop_us / raw_us:.2f}, real-time factor {real_time_factor:.2f}"
+    )
+    if args.job is not None:
+        print(job_speed(args.job))
+
+
+REDUCED_FRONT = ["prior.width_m=1.0", "prior.bottom_m=0.9", "surface.wash_line_m=1.3"]
+
+
+def job_speed(which: str) -> str:
+    """One whole-front job, quiet: its simulated and wall time and their ratio."""
+    overrides = [*(REDUCED_FRONT if which == "reduced" else []), "output.report=false"]
+    config = load_config(None, [*overrides, "output.images=false"])
+    with tempfile.TemporaryDirectory() as folder:
+        timing = run_trial(config, Path(folder), progress=False).metrics["timing"]
+    return (
+        f"{which} whole-front job: {timing['sim_time_s']:.1f} s simulated in "
+        f"{timing['wall_time_s']:.1f} s, real-time factor {timing['real_time_factor']:.2f}"
     )
 
 
