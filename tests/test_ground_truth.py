@@ -315,6 +315,13 @@ def check_true_normal_is_the_analytic_normal(record: Record) -> None:
     assert error <= ARITHMETIC_TOL, f"true_n* is {error:.3g} off the analytic normal"
 
 
+def check_true_depth_is_the_closed_form_depth_under_s(record: Record) -> None:
+    """``true_depth_m`` is the closed-form depth (world x) at the logged S's (y, z)."""
+    p_0 = record.columns("px_m", "py_m", "pz_m")
+    error = np.abs(record.log["true_depth_m"] - record.geometry.depth(p_0[:, 1], p_0[:, 2])).max()
+    assert error <= 1e-9, f"true_depth_m is {error:.3g} m off the closed-form depth"
+
+
 def check_normal_force_is_the_net_force_along_the_analytic_normal(record: Record) -> None:
     """``true_force_n`` is the logged net force dotted with the closed-form normal."""
     net = record.columns("true_fx_n", "true_fy_n", "true_fz_n")
@@ -442,6 +449,10 @@ def test_true_normal_force_follows_the_touch_sum_while_sliding(flat: Record) -> 
 
 def test_true_normal_is_the_closed_form_normal_at_the_contact_point(record: Record) -> None:
     check_true_normal_is_the_analytic_normal(record)
+
+
+def test_true_depth_is_the_closed_form_depth_under_the_contact_point(record: Record) -> None:
+    check_true_depth_is_the_closed_form_depth_under_s(record)
 
 
 def test_true_normal_force_is_the_net_force_along_the_closed_form_normal(record: Record) -> None:

@@ -34,6 +34,7 @@ from cabclean.planning.supervisor import (
     free_motion_contact,
     move_duration_s,
 )
+from cabclean.planning.touch_map import TouchMap, touch_point_0
 from cabclean.prior import ReferencePlane
 from cabclean.robot import ArmDynamics, RobotState
 
@@ -148,6 +149,8 @@ class CleaningStack:
         self._abort_reason: str | None = None
         self.contact_loss_events = 0
         self.contact_lost_s = 0.0
+        self.tool = tool
+        self.touch_map = TouchMap(job.cab_plane, job.target)  # the surface as felt (issue 15)
 
     def _supervisor(self, index: int) -> Supervisor:
         patch = self.job.patches[index]
@@ -205,6 +208,9 @@ class CleaningStack:
         if command.tare:
             self.estimator.tare()
         force_n = command.force_n
+        if command.phase == Phase.SWEEP and force_n is not None:
+            self._feel(obs, kin.p_0)
+
         if (force_n is None) != (self._last_force_n is None):
             self.controller.reset_integrators()  # a change of law starts its loops afresh
         self._last_force_n = force_n
@@ -217,6 +223,15 @@ class CleaningStack:
         on_rail = transfer is not None and transfer.stage == "rail"
         rail_target_m = transfer.rail_to_m if transfer is not None and on_rail else None
         return StackStep(command, wrench_S, kin.p_0, kin.R_0, output, patch_index, rail_target_m)
+
+    def _feel(self, obs: Observation, p_0S: np.ndarray) -> None:
+        """Add the point the pad touches and its normal (the tool axis) to the touch map."""
+        measured_n = float(obs.wrench_S[2])
+        if measured_n < self.task.contact_threshold_n:
+            return
+        z_0 = obs.R_0S[:, 2]
+        point_0 = touch_point_0(p_0S, z_0, measured_n, self.force_n, self.tool.pad_stiffness_n_m)
+        self.touch_map.add(point_0, z_0, obs.t_s)
 
     def _after_patch(self, obs: Observation, rail_position_m: float | None) -> None:
         """Once a patch is lifted off from, start the next: at once, or after a rail move."""
@@ -322,6 +337,7 @@ def log_meta(
         "pad_width_m": config.tool.pad_width_m,
         "force_setpoint_n": config.task.force_n,
         "force_limit_n": config.safety.force_limit_factor * config.task.force_n,
+        "contact_threshold_n": config.task.contact_threshold_n,
         "speed_m_s": config.task.speed_m_s,
         "robot": "ur10e" if config.robot.mjcf is None else Path(config.robot.mjcf).stem,
         "joint_names": list(joint_names),

@@ -40,6 +40,7 @@ from cabclean.metrics.job import (
     sample_s,
 )
 from cabclean.metrics.safety import limit_stats
+from cabclean.metrics.touch import TouchMapRecord, load_touch_map, touch_map_block
 from cabclean.metrics.trajectory import distance_to_polyline_m, error_stats, tracking_error_m
 from cabclean.metrics.transition import (
     SETTLE_BAND_FRACTION,
@@ -47,7 +48,7 @@ from cabclean.metrics.transition import (
     transition_stats,
     transition_window,
 )
-from cabclean.run_files import LOG_FILE, METRICS_FILE, SOIL_FILE
+from cabclean.run_files import LOG_FILE, METRICS_FILE, SOIL_FILE, TOUCH_MAP_FILE
 
 METRICS_FORMAT = 1
 STATUSES = ("completed", "aborted")
@@ -408,6 +409,7 @@ def score_trial(
     status: str | None = None,
     abort_reason: str | None = None,
     wall_time_s: float | None = None,
+    touch: TouchMapRecord | None = None,
 ) -> dict[str, Any]:
     """The metrics.json dict of one trial (Sec. 4 criteria and more), JSON-serialisable.
 
@@ -437,6 +439,15 @@ def score_trial(
     safety, safety_missing = safety_block(log)
     timing, timing_missing = timing_block(log, wall_time_s)
     job = job_block(log, patches, coverage["covered_fraction"])
+    touch_map = None if touch is None else touch_map_block(log, touch)
+    touch_missing = (
+        [_missing("touch_map", "no touch map (touch_map.npz) or no ground truth to judge it")]
+        if touch_map is None
+        else [
+            _missing(f"touch_map.{key}", "no felt cell of the map") for key, value in
+            touch_map.items() if value is None
+        ]
+    )  # fmt: skip
     metrics = {
         "format": METRICS_FORMAT,
         "status": status,
@@ -452,6 +463,7 @@ def score_trial(
         "timing": timing,
         "patches": patches,
         "job": job,
+        "touch_map": touch_map,
         "missing": missing
         + trajectory_missing
         + soil_missing
@@ -460,7 +472,8 @@ def score_trial(
         + alignment_missing
         + safety_missing
         + timing_missing
-        + job_missing(job),
+        + job_missing(job)
+        + touch_missing,
     }
     return json_ready(metrics)
 
@@ -476,7 +489,9 @@ def score_run_dir(
     log = read_log(run_dir / LOG_FILE)
     soil_path = run_dir / SOIL_FILE
     soil = load_soil(soil_path) if soil_path.is_file() else None
-    return score_trial(log, soil, load_images(run_dir), status, abort_reason, wall_time_s)
+    touch_path = run_dir / TOUCH_MAP_FILE
+    touch = load_touch_map(touch_path) if touch_path.is_file() else None
+    return score_trial(log, soil, load_images(run_dir), status, abort_reason, wall_time_s, touch)
 
 
 def write_metrics(run_dir: Path, metrics: Mapping[str, Any]) -> Path:

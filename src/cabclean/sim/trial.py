@@ -22,7 +22,7 @@ from cabclean.config import TrialConfig
 from cabclean.log import LogWriter, log_columns
 from cabclean.planning.supervisor import ArmLimits, Phase
 from cabclean.robot import RobotState
-from cabclean.run_files import LOG_FILE, SOIL_FILE
+from cabclean.run_files import LOG_FILE, SOIL_FILE, TOUCH_MAP_FILE
 from cabclean.signals import StopRequests, signals_as_stop_requests
 from cabclean.sim.arm import ARM_PREFIX, MujocoArm, mujoco_reading
 from cabclean.sim.faults import Delay, SensorFaults
@@ -175,6 +175,7 @@ class TrialLoop:
         surface = self.cell.surface
         uv_m = surface.plane.to_plane(block[:, c["px_m"] : c["px_m"] + 3])  # the cab's plane
         normals = surface.normal_0(uv_m[:, 0], uv_m[:, 1])
+        block[:, c["true_depth_m"]] = surface.depth(uv_m[:, 0], uv_m[:, 1])
         block[:, c["true_nx"] : c["true_nx"] + 3] = normals
         net_force = block[:, c["true_fx_n"] : c["true_fx_n"] + 3]
         block[:, c["true_force_n"]] = np.einsum("ij,ij->i", net_force, normals)
@@ -269,6 +270,7 @@ class TrialRun:
         self._writer.close()
         wall_s = time.perf_counter() - self._wall_start_s
         loop.soil.save(self.out_dir / SOIL_FILE)
+        loop.stack.touch_map.save(self.out_dir / TOUCH_MAP_FILE)
         if self._images is not None:
             if self.config.output.images:
                 self._images.save_after(self.out_dir, loop.data, loop.soil)

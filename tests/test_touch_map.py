@@ -1,0 +1,109 @@
+"""The touch map (issue 15, its first two items): felt points fused on a grid, and judged."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from cabclean.config import RegionConfig
+from cabclean.log import PHASES, TrialLog
+from cabclean.metrics.touch import load_touch_map, touch_map_block
+from cabclean.planning.touch_map import TouchMap, touch_point_0
+from cabclean.prior import vertical_plane
+
+REGION = RegionConfig(u_min_m=0.0, u_max_m=0.1, v_min_m=1.0, v_max_m=1.05)
+SLOPE_U, SLOPE_V = 0.1, -0.05  # a tilted plane: depth = 0.02 + 0.1 u - 0.05 (v - 1)
+
+
+def plane_depth_m(u: np.ndarray, v: np.ndarray) -> np.ndarray:
+    return 0.02 + SLOPE_U * u + SLOPE_V * (v - 1.0)
+
+
+def plane_normal_0() -> np.ndarray:
+    normal = np.array([1.0, -SLOPE_U, -SLOPE_V])  # world x = n, y = u, z = v
+    return normal / np.linalg.norm(normal)
+
+
+def felt_plane(error_m: float = 0.0) -> tuple[TouchMap, np.ndarray]:
+    """A map of the tilted plane felt at 400 points (``error_m`` deeper); the points (u, v)."""
+    rng = np.random.default_rng(0)
+    uv = np.column_stack([rng.uniform(0.0, 0.1, 400), rng.uniform(1.0, 1.05, 400)])
+    touch = TouchMap(vertical_plane(), REGION, cell_m=0.01)
+    for k, (u, v) in enumerate(uv):
+        point_0 = np.array([plane_depth_m(u, v) + error_m, u, v])
+        touch.add(point_0, plane_normal_0(), 0.001 * k)
+    return touch, uv
+
+
+def test_the_felt_point_moves_with_the_force_beyond_the_set_point() -> None:
+    z_0 = np.array([1.0, 0.0, 0.0])
+    p_0S = np.array([0.1, 0.2, 0.3])
+    assert np.allclose(touch_point_0(p_0S, z_0, 20.0, 20.0, 3000.0), p_0S)
+    assert np.allclose(touch_point_0(p_0S, z_0, 23.0, 20.0, 3000.0), p_0S - [0.001, 0, 0])
+
+
+def test_a_felt_plane_maps_to_its_depth_and_normal_in_every_felt_cell() -> None:
+    touch, uv = felt_plane()
+    assert (touch.count > 0).all() and touch.count.sum() == 400  # 5 x 10 cells, every one felt
+    rows = np.floor((uv[:, 1] - 1.0) / 0.01).astype(int)
+    cols = np.floor(uv[:, 0] / 0.01).astype(int)
+    for row, col in {(r, c) for r, c in zip(rows, cols, strict=True)}:
+        inside = (rows == row) & (cols == col)
+        mean_u, mean_v = uv[inside].mean(axis=0)  # the plane is linear: its mean depth is here
+        assert touch.depth_m[row, col] == pytest.approx(plane_depth_m(mean_u, mean_v), abs=1e-12)
+    assert np.nanmax(np.abs(touch.normal_0 - plane_normal_0())) < 1e-12
+
+
+def test_a_point_off_the_grid_is_left_out() -> None:
+    touch = TouchMap(vertical_plane(), REGION)
+    touch.add(np.array([0.0, 0.5, 1.02]), plane_normal_0(), 0.0)
+    assert touch.count.sum() == 0 and np.isnan(touch.depth_m).all()
+
+
+def test_the_saved_map_reads_back_as_it_was(tmp_path: Path) -> None:
+    touch, _ = felt_plane()
+    record = load_touch_map(touch.save(tmp_path / "touch_map.npz"))
+    assert np.array_equal(record.felt_count, touch.count)
+    assert np.allclose(record.depth_m, touch.depth_m) and record.cell_m == 0.01
+
+
+def log_of_the_felt_points(uv: np.ndarray) -> TrialLog:
+    """A log whose sweep rows sit at the felt points, with the plane's truth at each."""
+    n = len(uv)
+    depth = plane_depth_m(uv[:, 0], uv[:, 1])
+    columns = {
+        "t_s": np.arange(n) * 0.001, "phase": np.full(n, float(PHASES.index("sweep"))),
+        "sensor_fz_n": np.full(n, 20.0), "px_m": depth, "py_m": uv[:, 0], "pz_m": uv[:, 1],
+        "true_depth_m": depth,
+        **{f"true_n{a}": np.full(n, c) for a, c in zip("xyz", plane_normal_0(), strict=True)},
+    }  # fmt: skip
+    return TrialLog(columns, {"ground_truth": True, "contact_threshold_n": 2.0})
+
+
+@pytest.mark.parametrize("error_m", [0.0, 0.001])
+def test_the_map_is_judged_by_its_depth_error_against_the_truth(error_m: float) -> None:
+    touch, uv = felt_plane(error_m)
+    block = touch_map_block(log_of_the_felt_points(uv), load_touch_map_of(touch))
+    assert block is not None
+    assert block["rms_error_m"] == pytest.approx(error_m, abs=1e-12)
+    assert block["max_error_m"] == pytest.approx(error_m, abs=1e-12)
+    assert block["normal_rms_error_deg"] == pytest.approx(0.0, abs=1e-5)
+    assert block["covered_fraction"] == 1.0
+
+
+def load_touch_map_of(touch: TouchMap):  # type: ignore[no-untyped-def]
+    from cabclean.metrics.touch import TouchMapRecord
+
+    return TouchMapRecord(
+        touch.depth_m, touch.normal_0, touch.count, touch.u0_m, touch.v0_m, touch.cell_m,
+        touch.plane.origin_m, touch.plane.R_0P,
+    )  # fmt: skip
+
+
+def test_a_real_robots_log_leaves_the_map_unjudged() -> None:
+    touch, uv = felt_plane()
+    log = log_of_the_felt_points(uv)
+    real = TrialLog(log.columns, {**log.meta, "ground_truth": False})
+    assert touch_map_block(real, load_touch_map_of(touch)) is None
