@@ -84,10 +84,10 @@ def test_a_run_on_a_still_arm_stops_with_a_reason_and_keeps_its_log(
     assert stand_in.names()[0] == "zeroFtSensor"  # zeroed before anything moved
     assert stand_in.names()[-2:] == ["speedStop", "stopScript"]
     sent = [args for name, args in stand_in.sent if name == "directTorque"]
-    assert len(sent) > 10 and all(np.all(np.isfinite(torque)) for torque, _ in sent)
+    assert len(sent) > 10 and all(np.all(np.isfinite(torque)) for torque, *_ in sent)
     assert np.allclose(np.diff(stand_in.sent_at_s), 0.002)  # one torque a cycle, at 500 Hz
     limits = np.array(URConfig().torque_limit_nm)
-    assert all(np.all(np.abs(torque) <= limits) for torque, _ in sent)
+    assert all(np.all(np.abs(torque) <= limits) for torque, *_ in sent)
     log = read_log(tmp_path / "trial.parquet")
     assert log.meta["ground_truth"] is False and np.isnan(log["true_force_n"]).all()
     assert log.meta["control_period_s"] == 0.002 and len(log) == len(sent)

@@ -47,8 +47,10 @@ class StandIn:
     def getTimestamp(self) -> float:
         return self.t_s
 
-    def directTorque(self, torque: list[float], friction_comp: bool) -> bool:
-        self.sent.append(("directTorque", (list(torque), friction_comp)))
+    def directTorque(
+        self, torque: list[float], viscous_scale: list[float], coulomb_scale: list[float]
+    ) -> bool:
+        self.sent.append(("directTorque", (list(torque), viscous_scale, coulomb_scale)))
         self.sent_at_s.append(self.t_s)
         return True
 
@@ -93,8 +95,9 @@ def test_a_holding_torque_is_sent_as_zero_since_the_controller_adds_gravity(
     state = arm.state()
     holding_nm = arm.dynamics().bias_q  # at rest: gravity alone, from the model's own state
     arm.apply_torque(holding_nm)
-    (name, (torque, friction_comp)), *_ = stand_in.sent
-    assert name == "directTorque" and friction_comp is True
+    (name, (torque, viscous, coulomb)), *_ = stand_in.sent
+    assert name == "directTorque" and viscous == [0.9, 0.9, 0.8, 0.9, 0.9, 0.9]
+    assert coulomb == [0.8, 0.8, 0.7, 0.8, 0.8, 0.8]
     assert np.allclose(torque, 0.0, atol=1e-9) and np.linalg.norm(holding_nm) > 10.0
     assert np.array_equal(state.q_rad, Q_HOME)
 
@@ -206,3 +209,21 @@ def test_a_moment_at_the_tcp_moves_to_the_sensor_with_its_lever() -> None:
 def test_connecting_without_ur_rtde_says_what_to_install() -> None:
     with pytest.raises(URStopError, match=r"pip install 'cabclean\[ur\]'"):
         connect("192.0.2.1")
+
+
+@pytest.mark.skipif(
+    importlib.util.find_spec("rtde_control") is None, reason="ur-rtde is not installed"
+)
+def test_the_real_interfaces_have_what_the_driver_calls() -> None:
+    """With ur-rtde installed: every method the driver calls exists, ``directTorque`` with
+    the per-joint friction scales (ur-rtde 1.6: no boolean friction_comp argument)."""
+    import rtde_control
+    import rtde_receive
+
+    for name in ("directTorque", "speedStop", "stopScript", "zeroFtSensor", "initPeriod",
+                 "waitPeriod"):  # fmt: skip
+        assert hasattr(rtde_control.RTDEControlInterface, name), name
+    for name in ("getActualQ", "getActualQd", "getActualTCPForce", "getTimestamp"):
+        assert hasattr(rtde_receive.RTDEReceiveInterface, name), name
+    signature = rtde_control.RTDEControlInterface.directTorque.__doc__ or ""
+    assert "viscous_scale" in signature and "coulomb_scale" in signature

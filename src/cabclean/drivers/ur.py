@@ -54,7 +54,9 @@ class RTDEReceive(Protocol):
 class RTDEControl(Protocol):
     """The part of ``rtde_control.RTDEControlInterface`` the driver uses."""
 
-    def directTorque(self, torque: list[float], friction_comp: bool) -> bool: ...
+    def directTorque(
+        self, torque: list[float], viscous_scale: list[float], coulomb_scale: list[float]
+    ) -> bool: ...
 
     def speedStop(self, a: float) -> None: ...
 
@@ -80,7 +82,9 @@ class URConfig:
     """The driver's settings."""
 
     watchdog_s: float = 0.010  # a cycle this late stops the arm (five cycles at 500 Hz)
-    friction_comp: bool = True  # the controller's friction compensation on direct torques
+    # the controller's friction compensation on direct torques, per joint in [0, 1] (UR's defaults)
+    viscous_scale: tuple[float, ...] = (0.9, 0.9, 0.8, 0.9, 0.9, 0.9)
+    coulomb_scale: tuple[float, ...] = (0.8, 0.8, 0.7, 0.8, 0.8, 0.8)
     tcp_force_sign: float = 1.0  # +1: getActualTCPForce is the environment's wrench on the tool
     stop_deceleration_rad_s2: float = 10.0  # speedStop's joint deceleration
     torque_limit_nm: tuple[float, ...] = UR10E_TORQUE_LIMIT_NM
@@ -204,7 +208,10 @@ class URArm:
             self.stop("the controller gave a torque that is not finite")
         limit = self.torque_limit_nm
         command = np.clip(tau - self.model.gravity_nm(self._q), -limit, limit)
-        self.control.directTorque(command.tolist(), self.config.friction_comp)
+        config = self.config
+        self.control.directTorque(
+            command.tolist(), list(config.viscous_scale), list(config.coulomb_scale)
+        )
 
     def stop(self, reason: str) -> None:
         """Stop the arm (speed stop, then the script) and raise ``URStopError(reason)``."""
