@@ -107,3 +107,41 @@ def test_a_real_robots_log_leaves_the_map_unjudged() -> None:
     log = log_of_the_felt_points(uv)
     real = TrialLog(log.columns, {**log.meta, "ground_truth": False})
     assert touch_map_block(real, load_touch_map_of(touch)) is None
+
+
+def test_the_exported_depth_map_is_a_heightmap_surface_of_the_felt_plane(tmp_path: Path) -> None:
+    """The map of a tilted plane, a row of its cells unfelt, exported and loaded back as the
+    true surface of a trial (``touch_surface.yaml``): the plane's depth at every cell centre."""
+    import trimesh
+    import yaml
+
+    from cabclean.config import SurfaceConfig
+    from cabclean.sim.surfaces import build_surface
+
+    touch = TouchMap(vertical_plane(), REGION, cell_m=0.01)
+    u = 0.005 + 0.01 * np.arange(10)
+    v = 1.005 + 0.01 * np.arange(5)
+    for row, v_m in enumerate(v):
+        if row == 2:
+            continue  # a row never felt: filled between its neighbours
+        for u_m in u:
+            touch.add(np.array([plane_depth_m(u_m, v_m), u_m, v_m]), plane_normal_0(), 0.0)
+    touch.save_exports(tmp_path)
+    keys = yaml.safe_load((tmp_path / "touch_surface.yaml").read_text())["surface"]
+    keys["file"] = tmp_path / keys["file"]
+    surface = build_surface(SurfaceConfig(**keys), vertical_plane())
+    uu, vv = np.meshgrid(u, v)
+    assert np.allclose(surface.depth(uu, vv), plane_depth_m(uu, vv), atol=1e-12)
+    mesh = trimesh.load(tmp_path / "touch_map.ply", force="mesh")
+    assert len(mesh.vertices) == 50 and np.allclose(mesh.vertices[:, 0], plane_depth_m(
+        mesh.vertices[:, 1], mesh.vertices[:, 2]), atol=1e-12)  # fmt: skip
+
+
+def test_a_map_felt_along_a_single_pass_fills_by_the_nearest_cell() -> None:
+    """Felt cells on one line leave no triangles to interpolate in: the rest take the nearest."""
+    touch = TouchMap(vertical_plane(), REGION, cell_m=0.01)
+    for u_m in 0.005 + 0.01 * np.arange(10):
+        touch.add(np.array([plane_depth_m(u_m, 1.025), u_m, 1.025]), plane_normal_0(), 0.0)
+    filled = touch.filled_depth_m()
+    assert np.isfinite(filled).all()
+    assert np.allclose(filled, filled[2][None, :])  # every row takes the felt row's depths

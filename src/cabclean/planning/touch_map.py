@@ -9,7 +9,11 @@ plane's normal, the mean normal, the count and the time last seen. No simulator 
 
 ``touch_map.npz`` holds ``depth_m``, ``normal_0`` (rows up v, columns across u), ``count``,
 ``last_seen_s``, the grid's ``u0_m``, ``v0_m``, ``cell_m`` and the plane's ``origin_m``, ``R_0P``;
-cells never touched hold NaN depth and normal and a count of 0.
+cells never touched hold NaN depth and normal and a count of 0. ``save_exports`` also writes the
+map as a depth map (``touch_depth_map.npy``, the cells between the felt ones filled by linear
+interpolation and the rest by the nearest felt one) with ``touch_surface.yaml``, the
+``surface`` keys that make it the true surface of a trial (``kind: heightmap``), and as a PLY
+mesh of the same grid (``touch_map.ply``).
 """
 
 from __future__ import annotations
@@ -22,6 +26,9 @@ from cabclean.config import RegionConfig
 from cabclean.prior import ReferencePlane
 
 TOUCH_CELL_M = 0.01  # grid step of the map
+DEPTH_MAP_FILE = "touch_depth_map.npy"
+SURFACE_FILE = "touch_surface.yaml"
+MESH_FILE = "touch_map.ply"
 
 
 def touch_point_0(
@@ -82,3 +89,50 @@ class TouchMap:
             origin_m=self.plane.origin_m, R_0P=self.plane.R_0P,
         )  # fmt: skip
         return Path(path)
+
+    def filled_depth_m(self) -> np.ndarray:
+        """The depth map with every cell filled: linear between felt cells, nearest beyond."""
+        from scipy.interpolate import griddata
+        from scipy.spatial import QhullError
+
+        depth = self.depth_m
+        felt = np.isfinite(depth)
+        if felt.all() or not felt.any():
+            return depth
+        grid = np.indices(depth.shape)  # (2, rows, cols): row and column of every cell
+        points = np.column_stack([grid[0][felt], grid[1][felt]])
+        nearest = griddata(points, depth[felt], (grid[0], grid[1]), method="nearest")
+        try:
+            filled = griddata(points, depth[felt], (grid[0], grid[1]), method="linear")
+        except QhullError:  # the felt cells lie on a line (a single pass): no triangles
+            return np.asarray(nearest)
+        return np.where(np.isfinite(filled), filled, nearest)
+
+    def save_exports(self, folder: Path) -> None:
+        """``touch_depth_map.npy`` with ``touch_surface.yaml``, and ``touch_map.ply``."""
+        import trimesh
+        import yaml
+
+        depth = self.filled_depth_m()
+        if not np.isfinite(depth).all():
+            return  # nothing felt: no surface to export
+        folder = Path(folder)
+        np.save(folder / DEPTH_MAP_FILE, depth)
+        rows, cols = depth.shape
+        surface = {
+            "kind": "heightmap", "file": DEPTH_MAP_FILE,
+            "width_m": (cols - 1) * self.cell_m, "height_m": (rows - 1) * self.cell_m,
+            "center_u_m": self.u0_m + 0.5 * cols * self.cell_m,
+            "center_v_m": self.v0_m + 0.5 * rows * self.cell_m,
+        }  # fmt: skip
+        (folder / SURFACE_FILE).write_text(yaml.safe_dump({"surface": surface}, sort_keys=False))
+        u = self.u0_m + (np.arange(cols) + 0.5) * self.cell_m
+        v = self.v0_m + (np.arange(rows) + 0.5) * self.cell_m
+        uu, vv = np.meshgrid(u, v)
+        vertices_0 = self.plane.origin_m + np.stack([uu, vv, depth], axis=-1) @ self.plane.R_0P.T
+        corner = (np.arange(rows - 1)[:, None] * cols + np.arange(cols - 1)[None, :]).ravel()
+        faces = np.concatenate(
+            [np.column_stack([corner, corner + 1, corner + cols]),
+             np.column_stack([corner + 1, corner + cols + 1, corner + cols])]
+        )  # fmt: skip
+        trimesh.Trimesh(vertices_0.reshape(-1, 3), faces).export(folder / MESH_FILE)

@@ -271,6 +271,7 @@ class TrialRun:
         wall_s = time.perf_counter() - self._wall_start_s
         loop.soil.save(self.out_dir / SOIL_FILE)
         loop.stack.touch_map.save(self.out_dir / TOUCH_MAP_FILE)
+        loop.stack.touch_map.save_exports(self.out_dir)
         if self._images is not None:
             if self.config.output.images:
                 self._images.save_after(self.out_dir, loop.data, loop.soil)
