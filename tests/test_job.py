@@ -11,6 +11,7 @@ moves, the soil map itself in the seam between the two patches.
 from __future__ import annotations
 
 import json
+import shutil
 from pathlib import Path
 from typing import Any
 
@@ -283,12 +284,19 @@ def test_the_viewer_frames_the_arm_and_the_patch_it_cleans() -> None:
 
 
 # --- sweeps over jobs -----------------------------------------------------------------------------
-def test_a_sweep_of_whole_front_jobs_summarises_each_job(tmp_path: Path) -> None:
+def test_a_sweep_of_whole_front_jobs_summarises_each_job(
+    cab_job: TrialResult, tmp_path: Path
+) -> None:
+    """The sweep engine over a job: the cab job's folder, put where the sweep keeps its one
+    combination, is read back as a finished trial of that configuration (no second run)."""
     points = plan_sweep(
-        [parse_grid("task.force_n=20")],
-        lambda extra: load_config(None, [*REDUCED_FRONT, "output.images=false", *extra]),
+        [parse_grid("task.force_n=20")], lambda extra: load_config(None, [*REDUCED_FRONT, *extra])
     )
+    folder = tmp_path / points[0].name
+    shutil.copytree(cab_job.out_dir, folder)
+    written_ns = (folder / "metrics.json").stat().st_mtime_ns
     (row,) = run_sweep(points, tmp_path, workers=1)
+    assert (folder / "metrics.json").stat().st_mtime_ns == written_ns  # read back, not re-run
     write_summary_csv([row], tmp_path / "summary.csv")
     assert row["status"] == "completed", row["abort_reason"]
     assert (row["job.patches"], row["job.patches_completed"], row["job.stations"]) == (2, 2, 2)
