@@ -11,17 +11,12 @@ from typer.testing import CliRunner, Result
 
 optuna = pytest.importorskip("optuna")
 
+from test_cli import TINY  # noqa: E402  (the tiny trial's configuration)
+
 from cabclean.cli import app  # noqa: E402
 from cabclean.config import load_config  # noqa: E402
 from cabclean.tune import STUDY_NAME, Constraint, parse_constraint  # noqa: E402
 
-TINY = """\
-surface: {kind: plane}
-task:
-  scope: patch
-  region: {u_min_m: 0.56, u_max_m: 0.68, v_min_m: 1.05, v_max_m: 1.15}
-output: {report: false, images: false}
-"""
 KP = "control.force_kp"
 STUDY = ["--param", f"{KP}=0.1:0.6:log", "--objective", "min:force.std_n"]
 STUDY += ["--constraint", "coverage.covered_fraction>=0.995", "--seed", "3"]

@@ -122,6 +122,12 @@ def test_the_dynamics_are_the_model_at_the_measured_state(model: MujocoArmModel)
     assert not np.allclose(dynamics.bias_q, model.gravity_nm(Q_HOME))
     assert np.allclose(dynamics.M, dynamics.M.T) and np.all(np.linalg.eigvalsh(dynamics.M) > 0)
     assert dynamics.J_0N.shape == (6, 6) and np.isfinite(dynamics.J_0N @ q_dot).all()
+    stand_in.qd = [0.0] * 6  # the arm read again would give other speeds: it is not read again
+    assert np.array_equal(arm.dynamics().bias_q, dynamics.bias_q)
+
+
+def test_the_flange_orientation_is_the_dynamics_one(model: MujocoArmModel) -> None:
+    assert np.allclose(model.flange_orientation(Q_HOME), model.dynamics(Q_HOME, np.zeros(6)).R_0N)
 
 
 # --- the watchdog and bad readings -------------------------------------------------------------

@@ -35,6 +35,12 @@ class MujocoArmModel:
         self._set(q_rad, qdot_rad_s)
         return self._arm.dynamics()
 
+    def flange_orientation(self, q_rad: np.ndarray) -> np.ndarray:
+        """R_0N at ``q_rad``, from the kinematics alone."""
+        self.data.qpos[self.index.qpos_adr] = q_rad
+        mujoco.mj_kinematics(self.model, self.data)
+        return self.data.site_xmat[self.index.flange_site].reshape(3, 3).copy()
+
     def gravity_nm(self, q_rad: np.ndarray) -> np.ndarray:
         self._set(q_rad, np.zeros(len(self.index.dof_adr)))
         return np.asarray(self.data.qfrc_bias[self.index.dof_adr], dtype=float).copy()

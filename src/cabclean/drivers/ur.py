@@ -76,6 +76,8 @@ class ArmModel(Protocol):
 
     def gravity_nm(self, q_rad: np.ndarray) -> np.ndarray: ...
 
+    def flange_orientation(self, q_rad: np.ndarray) -> np.ndarray: ...  # R_0N, kinematics only
+
 
 @dataclass(frozen=True)
 class URConfig:
@@ -144,6 +146,7 @@ class URArm:
         self.clock = clock
         self._last_cycle_s: float | None = None
         self._q = np.zeros(len(config.torque_limit_nm))
+        self._qdot = np.zeros(len(config.torque_limit_nm))
         self._stopped: str | None = None
 
     @property
@@ -193,11 +196,12 @@ class URArm:
         ):  # fmt: skip
             if values.shape != (size,) or not np.all(np.isfinite(values)):
                 self.stop(f"the robot reported {name} that are not {size} finite values")
-        self._q = q
+        self._q, self._qdot = q, qdot
         return RobotState(float(self.receive.getTimestamp()), q, qdot, reading_F)
 
     def dynamics(self) -> ArmDynamics:
-        return self.model.dynamics(self._q, np.array(self.receive.getActualQd(), dtype=float))
+        """The model at the state ``state()`` read this cycle (no second read of the arm)."""
+        return self.model.dynamics(self._q, self._qdot)
 
     def apply_torque(self, tau_nm: np.ndarray) -> None:
         """Send ``tau - g(q)``, clipped to the joints' limits; refuse anything not finite."""
@@ -266,7 +270,7 @@ class BuiltinFT:
 
     def __call__(self) -> np.ndarray:
         q_rad = np.array(self.receive.getActualQ(), dtype=float)
-        R_0F = self.model.dynamics(q_rad, np.zeros_like(q_rad)).R_0N  # F's axes are N's
+        R_0F = self.model.flange_orientation(q_rad)  # F's axes are N's
         weight_F = gravity_wrench_F(self.tool.mass_kg, self.tool.com_F(0.0), R_0F)
         wrench_B = np.array(self.receive.getActualTCPForce(), dtype=float)
         return tcp_wrench_to_reading_F(
