@@ -207,3 +207,19 @@ def test_write_video_pads_odd_frames_and_writes_an_mp4(tmp_path: Path) -> None:
     assert video.shape == (6, 46, 62, 3)
     with pytest.raises(ValueError, match="differ in size"):
         write_video([frames[0], frames[0][:-2]], tmp_path / "bad.mp4")
+
+
+def test_a_jobs_force_plot_zooms_on_the_first_patchs_transition_alone() -> None:
+    from cabclean.report.plots import first_transition_rows
+
+    phases = ["approach", "contact", "contact", "sweep", "retract"] * 2
+    n = len(phases)
+    log = TrialLog(
+        {
+            "t_s": np.arange(n) * 0.1,
+            "phase": np.array([PHASES.index(p) for p in phases], dtype=float),
+            "patch_index": np.repeat([0.0, 1.0], n // 2),
+        },
+        {"patches": [{"index": 0}, {"index": 1}]},
+    )
+    assert first_transition_rows(log).tolist() == [False, True, True, True] + [False] * 6

@@ -21,7 +21,7 @@ from matplotlib.ticker import MaxNLocator
 from cabclean.log import PHASES, TrialLog
 from cabclean.metrics.alignment import tilt_rad
 from cabclean.metrics.coverage import SoilRecord
-from cabclean.metrics.job import front_uv_m, patch_entries, raster_on_front_uv_m
+from cabclean.metrics.job import front_uv_m, patch_entries, patch_rows, raster_on_front_uv_m
 from cabclean.metrics.score import projected_errors_m
 from cabclean.metrics.trajectory import tracking_error_m
 from cabclean.metrics.transition import SETTLE_BAND_FRACTION, transition_window
@@ -110,12 +110,21 @@ def _draw_force(axes: Axes, log: TrialLog, rows: np.ndarray) -> None:
     axes.set_ylabel("normal force (N)")
 
 
+def first_transition_rows(log: TrialLog) -> np.ndarray:
+    """Bool mask of the first patch's contact transition (the whole log's, for one patch)."""
+    first = patch_rows(log, int(patch_entries(log)[0]["index"]))
+    window = np.zeros(len(log), dtype=bool)
+    window[first] = transition_window(log["t_s"][first], log["phase"][first])
+    return window
+
+
 def force_figure(log: TrialLog) -> Figure:
     """Normal force against time, true and sensed, with the ±5 % set-point band and the phases.
 
-    A second panel zooms on the contact transition: first contact to 0.5 s into the sweep.
+    A second panel zooms on the contact transition: first contact to 0.5 s into the sweep (in a
+    job, the first patch's; the per-patch table gives every patch's figures).
     """
-    window = transition_window(log["t_s"], log["phase"])
+    window = first_transition_rows(log)
     figure = new_figure(11.0, 7.0 if window.any() else 4.0)
     panels = figure.subplots(2 if window.any() else 1, 1, squeeze=False)[:, 0]
     all_rows = np.ones(len(log), dtype=bool)
