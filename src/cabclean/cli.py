@@ -5,11 +5,13 @@ Exit statuses: 0 completed; 1 aborted by a safety stop (``run``, ``view``), a tr
 stderr that names the key or file at fault and no traceback; 130 interrupted by Ctrl-C (the
 trial still writes its metrics.json).
 
-Paths in a configuration (``robot.mjcf``, ``surface.file``) are resolved before the trial: a
+Paths in a configuration (``robot.mjcf``, ``surface.file``, ``prior.touch_map``) are resolved
+before the trial: a
 relative path written in a YAML file is relative to that file's folder; one given with ``--set``
 or ``--grid`` is relative to the current directory; ``robot.mjcf: builtin:NAME`` names a model
 shipped with cabclean (``builtin:ur10e``, ``builtin:arm7``). The resolved configuration (saved as
-the run's ``config.yaml``) holds absolute paths, and every path given must name an existing file.
+the run's ``config.yaml``) holds absolute paths, and every path given must name an existing file
+(``prior.touch_map`` may name the run folder that holds ``touch_map.npz``).
 
 The commands import the simulator, the sweep machinery and the report when they need them
 (about 2 s of MuJoCo, pyarrow and matplotlib), so ``--help`` and invalid input answer at once.
@@ -36,7 +38,7 @@ from rich.table import Table
 
 import cabclean.sim
 from cabclean.config import ConfigError, TrialConfig, load_config, parse_override
-from cabclean.run_files import LOG_FILE, METRICS_FILE
+from cabclean.run_files import LOG_FILE, METRICS_FILE, TOUCH_MAP_FILE
 
 if TYPE_CHECKING:
     from cabclean.planning.stations import StationPlan
@@ -44,7 +46,7 @@ if TYPE_CHECKING:
     from cabclean.sim.plan_reach import PatchReach
     from cabclean.sweep import Row, SweepPoint
 
-PATH_KEYS = ("robot.mjcf", "surface.file")
+PATH_KEYS = ("robot.mjcf", "surface.file", "prior.touch_map")
 BUILTIN_PREFIX = "builtin:"
 ROBOTS_DIR = Path(cabclean.sim.__file__).parent / "robots"
 EXIT_ABORTED = 1
@@ -78,6 +80,8 @@ def resolve_path(key: str, value: Path, base_dir: Path) -> Path:
             raise ConfigError(f"{key}: no built-in arm '{name}' (built-in: {known})")
         return ROBOTS_DIR / f"{name}.xml"
     path = (base_dir / value.expanduser()).absolute()
+    if key == "prior.touch_map" and path.is_dir():
+        path = path / TOUCH_MAP_FILE  # a run folder names its map
     try:
         is_file = path.is_file()
     except (OSError, ValueError) as exc:  # a name too long, a NUL byte

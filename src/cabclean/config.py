@@ -212,8 +212,9 @@ class PriorConfig(_Section):
     coarse shape: a plan circle across u and a lean-back above a height, with no headlights or
     windscreen step. The defaults are the default cab's coarse numbers; the true surface may
     differ. The wash line stays ``surface.wash_line_m``: a rule of the depot, told to the robot
-    as it is, so one key holds it. Only the station planner (``cabclean plan``) reads this
-    section; the single-patch trial keeps its ``task.region``.
+    as it is, so one key holds it. The station plan reads the outline and the coarse shape;
+    the single-patch trial keeps its ``task.region``. ``touch_map`` is what the robot learned by
+    touch on an earlier run (issue 15), for either scope.
     """
 
     width_m: float = Field(2.70, gt=0, description="width of the cab's outline, centred on u = 0")
@@ -225,6 +226,11 @@ class PriorConfig(_Section):
     slope_deg: float = Field(12.0, ge=0, lt=60, description="coarse lean-back above slope_start_m")
     edge_margin_m: float = Field(
         0.05, ge=0, description="the target area keeps this far inside the sides and bottom edge"
+    )
+    touch_map: Path | None = Field(
+        None,
+        description="a touch map (touch_map.npz, or the run folder holding it) of an earlier "
+        "run: its learned surface is fed forward to the force and moment loops; null: none",
     )
 
     @model_validator(mode="after")
@@ -253,6 +259,11 @@ class ControlConfig(_Section):
     moment_kp: float = Field(350.0, ge=0, description="rad/s^2 per N m, moments about x, y")
     moment_ki: float = Field(1500.0, ge=0, description="rad/s^3 per N m")
     moment_kd: float = Field(25.0, ge=0, description="1/s, damping of tilt rate")
+    learned_normal_kp: float = Field(
+        1800.0, ge=0,
+        description="1/s^2, turns the tool axis towards a touch map's learned normal "
+        "(prior.touch_map) beside the moment loop",
+    )  # fmt: skip
     position_integral_limit_m_s2: float = Field(10.0, ge=0, description="anti-windup clamp")
     force_integral_limit_m_s2: float = Field(1.0, ge=0, description="anti-windup clamp")
     moment_integral_limit_rad_s2: float = Field(20.0, ge=0, description="anti-windup clamp")

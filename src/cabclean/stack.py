@@ -154,7 +154,7 @@ class CleaningStack:
 
     def _supervisor(self, index: int) -> Supervisor:
         patch = self.job.patches[index]
-        return Supervisor(patch.prior, patch.raster, self.task, self.safety, self.arm)
+        return Supervisor(patch.prior, patch.raster, self.task, self.safety, self.arm, patch.ahead)
 
     @property
     def finished(self) -> bool:
@@ -342,6 +342,9 @@ def log_meta(
         "robot": "ur10e" if config.robot.mjcf is None else Path(config.robot.mjcf).stem,
         "joint_names": list(joint_names),
         "surface_kind": config.surface.kind,
+        "touch_map_fed_forward": (
+            None if config.prior.touch_map is None else str(config.prior.touch_map)
+        ),
         "stations": job.stations,
         "patches": [
             _patch_meta(index, patch, first_pass)

@@ -14,6 +14,7 @@ which equals the world-frame form with ``Omega = T Sigma T^T`` (Eq. 14, ``motion
 
 from __future__ import annotations
 
+import math
 from typing import NamedTuple
 
 import mujoco
@@ -29,6 +30,9 @@ SIGMA_MOMENT_MOTION = np.diag([0.0, 0.0, 1.0])  # Eq. 15: motion about tool z
 SIGMA_MOTION = np.concatenate([np.diag(SIGMA_FORCE_MOTION), np.diag(SIGMA_MOMENT_MOTION)])
 FORCE_AXIS = 2  # tool z: the normal force's loop
 MOMENT_AXES = slice(3, 5)  # about tool x, y: the moments' loops
+# A learned surface is trusted fully where its normal is the tool axis, not at all this far off
+# (a map of another surface): there the law is the moment loop's alone.
+LEARNED_NORMAL_TRUST_RAD = math.radians(5.0)
 
 
 def motion_selection(R_0N: np.ndarray) -> np.ndarray:
@@ -100,13 +104,30 @@ class AxisGains(NamedTuple):
         )
 
 
+class SurfaceMotion(NamedTuple):
+    """How the surface under the pad turns as the reference sweeps it, in the world frame.
+
+    The learned surface's normal under the pad, its angular velocity and acceleration, from a
+    touch map (``planning.learned_surface``), with ``weight`` in [0, 1]: how well the map knows
+    it there. The hybrid law feeds the turn forward on the moment axes (about tool x and y) and
+    turns the pad towards the learned normal with ``control.learned_normal_kp``, so its moment
+    loops correct only what the map got wrong.
+    """
+
+    w_0: np.ndarray  # (3,) rad/s
+    alpha_0: np.ndarray  # (3,) rad/s^2
+    normal_0: np.ndarray  # (3,) unit, into the surface
+    weight: float
+
+
 class MotionTarget(NamedTuple):
-    """Desired state of S in the world frame."""
+    """Desired state of S in the world frame; ``surface``: the surface's motion, if learned."""
 
     p_0: np.ndarray  # (3,) m
     v_0: np.ndarray  # (3,) m/s
     a_0: np.ndarray  # (3,) m/s^2
     R_0: np.ndarray  # (3, 3)
+    surface: SurfaceMotion | None = None
 
 
 class ControlOutput(NamedTuple):
@@ -178,6 +199,8 @@ class HybridController:
             error[FORCE_AXIS] = force_n - wrench_S[FORCE_AXIS]
             error[MOMENT_AXES] = -wrench_S[MOMENT_AXES]
             accel *= SIGMA_MOTION  # the reference drives the motion axes only
+            if target.surface is not None:
+                accel += (1.0 - SIGMA_MOTION) * self._surface_feedforward(target.surface, R)
         if not self._was_saturated:  # anti-windup: no integration while a torque is saturated
             limit = gains.integral_limit
             self._integral = (self._integral + gains.ki_dt * error).clip(-limit, limit)
@@ -197,3 +220,17 @@ class HybridController:
         tau_limited = tau.clip(self._torque_floor_nm, self.torque_limit_nm)
         self._was_saturated = tau_limited.tolist() != tau.tolist()  # cheaper than NumPy on n values
         return ControlOutput(tau_limited, self._was_saturated)
+
+    def _surface_feedforward(self, surface: SurfaceMotion, R_0S: np.ndarray) -> np.ndarray:
+        """Per tool axis, ``alpha + kd w`` of the surface's turn, what the moment axes need to
+        follow it with no moment error, and a turn of the tool axis towards the learned normal
+        (only the moment axes' part is used). All of it is scaled by the map's weight and by how
+        near its normal is to the tool axis (``LEARNED_NORMAL_TRUST_RAD``)."""
+        g = self.gains
+        nx, ny, nz = (surface.normal_0 @ R_0S).tolist()  # z x N in tool axes: (-ny, nx, 0)
+        trust = surface.weight * max(1.0 - math.acos(min(nz, 1.0)) / LEARNED_NORMAL_TRUST_RAD, 0.0)
+        accel = np.zeros(6)
+        accel[3:] = (surface.alpha_0 + g.moment_kd * surface.w_0) @ R_0S
+        accel[3] -= g.learned_normal_kp * ny
+        accel[4] += g.learned_normal_kp * nx
+        return trust * accel

@@ -3,9 +3,11 @@
 The robot's map (``touch_map.npz``, ``planning.touch_map``) holds per grid cell the mean depth
 and normal it felt. The truth of a cell is the mean, over the log's sweep rows the robot would
 have fused there (the filtered sensor force at least ``meta.contact_threshold_n``), of the
-simulator's true depth (``true_depth_m``) and true normal (``true_n*``) at S. The figures are
-over the felt cells: the RMS and the largest depth error, the RMS normal error, and the share of
-the map's cells felt at all.
+simulator's true depth at S (``true_depth_m``) and of the normal of the true surface's plane
+fitted under the pad (``true_pad_n*``): the normal a flat pad can feel, as the tilt is judged
+(``metrics.alignment``). The figures are over the felt cells: the RMS and the largest depth
+error, the RMS normal error (and against the true normal at S alone, ``true_n*``, which a flat
+pad cannot follow over an edge), and the share of the map's cells felt at all.
 """
 
 from __future__ import annotations
@@ -39,10 +41,22 @@ def load_touch_map(path: Path) -> TouchMapRecord:
         )  # fmt: skip
 
 
-def touch_map_block(log: TrialLog, touch: TouchMapRecord) -> dict[str, Any] | None:
-    """``touch_map``: ``rms_error_m``, ``max_error_m``, ``normal_rms_error_deg``,
-    ``covered_fraction`` and ``cells_felt``; None without ground truth in the log."""
-    names = ("true_depth_m", "true_nx", "true_ny", "true_nz")
+JUDGED_FIGURES = (
+    "rms_error_m", "max_error_m", "normal_rms_error_deg", "point_normal_rms_error_deg"
+)  # fmt: skip
+
+
+class TouchErrors(NamedTuple):
+    """Per map cell, the felt figure less the truth; NaN where the cell is not judged."""
+
+    depth_error_m: np.ndarray  # (rows, cols)
+    normal_error_deg: np.ndarray  # (rows, cols) against the plane fitted under the pad
+    point_normal_error_deg: np.ndarray  # (rows, cols) against the normal at S
+
+
+def touch_map_errors(log: TrialLog, touch: TouchMapRecord) -> TouchErrors | None:
+    """The depth and normal error of every felt cell; None without ground truth in the log."""
+    names = ("true_depth_m", *(f"true{kind}_n{axis}" for kind in ("", "_pad") for axis in "xyz"))
     if not log.meta.get("ground_truth", True) or not all(n in log.columns for n in names):
         return None
     threshold_n = float(log.meta.get("contact_threshold_n", 2.0))
@@ -56,22 +70,47 @@ def touch_map_block(log: TrialLog, touch: TouchMapRecord) -> dict[str, Any] | No
     index = rows[inside] * shape[1] + cols[inside]
     n_cells = shape[0] * shape[1]
     count = np.bincount(index, minlength=n_cells)
-    depth_true = np.bincount(index, log["true_depth_m"][felt][inside], n_cells)
-    normal_true = np.column_stack(
-        [np.bincount(index, log[f"true_n{axis}"][felt][inside], n_cells) for axis in "xyz"]
-    )
     cells = (count > 0) & (touch.felt_count.ravel() > 0)
-    if not cells.any():
-        return {"rms_error_m": None, "max_error_m": None, "normal_rms_error_deg": None,
-                "covered_fraction": 0.0, "cells_felt": 0}  # fmt: skip
-    error_m = touch.depth_m.ravel()[cells] - depth_true[cells] / count[cells]
-    truth_n = normal_true[cells] / np.linalg.norm(normal_true[cells], axis=1, keepdims=True)
     felt_n = touch.normal_0.reshape(-1, 3)[cells]
-    cos = np.clip(np.einsum("ij,ij->i", truth_n, felt_n), -1.0, 1.0)
-    return {
-        "rms_error_m": float(np.sqrt(np.mean(error_m**2))),
-        "max_error_m": float(np.max(np.abs(error_m))),
-        "normal_rms_error_deg": float(np.degrees(np.sqrt(np.mean(np.arccos(cos) ** 2)))),
+
+    def per_cell(column: str) -> np.ndarray:
+        return np.bincount(index, log[column][felt][inside], n_cells)[cells]
+
+    def angle_to(prefix: str) -> np.ndarray:
+        error = np.full(n_cells, np.nan)
+        truth = np.column_stack([per_cell(f"{prefix}{axis}") for axis in "xyz"])
+        truth /= np.linalg.norm(truth, axis=1, keepdims=True)
+        error[cells] = np.degrees(np.arccos(np.clip(np.einsum("ij,ij->i", truth, felt_n), -1, 1)))
+        return error.reshape(shape)
+
+    depth_error = np.full(n_cells, np.nan)
+    depth_error[cells] = touch.depth_m.ravel()[cells] - per_cell("true_depth_m") / count[cells]
+    return TouchErrors(depth_error.reshape(shape), angle_to("true_pad_n"), angle_to("true_n"))
+
+
+def touch_map_block(log: TrialLog, touch: TouchMapRecord) -> dict[str, Any] | None:
+    """``touch_map``: ``rms_error_m``, ``max_error_m``, ``normal_rms_error_deg``,
+    ``point_normal_rms_error_deg``, ``covered_fraction`` and ``cells_felt``; None without
+    ground truth in the log."""
+    errors = touch_map_errors(log, touch)
+    if errors is None:
+        return None
+    block: dict[str, Any] = {
         "covered_fraction": float(np.mean(touch.felt_count > 0)),
         "cells_felt": int(np.sum(touch.felt_count > 0)),
+    }
+    judged = np.isfinite(errors.depth_error_m)
+    if not judged.any():
+        return {**dict.fromkeys(JUDGED_FIGURES), **block}
+    error_m = errors.depth_error_m[judged]
+
+    def rms(values: np.ndarray) -> float:
+        return float(np.sqrt(np.mean(values**2)))
+
+    return {
+        "rms_error_m": rms(error_m),
+        "max_error_m": float(np.max(np.abs(error_m))),
+        "normal_rms_error_deg": rms(errors.normal_error_deg[judged]),
+        "point_normal_rms_error_deg": rms(errors.point_normal_error_deg[judged]),
+        **block,
     }

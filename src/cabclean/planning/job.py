@@ -13,6 +13,7 @@ from typing import NamedTuple
 import numpy as np
 
 from cabclean.config import RailConfig, RegionConfig, TrialConfig
+from cabclean.planning.learned_surface import LearnedSurface, SurfaceAhead, surface_ahead
 from cabclean.planning.raster import RasterPlan
 from cabclean.planning.stations import TRANSFER_CLEARANCE_M, Rail, StationPlan, plan_stations
 from cabclean.prior import FrontPrior, PriorKnowledge, ReferencePlane, front_prior
@@ -29,6 +30,7 @@ class PatchJob(NamedTuple):
     raster: RasterPlan
     area: RegionConfig  # what it cleans, on the cab's reference plane (the soil map's)
     rail_position_m: float | None  # where its station is on the rail; None: a fixed base
+    ahead: SurfaceAhead | None = None  # the learned surface's motion along its raster, if any
 
 
 class JobPlan(NamedTuple):
@@ -98,3 +100,13 @@ def front_job(plan: StationPlan, front: FrontPrior, rail: RailConfig) -> JobPlan
     return JobPlan(
         tuple(patches), plan.target, rail_axis_0(rail), front.plane, plan.transfer_depth_m
     )
+
+
+def with_learned_surface(job: JobPlan, surface: LearnedSurface) -> JobPlan:
+    """The job with each patch's raster carried onto a learned surface (issue 15): the motion
+    its force and moment loops are fed forward (``planning.learned_surface``)."""
+    patches = tuple(
+        patch._replace(ahead=surface_ahead(surface, patch.prior.plane, patch.raster))
+        for patch in job.patches
+    )
+    return job._replace(patches=patches)

@@ -18,6 +18,7 @@ import numpy as np
 from cabclean.config import SafetyConfig, TaskConfig
 from cabclean.control.frames import cross
 from cabclean.control.hybrid import MotionTarget
+from cabclean.planning.learned_surface import SurfaceAhead
 from cabclean.planning.projection import project_reference
 from cabclean.planning.raster import RasterPlan, RasterSample
 from cabclean.prior import PriorKnowledge, ReferencePlane
@@ -158,8 +159,11 @@ class Supervisor:
         task: TaskConfig,
         safety: SafetyConfig,
         arm: ArmLimits,
+        ahead: SurfaceAhead | None = None,
     ) -> None:
+        """``ahead``: the learned surface's motion along the raster, fed forward in the sweep."""
         self.prior = prior
+        self.ahead = ahead
         self.arm = arm
         self.plan = plan
         self.task = task
@@ -291,10 +295,10 @@ class Supervisor:
             return self._searching(sample, obs, self._search)
         ramp = smoothstep((obs.t_s - self._ramp_t0_s) / (0.5 * self.task.force_ramp_s))
         force_set_n = self._ramp_from_n + (self.task.force_n - self._ramp_from_n) * ramp
-        return Command(
-            Phase.SWEEP, self._projected(sample, obs), force_set_n, sample.pass_index,
-            sample.uv_m,
-        )  # fmt: skip
+        target = self._projected(sample, obs)
+        if self.ahead is not None:
+            target = target._replace(surface=self.ahead.at(obs.t_s - self._phase_t0_s))
+        return Command(Phase.SWEEP, target, force_set_n, sample.pass_index, sample.uv_m)
 
     def _searching(
         self, sample: RasterSample, obs: Observation, search: tuple[float, float, np.ndarray]

@@ -91,22 +91,8 @@ class TouchMap:
         return Path(path)
 
     def filled_depth_m(self) -> np.ndarray:
-        """The depth map with every cell filled: linear between felt cells, nearest beyond."""
-        from scipy.interpolate import griddata
-        from scipy.spatial import QhullError
-
-        depth = self.depth_m
-        felt = np.isfinite(depth)
-        if felt.all() or not felt.any():
-            return depth
-        grid = np.indices(depth.shape)  # (2, rows, cols): row and column of every cell
-        points = np.column_stack([grid[0][felt], grid[1][felt]])
-        nearest = griddata(points, depth[felt], (grid[0], grid[1]), method="nearest")
-        try:
-            filled = griddata(points, depth[felt], (grid[0], grid[1]), method="linear")
-        except QhullError:  # the felt cells lie on a line (a single pass): no triangles
-            return np.asarray(nearest)
-        return np.where(np.isfinite(filled), filled, nearest)
+        """The depth map with every cell filled (``filled_depth``)."""
+        return filled_depth(self.depth_m)
 
     def save_exports(self, folder: Path) -> None:
         """``touch_depth_map.npy`` with ``touch_surface.yaml``, and ``touch_map.ply``."""
@@ -136,3 +122,21 @@ class TouchMap:
              np.column_stack([corner + 1, corner + cols + 1, corner + cols])]
         )  # fmt: skip
         trimesh.Trimesh(vertices_0.reshape(-1, 3), faces).export(folder / MESH_FILE)
+
+
+def filled_depth(depth_m: np.ndarray) -> np.ndarray:
+    """A depth map's NaN cells filled: linear between felt cells, the nearest one beyond."""
+    from scipy.interpolate import griddata
+    from scipy.spatial import QhullError
+
+    felt = np.isfinite(depth_m)
+    if felt.all() or not felt.any():
+        return depth_m
+    grid = np.indices(depth_m.shape)  # (2, rows, cols): row and column of every cell
+    points = np.column_stack([grid[0][felt], grid[1][felt]])
+    nearest = griddata(points, depth_m[felt], (grid[0], grid[1]), method="nearest")
+    try:
+        filled = griddata(points, depth_m[felt], (grid[0], grid[1]), method="linear")
+    except QhullError:  # the felt cells lie on a line (a single pass): no triangles
+        return np.asarray(nearest)
+    return np.where(np.isfinite(filled), filled, nearest)

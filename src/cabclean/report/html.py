@@ -20,6 +20,7 @@ from matplotlib.figure import Figure
 from cabclean.log import TrialLog, read_log
 from cabclean.metrics.coverage import SoilRecord, load_soil
 from cabclean.metrics.score import read_metrics
+from cabclean.metrics.touch import load_touch_map, touch_map_errors
 from cabclean.metrics.verdict import (
     AT_LEAST,
     CRITERION_LABELS,
@@ -37,7 +38,8 @@ from cabclean.report.plots import (
     png_bytes,
     tilt_figure,
 )
-from cabclean.run_files import LOG_FILE, SOIL_FILE
+from cabclean.report.touch import compared_rows, learning_run_metrics, touch_error_figure
+from cabclean.run_files import LOG_FILE, SOIL_FILE, TOUCH_MAP_FILE
 
 REPORT_FILE = "report.html"
 IMAGE_FILES = (("before.png", "Before cleaning"), ("after.png", "After cleaning"))
@@ -243,6 +245,29 @@ def _images_body(run_dir: Path) -> str:
     return body
 
 
+def _touch_body(run_dir: Path, metrics: Mapping[str, Any], log: TrialLog) -> str:
+    """The map this run felt against the truth, and this run beside the one whose map it used."""
+    body = ""
+    fed_forward = log.meta.get("touch_map_fed_forward")
+    if fed_forward is not None:
+        learning = learning_run_metrics(fed_forward)
+        name = html.escape(Path(fed_forward).parent.name)
+        body += f"<p>This run fed forward the map of <code>{html.escape(fed_forward)}</code>.</p>"
+        body += (
+            _note(f"No metrics.json beside that map: the run {name} cannot be compared.")
+            if learning is None
+            else _table(["figure", f"the run that learned it ({name})", "this run"],
+                        compared_rows(learning, metrics))
+        )  # fmt: skip
+    path = run_dir / TOUCH_MAP_FILE
+    touch = load_touch_map(path) if path.is_file() else None
+    errors = None if touch is None else touch_map_errors(log, touch)
+    if touch is None or errors is None:
+        return body + _note("No touch map with ground truth to judge it in this run.")
+    figure = touch_error_figure(touch, errors)
+    return body + _plot(run_dir, "touch_map.png", figure, "touch map depth error")
+
+
 def _missing_body(metrics: Mapping[str, Any]) -> str:
     missing = metrics.get("missing", [])
     if not missing:
@@ -295,6 +320,7 @@ def build_sections(
         ),
         Section("coverage", "Coverage and cleanliness", coverage_body),
         Section("tilt", "Tool alignment", tilt_body),
+        Section("touch", "Touch map", _touch_body(run_dir, metrics, log)),
         Section("phases", "Phases", _plot(run_dir, "phases.png", phases_figure(log), "phases")),
         Section("images", "Before and after", _images_body(run_dir)),
         Section("missing", "Missing figures", _missing_body(metrics)),

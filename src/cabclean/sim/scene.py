@@ -23,7 +23,9 @@ from cabclean.planning.job import (
     front_plan,
     job_rail,
     single_patch_job,
+    with_learned_surface,
 )
+from cabclean.planning.learned_surface import load_learned_surface
 from cabclean.planning.raster import plan_for_task
 from cabclean.planning.supervisor import facing_orientation
 from cabclean.prior import PriorKnowledge, ReferencePlane, front_prior, vertical_plane
@@ -119,14 +121,23 @@ def cell_setup(config: TrialConfig) -> tuple[TrialConfig, JobPlan]:
             plane, config.task.region, config.surface.wash_line_m,
             expected_nearest_depth_m(config, plane),
         )  # fmt: skip
-        return config, single_patch_job(prior, plan_for_task(config.task, config.tool.pad_width_m))
+        job = single_patch_job(prior, plan_for_task(config.task, config.tool.pad_width_m))
+        return config, _with_touch_map(job, config)
     rail = job_rail(config)
     plan = front_plan(config)
     robot = config.robot.model_copy(
         update={"rail": rail, "base_pos_m": tuple(plan.stations[0].base_m.tolist())}
     )
     cell_config = config.model_copy(update={"robot": robot})
-    return cell_config, front_job(plan, front_prior(config), rail)
+    return cell_config, _with_touch_map(front_job(plan, front_prior(config), rail), config)
+
+
+def _with_touch_map(job: JobPlan, config: TrialConfig) -> JobPlan:
+    """The job fed forward with ``prior.touch_map``'s learned surface, when one is given."""
+    if config.prior.touch_map is None:
+        return job
+    surface = load_learned_surface(config.prior.touch_map)
+    return with_learned_surface(job, surface)
 
 
 def build_spec(config: TrialConfig, soil_texture: bool = True) -> _Built:
