@@ -264,6 +264,11 @@ class ControlConfig(_Section):
         description="1/s^2, turns the tool axis towards a touch map's learned normal "
         "(prior.touch_map) beside the moment loop",
     )  # fmt: skip
+    learned_normal_trust_deg: float = Field(
+        5.0, gt=0, le=30,
+        description="a learned normal this far off the tool axis is not trusted (its "
+        "feed-forward fades linearly to zero from the axis)",
+    )  # fmt: skip
     position_integral_limit_m_s2: float = Field(10.0, ge=0, description="anti-windup clamp")
     force_integral_limit_m_s2: float = Field(1.0, ge=0, description="anti-windup clamp")
     moment_integral_limit_rad_s2: float = Field(20.0, ge=0, description="anti-windup clamp")

@@ -30,9 +30,6 @@ SIGMA_MOMENT_MOTION = np.diag([0.0, 0.0, 1.0])  # Eq. 15: motion about tool z
 SIGMA_MOTION = np.concatenate([np.diag(SIGMA_FORCE_MOTION), np.diag(SIGMA_MOMENT_MOTION)])
 FORCE_AXIS = 2  # tool z: the normal force's loop
 MOMENT_AXES = slice(3, 5)  # about tool x, y: the moments' loops
-# A learned surface is trusted fully where its normal is the tool axis, not at all this far off
-# (a map of another surface): there the law is the moment loop's alone.
-LEARNED_NORMAL_TRUST_RAD = math.radians(5.0)
 
 
 def motion_selection(R_0N: np.ndarray) -> np.ndarray:
@@ -154,6 +151,7 @@ class HybridController:
         self._motion_gains = AxisGains.motion(gains, dt_s)
         self._hybrid_gains = AxisGains.hybrid(gains, dt_s)
         self._integral = np.zeros(6)  # the loops' integral terms, tool axes
+        self._learned_trust_rad = math.radians(gains.learned_normal_trust_deg)
         self._was_saturated = False
 
     @property
@@ -225,10 +223,13 @@ class HybridController:
         """Per tool axis, ``alpha + kd w`` of the surface's turn, what the moment axes need to
         follow it with no moment error, and a turn of the tool axis towards the learned normal
         (only the moment axes' part is used). All of it is scaled by the map's weight and by how
-        near its normal is to the tool axis (``LEARNED_NORMAL_TRUST_RAD``)."""
+        near its normal is to the tool axis: fully trusted along it, not at all
+        ``control.learned_normal_trust_deg`` off it (a map of another surface), where the law
+        is the moment loop's alone."""
         g = self.gains
         nx, ny, nz = (surface.normal_0 @ R_0S).tolist()  # z x N in tool axes: (-ny, nx, 0)
-        trust = surface.weight * max(1.0 - math.acos(min(nz, 1.0)) / LEARNED_NORMAL_TRUST_RAD, 0.0)
+        off_rad = math.acos(min(nz, 1.0))
+        trust = surface.weight * max(1.0 - off_rad / self._learned_trust_rad, 0.0)
         accel = np.zeros(6)
         accel[3:] = (surface.alpha_0 + g.moment_kd * surface.w_0) @ R_0S
         accel[3] -= g.learned_normal_kp * ny
