@@ -105,5 +105,23 @@ def test_the_tool_is_turned_towards_a_learned_normal_near_its_axis() -> None:
     assert push[3] == pytest.approx(expected) and np.abs(push[[0, 1, 2, 4, 5]]).max() == 0.0
 
 
+def test_a_map_that_kept_disagreeing_with_the_pad_is_no_longer_followed() -> None:
+    controller = HybridController(
+        ControlConfig(), ToolModel.from_config(ToolConfig()), np.ones(6), np.zeros(6), 0.001
+    )
+    zero = np.zeros(3)
+
+    def push(tilt_deg: float) -> float:
+        angle = math.radians(tilt_deg)
+        normal_0 = np.array([0.0, -math.sin(angle), math.cos(angle)])
+        motion = SurfaceMotion(zero, zero, normal_0, 1.0)
+        return float(controller._surface_feedforward(motion, np.eye(3))[3])
+
+    assert push(1.0) > 0.0
+    for _ in range(1000):  # 1 s of a map 4.5 deg off: within the instant's trust of 5 deg
+        push(4.5)
+    assert push(1.0) == 0.0  # its running disagreement is over 4 deg: not followed at all
+
+
 def test_a_learned_normal_far_from_the_tool_axis_is_not_trusted() -> None:
     assert np.abs(learned_push(5.01)).max() == 0.0 and np.abs(learned_push(20.0)).max() == 0.0

@@ -30,6 +30,13 @@ SIGMA_MOMENT_MOTION = np.diag([0.0, 0.0, 1.0])  # Eq. 15: motion about tool z
 SIGMA_MOTION = np.concatenate([np.diag(SIGMA_FORCE_MOTION), np.diag(SIGMA_MOMENT_MOTION)])
 FORCE_AXIS = 2  # tool z: the normal force's loop
 MOMENT_AXES = slice(3, 5)  # about tool x, y: the moments' loops
+# A learned surface is fed forward in full while the running RMS angle between its normal and
+# the tool axis (over about MAP_AGREEMENT_S) stays under MAP_AGREES_RAD, and not at all over
+# MAP_DISAGREES_RAD. On the default patch its own map stays within 0.94 deg; the map of another
+# surface (a plane for the cab, the cab for a plane) reaches 9-21 deg.
+MAP_AGREEMENT_S = 0.3
+MAP_AGREES_RAD = math.radians(2.0)
+MAP_DISAGREES_RAD = math.radians(4.0)
 
 
 def motion_selection(R_0N: np.ndarray) -> np.ndarray:
@@ -152,6 +159,8 @@ class HybridController:
         self._hybrid_gains = AxisGains.hybrid(gains, dt_s)
         self._integral = np.zeros(6)  # the loops' integral terms, tool axes
         self._learned_trust_rad = math.radians(gains.learned_normal_trust_deg)
+        self._map_disagreement_rad2 = 0.0  # running mean square angle, learned normal to z
+        self._map_agreement_rate = dt_s / MAP_AGREEMENT_S
         self._was_saturated = False
 
     @property
@@ -223,13 +232,22 @@ class HybridController:
         """Per tool axis, ``alpha + kd w`` of the surface's turn, what the moment axes need to
         follow it with no moment error, and a turn of the tool axis towards the learned normal
         (only the moment axes' part is used). All of it is scaled by the map's weight and by how
-        near its normal is to the tool axis: fully trusted along it, not at all
-        ``control.learned_normal_trust_deg`` off it (a map of another surface), where the law
-        is the moment loop's alone."""
+        near its normal is to the tool axis, now (fully trusted along it, not at all
+        ``control.learned_normal_trust_deg`` off it) and over the last moments
+        (``MAP_AGREES_RAD``): a map of another surface is not followed, and the law is the
+        moment loop's alone."""
         g = self.gains
         nx, ny, nz = (surface.normal_0 @ R_0S).tolist()  # z x N in tool axes: (-ny, nx, 0)
         off_rad = math.acos(min(nz, 1.0))
-        trust = surface.weight * max(1.0 - off_rad / self._learned_trust_rad, 0.0)
+        if surface.weight > 0.5:  # where the map knows the surface
+            mean_rad2 = self._map_disagreement_rad2
+            self._map_disagreement_rad2 += self._map_agreement_rate * (off_rad**2 - mean_rad2)
+        disagreement_rad = math.sqrt(self._map_disagreement_rad2)
+        agreement = (MAP_DISAGREES_RAD - disagreement_rad) / (MAP_DISAGREES_RAD - MAP_AGREES_RAD)
+        trust = (
+            surface.weight * max(1.0 - off_rad / self._learned_trust_rad, 0.0)
+            * min(max(agreement, 0.0), 1.0)
+        )  # fmt: skip
         accel = np.zeros(6)
         accel[3:] = (surface.alpha_0 + g.moment_kd * surface.w_0) @ R_0S
         accel[3] -= g.learned_normal_kp * ny
