@@ -57,8 +57,8 @@ def second_runs(learning_run: Path, tmp_path_factory: pytest.TempPathFactory) ->
 
 
 # Measured when set (2026-12-15): pad tilt mean / max 0.98 / 3.50 deg without the map, 0.50 /
-# 1.34 deg with it; true force std 3.82 / 2.34 %. The plane with the cab's map: true total force
-# peak 23.5 N (limit 30 N), pad tilt 0.82 / 2.70 deg (0.65 / 1.82 deg with no map).
+# 1.34 deg with it; true force std 3.82 / 2.34 %. The plane with the cab's map: the same figures
+# as with no map (its normals lie 9 deg and more off the plane's).
 
 
 def test_the_map_fed_forward_keeps_the_pad_flatter(second_runs: dict[str, Any]) -> None:
@@ -73,13 +73,30 @@ def test_the_map_fed_forward_does_not_worsen_the_force(second_runs: dict[str, An
     assert second_runs["with"]["status"] == "completed"
 
 
-def test_a_wrong_map_keeps_the_force_within_the_limit(learning_run: Path, tmp_path: Path) -> None:
-    metrics = run(
-        tmp_path / "plane", "surface.kind=plane", *FAST_AND_NOISY,
-        f"prior.touch_map={learning_run / TOUCH_MAP_FILE}",
-    ).metrics  # fmt: skip
+@pytest.fixture(scope="module")
+def plane_runs(learning_run: Path, tmp_path_factory: pytest.TempPathFactory) -> dict[str, Any]:
+    """A plane cleaned fast and noisy with the cab's map (a wrong one) and with none."""
+    folder = tmp_path_factory.mktemp("plane")
+    plane = ["surface.kind=plane", *FAST_AND_NOISY]
+    wrong_map = f"prior.touch_map={learning_run / TOUCH_MAP_FILE}"
+    return {
+        "wrong map": run(folder / "wrong", *plane, wrong_map).metrics,
+        "no map": run(folder / "none", *plane).metrics,
+    }
+
+
+def test_a_wrong_map_keeps_the_force_within_the_limit(plane_runs: dict[str, Any]) -> None:
+    metrics = plane_runs["wrong map"]
     assert metrics["status"] == "completed" or metrics["abort_reason"]
     assert metrics["safety"]["total"]["max_n"] <= 1.5 * metrics["force"]["setpoint_n"]
+
+
+def test_a_wrong_map_is_not_followed(plane_runs: dict[str, Any]) -> None:
+    wrong, none = plane_runs["wrong map"], plane_runs["no map"]
+    assert wrong["alignment"]["max_pad_tilt_deg"] == pytest.approx(
+        none["alignment"]["max_pad_tilt_deg"], abs=1e-9
+    )
+    assert wrong["force"]["std_n"] == pytest.approx(none["force"]["std_n"], abs=1e-9)
 
 
 def test_the_second_runs_report_sets_it_beside_the_first(
