@@ -362,6 +362,17 @@ def check_pad_normal_is_the_plane_fitted_under_the_cells(record: Record) -> None
     assert error <= ARITHMETIC_TOL, f"true_pad_n* is {error:.3g} off the fitted normal"
 
 
+def check_pad_depth_is_the_mean_depth_under_the_cells(record: Record) -> None:
+    """``true_pad_depth_m`` is the closed-form depth averaged over MuJoCo's cell faces, slid
+    along the tool axis into the logged pad face (as for the pad's normal)."""
+    faces, axes = record.faces_0, record.axes_0
+    slide = np.einsum("rck,rck->rc", record.s_0[:, None, :] - faces, axes)
+    footprint_0 = faces + slide[..., None] * axes
+    expected = record.geometry.depth(footprint_0[..., 1], footprint_0[..., 2]).mean(axis=1)
+    error = np.abs(record.log["true_pad_depth_m"] - expected).max()
+    assert error <= 1e-9, f"true_pad_depth_m is {error:.3g} m off the mean depth under the cells"
+
+
 def check_pad_path_is_the_centre_of_the_cell_faces(record: Record) -> None:
     """S lies on the line through the cells' face centre along the tool axis, near that centre
     in the sweep; ``pos_*`` are S's plane coordinates (u, v, depth) = (y, z, x)."""
@@ -461,6 +472,10 @@ def test_true_normal_force_is_the_net_force_along_the_closed_form_normal(record:
 
 def test_true_pad_normal_is_the_plane_fitted_under_the_cells(record: Record) -> None:
     check_pad_normal_is_the_plane_fitted_under_the_cells(record)
+
+
+def test_true_pad_depth_is_the_mean_depth_under_the_cells(record: Record) -> None:
+    check_pad_depth_is_the_mean_depth_under_the_cells(record)
 
 
 def test_tilted_plane_normal_is_not_the_tool_axis_before_contact(tilted: Record) -> None:

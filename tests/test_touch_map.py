@@ -70,16 +70,18 @@ def test_the_saved_map_reads_back_as_it_was(tmp_path: Path) -> None:
     assert np.allclose(record.depth_m, touch.depth_m) and record.cell_m == 0.01
 
 
-def log_of_the_felt_points(uv: np.ndarray, point_normal_0: np.ndarray | None = None) -> TrialLog:
-    """A log whose sweep rows sit at the felt points, with the plane's truth at each (the true
-    normal at S ``point_normal_0`` if given, else the plane's)."""
+def log_of_the_felt_points(
+    uv: np.ndarray, point_normal_0: np.ndarray | None = None, point_offset_m: float = 0.0
+) -> TrialLog:
+    """A log whose sweep rows sit at the felt points, with the plane's truth at each (at S
+    alone, the normal ``point_normal_0`` if given, and the depth ``point_offset_m`` deeper)."""
     n = len(uv)
     depth = plane_depth_m(uv[:, 0], uv[:, 1])
     at_s = plane_normal_0() if point_normal_0 is None else point_normal_0
     columns = {
         "t_s": np.arange(n) * 0.001, "phase": np.full(n, float(PHASES.index("sweep"))),
         "sensor_fz_n": np.full(n, 20.0), "px_m": depth, "py_m": uv[:, 0], "pz_m": uv[:, 1],
-        "true_depth_m": depth,
+        "true_depth_m": depth + point_offset_m, "true_pad_depth_m": depth,
         **{f"true_n{a}": np.full(n, c) for a, c in zip("xyz", at_s, strict=True)},
         **{f"true_pad_n{a}": np.full(n, c) for a, c in zip("xyz", plane_normal_0(), strict=True)},
     }  # fmt: skip
@@ -97,13 +99,17 @@ def test_the_map_is_judged_by_its_depth_error_against_the_truth(error_m: float) 
     assert block["covered_fraction"] == 1.0
 
 
-def test_the_felt_normal_is_judged_against_the_plane_under_the_pad() -> None:
+def test_the_map_is_judged_against_the_plane_under_the_pad_not_the_point_at_s() -> None:
     touch, uv = felt_plane()
     tilted = np.array([math.cos(math.radians(2.0)), math.sin(math.radians(2.0)), 0.0])
     angle_deg = math.degrees(math.acos(float(tilted @ plane_normal_0())))
-    block = touch_map_block(log_of_the_felt_points(uv, tilted), load_touch_map_of(touch))
+    log = log_of_the_felt_points(uv, tilted, point_offset_m=0.002)
+    block = touch_map_block(log, load_touch_map_of(touch))
     assert block is not None
+    assert block["rms_error_m"] == pytest.approx(0.0, abs=1e-12)
     assert block["normal_rms_error_deg"] == pytest.approx(0.0, abs=1e-5)
+    assert block["point_rms_error_m"] == pytest.approx(0.002, rel=1e-9)
+    assert block["point_max_error_m"] == pytest.approx(0.002, rel=1e-9)
     assert block["point_normal_rms_error_deg"] == pytest.approx(angle_deg, rel=1e-6)
 
 

@@ -21,7 +21,8 @@ Columns, by group (frames as in docs/design.md; S is the contact frame on the co
   ``true_n{x,y,z}``: the true surface normal (into the surface) under the pad centre;
   ``true_force_n``: the net force along that normal;
   ``true_pad_n{x,y,z}``: the normal of the plane that best fits the surface under the pad's cells;
-  ``true_depth_m``: the surface's depth along the cab plane's normal at S's (u, v) on that plane
+  ``true_depth_m``: the surface's depth along the cab plane's normal at S's (u, v) on that plane;
+  ``true_pad_depth_m``: the mean of that depth under the pad's cells (the fitted plane's at S)
 - ``q{i}_rad``, ``tau{i}_nm``: joint angles and commanded torques
 """
 
@@ -47,7 +48,7 @@ BASE_COLUMNS: tuple[str, ...] = (
     "px_m", "py_m", "pz_m", "zx", "zy", "zz", "xx", "xy", "xz",
     "ref_u_m", "ref_v_m", "pos_u_m", "pos_v_m", "pos_depth_m",
     "true_force_n", "true_nx", "true_ny", "true_nz", "true_fx_n", "true_fy_n", "true_fz_n",
-    "true_pad_nx", "true_pad_ny", "true_pad_nz", "true_depth_m",
+    "true_pad_nx", "true_pad_ny", "true_pad_nz", "true_depth_m", "true_pad_depth_m",
 )  # fmt: skip
 
 

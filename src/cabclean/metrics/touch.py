@@ -2,12 +2,14 @@
 
 The robot's map (``touch_map.npz``, ``planning.touch_map``) holds per grid cell the mean depth
 and normal it felt. The truth of a cell is the mean, over the log's sweep rows the robot would
-have fused there (the filtered sensor force at least ``meta.contact_threshold_n``), of the
-simulator's true depth at S (``true_depth_m``) and of the normal of the true surface's plane
-fitted under the pad (``true_pad_n*``): the normal a flat pad can feel, as the tilt is judged
-(``metrics.alignment``). The figures are over the felt cells: the RMS and the largest depth
-error, the RMS normal error (and against the true normal at S alone, ``true_n*``, which a flat
-pad cannot follow over an edge), and the share of the map's cells felt at all.
+have fused there (the filtered sensor force at least ``meta.contact_threshold_n``), of the true
+surface's plane fitted under the pad: its depth at S (``true_pad_depth_m``, the mean depth
+under the pad's cells) and its normal (``true_pad_n*``). That is what a flat sprung pad's wrench
+can tell, as the tilt is judged (``metrics.alignment``): its squash is the mean of its cells',
+so its face's centre lies at the footprint's mean depth, not on a bump under its centre. The
+figures are over the felt cells: the RMS and the largest depth error, the RMS normal error, the
+same against the true surface at S alone (``true_depth_m``, ``true_n*``: ``point_*``), and the
+share of the map's cells felt at all.
 """
 
 from __future__ import annotations
@@ -42,21 +44,26 @@ def load_touch_map(path: Path) -> TouchMapRecord:
 
 
 JUDGED_FIGURES = (
-    "rms_error_m", "max_error_m", "normal_rms_error_deg", "point_normal_rms_error_deg"
+    "rms_error_m", "max_error_m", "normal_rms_error_deg",
+    "point_rms_error_m", "point_max_error_m", "point_normal_rms_error_deg",
 )  # fmt: skip
 
 
 class TouchErrors(NamedTuple):
     """Per map cell, the felt figure less the truth; NaN where the cell is not judged."""
 
-    depth_error_m: np.ndarray  # (rows, cols)
+    depth_error_m: np.ndarray  # (rows, cols) against the plane fitted under the pad
     normal_error_deg: np.ndarray  # (rows, cols) against the plane fitted under the pad
+    point_depth_error_m: np.ndarray  # (rows, cols) against the surface at S
     point_normal_error_deg: np.ndarray  # (rows, cols) against the normal at S
 
 
 def touch_map_errors(log: TrialLog, touch: TouchMapRecord) -> TouchErrors | None:
     """The depth and normal error of every felt cell; None without ground truth in the log."""
-    names = ("true_depth_m", *(f"true{kind}_n{axis}" for kind in ("", "_pad") for axis in "xyz"))
+    names = (
+        "true_depth_m", "true_pad_depth_m",
+        *(f"true{kind}_n{axis}" for kind in ("", "_pad") for axis in "xyz"),
+    )  # fmt: skip
     if not log.meta.get("ground_truth", True) or not all(n in log.columns for n in names):
         return None
     threshold_n = float(log.meta.get("contact_threshold_n", 2.0))
@@ -83,14 +90,19 @@ def touch_map_errors(log: TrialLog, touch: TouchMapRecord) -> TouchErrors | None
         error[cells] = np.degrees(np.arccos(np.clip(np.einsum("ij,ij->i", truth, felt_n), -1, 1)))
         return error.reshape(shape)
 
-    depth_error = np.full(n_cells, np.nan)
-    depth_error[cells] = touch.depth_m.ravel()[cells] - per_cell("true_depth_m") / count[cells]
-    return TouchErrors(depth_error.reshape(shape), angle_to("true_pad_n"), angle_to("true_n"))
+    def depth_to(column: str) -> np.ndarray:
+        error = np.full(n_cells, np.nan)
+        error[cells] = touch.depth_m.ravel()[cells] - per_cell(column) / count[cells]
+        return error.reshape(shape)
+
+    return TouchErrors(
+        depth_to("true_pad_depth_m"), angle_to("true_pad_n"), depth_to("true_depth_m"),
+        angle_to("true_n"),
+    )  # fmt: skip
 
 
 def touch_map_block(log: TrialLog, touch: TouchMapRecord) -> dict[str, Any] | None:
-    """``touch_map``: ``rms_error_m``, ``max_error_m``, ``normal_rms_error_deg``,
-    ``point_normal_rms_error_deg``, ``covered_fraction`` and ``cells_felt``; None without
+    """``touch_map``: ``JUDGED_FIGURES``, ``covered_fraction`` and ``cells_felt``; None without
     ground truth in the log."""
     errors = touch_map_errors(log, touch)
     if errors is None:
@@ -111,6 +123,8 @@ def touch_map_block(log: TrialLog, touch: TouchMapRecord) -> dict[str, Any] | No
         "rms_error_m": rms(error_m),
         "max_error_m": float(np.max(np.abs(error_m))),
         "normal_rms_error_deg": rms(errors.normal_error_deg[judged]),
+        "point_rms_error_m": rms(errors.point_depth_error_m[judged]),
+        "point_max_error_m": float(np.max(np.abs(errors.point_depth_error_m[judged]))),
         "point_normal_rms_error_deg": rms(errors.point_normal_error_deg[judged]),
         **block,
     }

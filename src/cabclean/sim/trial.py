@@ -183,6 +183,8 @@ class TrialLoop:
         block[:, c["true_pad_nx"] : c["true_pad_nx"] + 3] = surface.fitted_normal_0(
             footprint_uv[..., 0], footprint_uv[..., 1]
         )
+        footprint_depth_m = surface.depth(footprint_uv[..., 0], footprint_uv[..., 1])
+        block[:, c["true_pad_depth_m"]] = footprint_depth_m.mean(axis=1)
 
     def _pad_footprint_uv(self, block: np.ndarray) -> np.ndarray:
         """Plane coordinates (rows, cells, 2) of the pad's cell centres in each logged pose."""
