@@ -113,6 +113,14 @@ def test_the_map_is_judged_against_the_plane_under_the_pad_not_the_point_at_s() 
     assert block["point_normal_rms_error_deg"] == pytest.approx(angle_deg, rel=1e-6)
 
 
+def test_a_map_never_felt_has_no_error_figures() -> None:
+    _, uv = felt_plane()
+    empty = TouchMap(vertical_plane(), REGION, cell_m=0.01)
+    block = touch_map_block(log_of_the_felt_points(uv), load_touch_map_of(empty))
+    assert block is not None and block["cells_felt"] == 0
+    assert block["rms_error_m"] is None and block["point_normal_rms_error_deg"] is None
+
+
 def load_touch_map_of(touch: TouchMap):  # type: ignore[no-untyped-def]
     from cabclean.metrics.touch import TouchMapRecord
 

@@ -81,7 +81,7 @@ def touch_map_errors(log: TrialLog, touch: TouchMapRecord) -> TouchErrors | None
     felt_n = touch.normal_0.reshape(-1, 3)[cells]
 
     def per_cell(column: str) -> np.ndarray:
-        return np.bincount(index, log[column][felt][inside], n_cells)[cells]
+        return np.bincount(index, log[column][felt][inside], n_cells)[cells].astype(float)
 
     def angle_to(prefix: str) -> np.ndarray:
         error = np.full(n_cells, np.nan)
