@@ -105,6 +105,11 @@ BAD_INPUT = [
     (["run", "--set", "robot.mjcf=builtin:ur5"], "robot.mjcf: no built-in arm 'ur5'"),
     (["run", "{files}/tiny.yaml", "--set", "robot.flange=wrist"], "robot.flange: no site or body"),
     (["run", "{files}/tiny.yaml", "--set", "surface.kind=heightmap"], "surface.file: required"),
+    (["run", "--set", "prior.touch_map={files}"], "prior.touch_map: no such file"),
+    (
+        ["run", "{files}/tiny.yaml", "--set", "prior.touch_map={files}/tiny.yaml"],
+        "prior.touch_map: cannot read '{files}/tiny.yaml' as a touch map",
+    ),
     (
         ["run", "{files}/tiny.yaml", "--set", "robot.base_pos_m=[-2.5, 0.62, 1.02]"],
         "robot.base_pos_m: no start pose puts the pad at (u, v) = (0.61, 1.10) m",
