@@ -63,6 +63,16 @@ def test_the_normal_ahead_is_the_cylinders_under_the_reference(tmp_path: Path) -
     assert np.abs(ahead.normal_0 - expected).max() < 1e-3
 
 
+def test_a_lead_reads_the_surface_that_far_ahead_along_the_raster(tmp_path: Path) -> None:
+    surface = load_learned_surface(cylinder_map(tmp_path))
+    now = surface_ahead(surface, vertical_plane(), one_pass())
+    ahead = surface_ahead(surface, vertical_plane(), one_pass(), lead_s=0.03)
+    assert now is not None and ahead is not None
+    steps = round(0.03 / now.step_s)
+    # past the smoothing's start (4 sigma), where the lead's series has no earlier samples
+    assert np.abs(ahead.normal_0[:-steps][30:] - now.normal_0[steps:][30:]).max() < 1e-9
+
+
 def test_a_raster_off_the_map_gets_no_motion(tmp_path: Path) -> None:
     felt = RegionConfig(u_min_m=-0.3, u_max_m=0.3, v_min_m=0.9, v_max_m=0.92)
     surface = load_learned_surface(cylinder_map(tmp_path, felt))

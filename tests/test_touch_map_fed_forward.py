@@ -56,8 +56,8 @@ def second_runs(learning_run: Path, tmp_path_factory: pytest.TempPathFactory) ->
     }
 
 
-# Measured when set (2026-12-15): pad tilt mean / max 0.98 / 3.50 deg without the map, 0.50 /
-# 1.34 deg with it; true force std 3.82 / 2.34 %. The plane with the cab's map: the same figures
+# Measured when set (2026-12-15): pad tilt mean / max 0.98 / 3.50 deg without the map, 0.57 /
+# 1.72 deg with it; true force std 3.82 / 2.29 %. The plane with the cab's map: the same figures
 # as with no map (its normals lie 9 deg and more off the plane's).
 
 

@@ -264,6 +264,11 @@ class ControlConfig(_Section):
         description="1/s^2, turns the tool axis towards a touch map's learned normal "
         "(prior.touch_map) beside the moment loop",
     )  # fmt: skip
+    learned_normal_lead_s: float = Field(
+        0.03, ge=0, le=0.5,
+        description="the learned normal is read this far ahead of the raster's reference "
+        "(the moment loop's lag)",
+    )  # fmt: skip
     learned_normal_trust_deg: float = Field(
         5.0, gt=0, le=30,
         description="a learned normal this far off the tool axis is not trusted (its "

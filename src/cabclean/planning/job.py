@@ -102,11 +102,11 @@ def front_job(plan: StationPlan, front: FrontPrior, rail: RailConfig) -> JobPlan
     )
 
 
-def with_learned_surface(job: JobPlan, surface: LearnedSurface) -> JobPlan:
-    """The job with each patch's raster carried onto a learned surface (issue 15): the motion
-    its force and moment loops are fed forward (``planning.learned_surface``)."""
+def with_learned_surface(job: JobPlan, surface: LearnedSurface, lead_s: float) -> JobPlan:
+    """The job with each patch's raster carried onto a learned surface (issue 15), ``lead_s``
+    ahead: the turn its moment loops are fed forward (``planning.learned_surface``)."""
     patches = tuple(
-        patch._replace(ahead=surface_ahead(surface, patch.prior.plane, patch.raster))
+        patch._replace(ahead=surface_ahead(surface, patch.prior.plane, patch.raster, lead_s))
         for patch in job.patches
     )
     return job._replace(patches=patches)

@@ -8,8 +8,12 @@ tracks lie 8 cm apart, too sparse to fit). The cells between the tracks are fill
 (``touch_map.filled_depth``), and a cell is known within ``KNOWN_DISTANCE_M`` of a felt one.
 
 ``surface_ahead`` carries a patch's raster onto that surface before the sweep: the reference
-point ``r(t)`` on the patch's plane, moved along the plane's normal onto the learned surface,
-gives the normal ``N(t)`` there every ``AHEAD_STEP_S``. Smoothed over ``AHEAD_SMOOTHING_S`` and
+point ``r(t + lead)`` on the patch's plane, moved along the plane's normal onto the learned
+surface, gives the normal ``N(t)`` there every ``AHEAD_STEP_S``. The lead
+(``control.learned_normal_lead_s``) makes up for the moment loop's lag, which the map's normals
+carry from the run that learned them and the law adds again (on the default front at 0.2 m/s,
+the max tilt at the windscreen recess's edge: 3.22 deg with no lead, 2.23 with 30 ms, 2.52
+with 60 ms). Smoothed over ``AHEAD_SMOOTHING_S`` and
 differentiated, it gives the turn of the surface under the pad: ``w = N x N'`` and ``w'``.
 Where the map is unknown its weight fades to zero over the same smoothing, and the law is
 today's. The felt depth is not fed forward: its rate along the tool axis, tried as the force
@@ -106,11 +110,12 @@ class SurfaceAhead(NamedTuple):
 
 
 def surface_ahead(
-    surface: LearnedSurface, plane: ReferencePlane, raster: RasterPlan
+    surface: LearnedSurface, plane: ReferencePlane, raster: RasterPlan, lead_s: float = 0.0
 ) -> SurfaceAhead | None:
-    """The surface under ``raster`` on ``plane`` (None if it never meets the map)."""
+    """The surface under ``raster`` on ``plane``, ``lead_s`` ahead of the reference (None if it
+    never meets the map)."""
     times_s = np.arange(0.0, raster.duration_s + AHEAD_STEP_S, AHEAD_STEP_S)
-    uv_m = np.array([raster.sample(float(t)).uv_m for t in times_s])
+    uv_m = np.array([raster.sample(float(t) + lead_s).uv_m for t in times_s])
     r_0 = plane.origin_m + uv_m @ plane.R_0P[:, :2].T
     normal_0, known = _normals_under(surface, r_0, plane.normal)
     if not known.any():

@@ -137,7 +137,7 @@ def _with_touch_map(job: JobPlan, config: TrialConfig) -> JobPlan:
     if config.prior.touch_map is None:
         return job
     surface = load_learned_surface(config.prior.touch_map)
-    return with_learned_surface(job, surface)
+    return with_learned_surface(job, surface, config.control.learned_normal_lead_s)
 
 
 def build_spec(config: TrialConfig, soil_texture: bool = True) -> _Built:
