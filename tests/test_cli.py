@@ -9,6 +9,7 @@ import sys
 from pathlib import Path
 
 import mujoco
+import numpy as np
 import pytest
 from click.testing import Result
 from typer.testing import CliRunner
@@ -38,6 +39,7 @@ def files(tmp_path_factory: pytest.TempPathFactory) -> Path:
     folder = tmp_path_factory.mktemp("files")
     (folder / "tiny.yaml").write_text(TINY)
     (folder / "malformed.yaml").write_text("task:\n  force_n: [20\n")
+    np.save(folder / "depth.npy", np.zeros((3, 3)))  # a depth map, not a touch map
     arm7 = (ROBOTS_DIR / "arm7.xml").read_text()
     joint5 = '<joint name="joint5" class="arm7_roll_wrist" range="-2.9671 2.9671"/>'
     assert joint5 in arm7
@@ -110,6 +112,11 @@ BAD_INPUT = [
         ["run", "{files}/tiny.yaml", "--set", "prior.touch_map={files}/tiny.yaml"],
         "prior.touch_map: cannot read '{files}/tiny.yaml' as a touch map",
     ),
+    (
+        ["run", "{files}/tiny.yaml", "--set", "prior.touch_map={files}/depth.npy"],
+        "prior.touch_map: cannot read '{files}/depth.npy' as a touch map",
+    ),
+    (["run", "--set", "prior.touch_map=" + "x" * 300], "prior.touch_map: unusable path"),
     (
         ["run", "{files}/tiny.yaml", "--set", "robot.base_pos_m=[-2.5, 0.62, 1.02]"],
         "robot.base_pos_m: no start pose puts the pad at (u, v) = (0.61, 1.10) m",

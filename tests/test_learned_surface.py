@@ -79,14 +79,13 @@ def test_a_raster_off_the_map_gets_no_motion(tmp_path: Path) -> None:
     assert surface_ahead(surface, vertical_plane(), one_pass()) is None  # 8 cm from a felt cell
 
 
-def test_the_motion_fades_where_the_map_ends(tmp_path: Path) -> None:
+def test_the_weight_fades_where_the_map_ends(tmp_path: Path) -> None:
     felt = RegionConfig(u_min_m=0.0, u_max_m=0.3, v_min_m=0.9, v_max_m=1.1)
     surface = load_learned_surface(cylinder_map(tmp_path, felt))
     ahead = surface_ahead(surface, vertical_plane(), one_pass())
     assert ahead is not None
     assert ahead.weight.max() == pytest.approx(1.0) and ahead.weight.min() == pytest.approx(0.0)
-    unknown = ahead.weight < 1e-9
-    assert np.abs(ahead.w_0[unknown]).max() < 1e-12
+    assert np.all(np.abs(np.diff(ahead.weight)) < 0.05)  # no step: smoothed over 15 ms
 
 
 def test_a_file_that_is_no_touch_map_names_the_key(tmp_path: Path) -> None:
@@ -96,16 +95,18 @@ def test_a_file_that_is_no_touch_map_names_the_key(tmp_path: Path) -> None:
         load_learned_surface(path)
 
 
-def learned_push(tilt_deg: float) -> np.ndarray:
+def learned_push(
+    tilt_deg: float, weight: float = 1.0, controller: HybridController | None = None
+) -> np.ndarray:
     """The law's feed-forward for a surface with no motion whose normal is ``tilt_deg`` off the
     tool axis about tool x, in tool axes."""
-    controller = HybridController(
+    controller = controller or HybridController(
         ControlConfig(), ToolModel.from_config(ToolConfig()), np.ones(6), np.zeros(6), 0.001
     )
     angle = math.radians(tilt_deg)
     normal_0 = np.array([0.0, -math.sin(angle), math.cos(angle)])  # R_0S = I: tool = world
     zero = np.zeros(3)
-    motion = SurfaceMotion(zero, zero, normal_0, 1.0)
+    motion = SurfaceMotion(zero, zero, normal_0, weight)
     return controller._surface_feedforward(motion, np.eye(3))
 
 
@@ -115,22 +116,29 @@ def test_the_tool_is_turned_towards_a_learned_normal_near_its_axis() -> None:
     assert push[3] == pytest.approx(expected) and np.abs(push[[0, 1, 2, 4, 5]]).max() == 0.0
 
 
-def test_a_map_that_kept_disagreeing_with_the_pad_is_no_longer_followed() -> None:
+def test_the_feedforward_scales_once_with_the_maps_weight() -> None:
+    assert learned_push(1.0, weight=0.5)[3] == pytest.approx(0.5 * learned_push(1.0)[3])
+
+
+def disagreeing_controller() -> HybridController:
+    """A controller fed 1 s of a map 4.5 deg off the tool axis (within the instant's 5 deg)."""
     controller = HybridController(
         ControlConfig(), ToolModel.from_config(ToolConfig()), np.ones(6), np.zeros(6), 0.001
     )
-    zero = np.zeros(3)
+    for _ in range(1000):
+        learned_push(4.5, controller=controller)
+    return controller
 
-    def push(tilt_deg: float) -> float:
-        angle = math.radians(tilt_deg)
-        normal_0 = np.array([0.0, -math.sin(angle), math.cos(angle)])
-        motion = SurfaceMotion(zero, zero, normal_0, 1.0)
-        return float(controller._surface_feedforward(motion, np.eye(3))[3])
 
-    assert push(1.0) > 0.0
-    for _ in range(1000):  # 1 s of a map 4.5 deg off: within the instant's trust of 5 deg
-        push(4.5)
-    assert push(1.0) == 0.0  # its running disagreement is over 4 deg: not followed at all
+def test_a_map_that_kept_disagreeing_with_the_pad_is_no_longer_followed() -> None:
+    controller = disagreeing_controller()  # its running disagreement is over 4 deg
+    assert learned_push(1.0, controller=controller)[3] == 0.0
+
+
+def test_a_new_contact_trusts_the_map_afresh() -> None:
+    controller = disagreeing_controller()
+    controller.reset_integrators()  # as at each change of law: a patch's contact
+    assert learned_push(1.0, controller=controller)[3] == pytest.approx(learned_push(1.0)[3])
 
 
 def test_a_learned_normal_far_from_the_tool_axis_is_not_trusted() -> None:

@@ -113,12 +113,24 @@ def test_the_map_is_judged_against_the_plane_under_the_pad_not_the_point_at_s() 
     assert block["point_normal_rms_error_deg"] == pytest.approx(angle_deg, rel=1e-6)
 
 
+def test_an_older_log_without_the_pads_depth_keeps_its_point_figures() -> None:
+    touch, uv = felt_plane(0.001)
+    log = log_of_the_felt_points(uv)
+    older = TrialLog({k: v for k, v in log.columns.items() if k != "true_pad_depth_m"}, log.meta)
+    block = touch_map_block(older, load_touch_map_of(touch))
+    assert block is not None and block["rms_error_m"] is None
+    assert block["point_rms_error_m"] == pytest.approx(0.001, rel=1e-9)
+
+
 def test_a_map_never_felt_has_no_error_figures() -> None:
     _, uv = felt_plane()
+    log = log_of_the_felt_points(uv)
+    stopped = TrialLog({**log.columns, "sensor_fz_n": np.zeros(len(uv))}, log.meta)  # no contact
     empty = TouchMap(vertical_plane(), REGION, cell_m=0.01)
-    block = touch_map_block(log_of_the_felt_points(uv), load_touch_map_of(empty))
-    assert block is not None and block["cells_felt"] == 0
-    assert block["rms_error_m"] is None and block["point_normal_rms_error_deg"] is None
+    for run in (log, stopped):
+        block = touch_map_block(run, load_touch_map_of(empty))
+        assert block is not None and block["cells_felt"] == 0
+        assert block["rms_error_m"] is None and block["point_normal_rms_error_deg"] is None
 
 
 def load_touch_map_of(touch: TouchMap):  # type: ignore[no-untyped-def]

@@ -87,7 +87,7 @@ def plane_runs(learning_run: Path, tmp_path_factory: pytest.TempPathFactory) -> 
 
 def test_a_wrong_map_keeps_the_force_within_the_limit(plane_runs: dict[str, Any]) -> None:
     metrics = plane_runs["wrong map"]
-    assert metrics["status"] == "completed" or metrics["abort_reason"]
+    assert metrics["status"] == "completed", metrics["abort_reason"]
     assert metrics["safety"]["total"]["max_n"] <= 1.5 * metrics["force"]["setpoint_n"]
 
 

@@ -80,9 +80,9 @@ def resolve_path(key: str, value: Path, base_dir: Path) -> Path:
             raise ConfigError(f"{key}: no built-in arm '{name}' (built-in: {known})")
         return ROBOTS_DIR / f"{name}.xml"
     path = (base_dir / value.expanduser()).absolute()
-    if key == "prior.touch_map" and path.is_dir():
-        path = path / TOUCH_MAP_FILE  # a run folder names its map
     try:
+        if key == "prior.touch_map" and path.is_dir():
+            path = path / TOUCH_MAP_FILE  # a run folder names its map
         is_file = path.is_file()
     except (OSError, ValueError) as exc:  # a name too long, a NUL byte
         raise ConfigError(f"{key}: unusable path ({exc})") from exc

@@ -229,8 +229,9 @@ class PriorConfig(_Section):
     )
     touch_map: Path | None = Field(
         None,
-        description="a touch map (touch_map.npz, or the run folder holding it) of an earlier "
-        "run: its learned surface is fed forward to the force and moment loops; null: none",
+        description="an earlier run's touch map (touch_map.npz; on the command line the run "
+        "folder holding it will do): its learned normals are fed forward to the moment loops; "
+        "null: none",
     )
 
     @model_validator(mode="after")

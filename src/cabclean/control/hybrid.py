@@ -169,7 +169,9 @@ class HybridController:
         return self._was_saturated
 
     def reset_integrators(self) -> None:
+        """Start the loops afresh: their integrals, and the learned surface's agreement."""
         self._integral[:] = 0.0
+        self._map_disagreement_rad2 = 0.0
 
     def contact_kinematics(
         self, state: RobotState, dyn: ArmDynamics, force_n: float
@@ -238,7 +240,7 @@ class HybridController:
         moment loop's alone."""
         g = self.gains
         nx, ny, nz = (surface.normal_0 @ R_0S).tolist()  # z x N in tool axes: (-ny, nx, 0)
-        off_rad = math.acos(min(nz, 1.0))
+        off_rad = math.acos(min(max(nz, -1.0), 1.0))
         if surface.weight > 0.5:  # where the map knows the surface
             mean_rad2 = self._map_disagreement_rad2
             self._map_disagreement_rad2 += self._map_agreement_rate * (off_rad**2 - mean_rad2)

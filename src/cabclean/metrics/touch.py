@@ -59,11 +59,12 @@ class TouchErrors(NamedTuple):
 
 
 def touch_map_errors(log: TrialLog, touch: TouchMapRecord) -> TouchErrors | None:
-    """The depth and normal error of every felt cell; None without ground truth in the log."""
-    names = (
-        "true_depth_m", "true_pad_depth_m",
-        *(f"true{kind}_n{axis}" for kind in ("", "_pad") for axis in "xyz"),
-    )  # fmt: skip
+    """The depth and normal error of every felt cell; None without ground truth in the log.
+
+    A log from before ``true_pad_depth_m`` was written has the point figures alone (the pad's
+    depth error is NaN everywhere).
+    """
+    names = ("true_depth_m", *(f"true{kind}_n{axis}" for kind in ("", "_pad") for axis in "xyz"))
     if not log.meta.get("ground_truth", True) or not all(n in log.columns for n in names):
         return None
     threshold_n = float(log.meta.get("contact_threshold_n", 2.0))
@@ -81,6 +82,7 @@ def touch_map_errors(log: TrialLog, touch: TouchMapRecord) -> TouchErrors | None
     felt_n = touch.normal_0.reshape(-1, 3)[cells]
 
     def per_cell(column: str) -> np.ndarray:
+        # as float: with no felt row at all, bincount's zeros would be integers
         return np.bincount(index, log[column][felt][inside], n_cells)[cells].astype(float)
 
     def angle_to(prefix: str) -> np.ndarray:
@@ -92,7 +94,8 @@ def touch_map_errors(log: TrialLog, touch: TouchMapRecord) -> TouchErrors | None
 
     def depth_to(column: str) -> np.ndarray:
         error = np.full(n_cells, np.nan)
-        error[cells] = touch.depth_m.ravel()[cells] - per_cell(column) / count[cells]
+        if column in log.columns:
+            error[cells] = touch.depth_m.ravel()[cells] - per_cell(column) / count[cells]
         return error.reshape(shape)
 
     return TouchErrors(
@@ -111,20 +114,22 @@ def touch_map_block(log: TrialLog, touch: TouchMapRecord) -> dict[str, Any] | No
         "covered_fraction": float(np.mean(touch.felt_count > 0)),
         "cells_felt": int(np.sum(touch.felt_count > 0)),
     }
-    judged = np.isfinite(errors.depth_error_m)
+    judged = np.isfinite(errors.point_depth_error_m)  # every felt cell the log passed over
+
+    def rms(values: np.ndarray) -> float | None:
+        return float(np.sqrt(np.mean(values**2))) if np.isfinite(values).all() else None
+
+    def largest(values: np.ndarray) -> float | None:
+        return float(np.max(np.abs(values))) if np.isfinite(values).all() else None
+
     if not judged.any():
         return {**dict.fromkeys(JUDGED_FIGURES), **block}
-    error_m = errors.depth_error_m[judged]
-
-    def rms(values: np.ndarray) -> float:
-        return float(np.sqrt(np.mean(values**2)))
-
     return {
-        "rms_error_m": rms(error_m),
-        "max_error_m": float(np.max(np.abs(error_m))),
+        "rms_error_m": rms(errors.depth_error_m[judged]),
+        "max_error_m": largest(errors.depth_error_m[judged]),
         "normal_rms_error_deg": rms(errors.normal_error_deg[judged]),
         "point_rms_error_m": rms(errors.point_depth_error_m[judged]),
-        "point_max_error_m": float(np.max(np.abs(errors.point_depth_error_m[judged]))),
+        "point_max_error_m": largest(errors.point_depth_error_m[judged]),
         "point_normal_rms_error_deg": rms(errors.point_normal_error_deg[judged]),
         **block,
     }

@@ -5,7 +5,7 @@ cell the depth the pad's centre felt and the normal its tool axis held with the 
 which is the normal of the plane a flat pad rests on there (within 0.2 deg mean of the true
 fitted plane on the default patch, against 2-4 deg for planes fitted to the felt depths: the
 tracks lie 8 cm apart, too sparse to fit). The cells between the tracks are filled linearly
-(``touch_map.filled_depth``), and a cell is known within ``KNOWN_DISTANCE_M`` of a felt one.
+(``touch_map.fill_unfelt``), and a cell is known within ``KNOWN_DISTANCE_M`` of a felt one.
 
 ``surface_ahead`` carries a patch's raster onto that surface before the sweep: the reference
 point ``r(t + lead)`` on the patch's plane, moved along the plane's normal onto the learned
@@ -32,8 +32,9 @@ from scipy.ndimage import distance_transform_edt, gaussian_filter1d, map_coordin
 
 from cabclean.config import ConfigError
 from cabclean.control.hybrid import SurfaceMotion
+from cabclean.planning.projection import MIN_NORMAL_ALIGNMENT
 from cabclean.planning.raster import RasterPlan
-from cabclean.planning.touch_map import filled_depth
+from cabclean.planning.touch_map import fill_unfelt
 from cabclean.prior import ReferencePlane
 
 KNOWN_DISTANCE_M = 0.05  # a cell this near a felt one is known (passes lie 8 cm apart)
@@ -53,30 +54,36 @@ class LearnedSurface(NamedTuple):
     normal_P: np.ndarray  # (rows, cols, 3) unit normal into the surface, plane axes
     known: np.ndarray  # (rows, cols) float: 1 near a felt cell, else 0
 
-    def sample(self, u_m: np.ndarray, v_m: np.ndarray) -> tuple[np.ndarray, ...]:
-        """Depth, normal (world) and known-ness at plane coordinates, linear between centres."""
-        coordinates = np.stack(
-            [(v_m - self.v0_m) / self.cell_m - 0.5, (u_m - self.u0_m) / self.cell_m - 0.5]
+    def depth_at(self, u_m: np.ndarray, v_m: np.ndarray) -> np.ndarray:
+        """Depth at plane coordinates, linear between cell centres (the edge's beyond)."""
+        return self._at(self.depth_m, u_m, v_m, "nearest")
+
+    def normal_at(self, u_m: np.ndarray, v_m: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """World unit normals and known-ness (0 off the grid) at plane coordinates."""
+        normal_P = np.stack(
+            [self._at(self.normal_P[..., k], u_m, v_m, "nearest") for k in range(3)], axis=-1
         )
-
-        def at(field: np.ndarray, mode: str = "nearest") -> np.ndarray:
-            return np.asarray(map_coordinates(field, coordinates, order=1, mode=mode))
-
-        normal_P = np.stack([at(self.normal_P[..., k]) for k in range(3)], axis=-1)
         normal_P /= np.linalg.norm(normal_P, axis=-1, keepdims=True)
-        return at(self.depth_m), normal_P @ self.plane.R_0P.T, at(self.known, mode="constant")
+        return normal_P @ self.plane.R_0P.T, self._at(self.known, u_m, v_m, "constant")
+
+    def _at(self, field: np.ndarray, u_m: np.ndarray, v_m: np.ndarray, mode: str) -> np.ndarray:
+        rows = (v_m - self.v0_m) / self.cell_m - 0.5  # cell centres at whole indices
+        cols = (u_m - self.u0_m) / self.cell_m - 0.5
+        return np.asarray(map_coordinates(field, np.stack([rows, cols]), order=1, mode=mode))
 
 
 def load_learned_surface(path: Path) -> LearnedSurface:
     """The surface a touch map holds (see the module docstring)."""
     try:
         with np.load(path) as data:
+            if not isinstance(data, np.lib.npyio.NpzFile):
+                raise ValueError("not an .npz archive")
             depth = np.asarray(data["depth_m"], dtype=float)
             normal_0 = np.asarray(data["normal_0"], dtype=float)
             count = np.asarray(data["count"])
             u0_m, v0_m, cell_m = (float(data[key]) for key in ("u0_m", "v0_m", "cell_m"))
             plane = ReferencePlane(np.asarray(data["origin_m"]), np.asarray(data["R_0P"]))
-    except (OSError, ValueError, KeyError) as exc:
+    except (OSError, ValueError, KeyError, TypeError, EOFError) as exc:
         raise ConfigError(f"prior.touch_map: cannot read '{path}' as a touch map ({exc})") from exc
     felt = count > 0
     if depth.ndim != 2 or depth.shape != count.shape or normal_0.shape != (*depth.shape, 3):
@@ -84,10 +91,10 @@ def load_learned_surface(path: Path) -> LearnedSurface:
     if not felt.any():
         raise ConfigError(f"prior.touch_map: '{path}' has no felt cell")
     normal_P = normal_0 @ plane.R_0P
-    filled_normal_P = np.stack([filled_depth(normal_P[..., k]) for k in range(3)], axis=-1)
+    filled_normal_P = np.stack([fill_unfelt(normal_P[..., k]) for k in range(3)], axis=-1)
     known = distance_transform_edt(~felt) * cell_m <= KNOWN_DISTANCE_M
     return LearnedSurface(
-        plane, u0_m, v0_m, cell_m, filled_depth(depth), filled_normal_P, known.astype(float)
+        plane, u0_m, v0_m, cell_m, fill_unfelt(depth), filled_normal_P, known.astype(float)
     )
 
 
@@ -124,7 +131,7 @@ def surface_ahead(
     weight = gaussian_filter1d(known, sigma, mode="nearest")
     normal_0 = gaussian_filter1d(normal_0, sigma, axis=0, mode="nearest")
     normal_0 /= np.linalg.norm(normal_0, axis=1, keepdims=True)
-    w_0 = weight[:, None] * np.cross(normal_0, np.gradient(normal_0, AHEAD_STEP_S, axis=0))
+    w_0 = np.cross(normal_0, np.gradient(normal_0, AHEAD_STEP_S, axis=0))
     return SurfaceAhead(AHEAD_STEP_S, w_0, np.gradient(w_0, AHEAD_STEP_S, axis=0), normal_0, weight)
 
 
@@ -133,12 +140,10 @@ def _normals_under(
 ) -> tuple[np.ndarray, np.ndarray]:
     """The learned normals where the lines ``r + s n`` meet the surface, and their known-ness."""
     map_plane = surface.plane
-    alignment = float(n_0 @ map_plane.normal)
+    alignment = max(float(n_0 @ map_plane.normal), MIN_NORMAL_ALIGNMENT)
     point_0 = r_0.copy()
     for _ in range(_PROJECTION_ITERATIONS):
         u, v, depth = map_plane.to_plane(point_0).T
-        surface_depth, _, _ = surface.sample(u, v)
-        point_0 = point_0 + ((surface_depth - depth) / alignment)[:, None] * n_0
+        point_0 = point_0 + ((surface.depth_at(u, v) - depth) / alignment)[:, None] * n_0
     u, v, _ = map_plane.to_plane(point_0).T
-    _, normal_0, known = surface.sample(u, v)
-    return normal_0, known
+    return surface.normal_at(u, v)

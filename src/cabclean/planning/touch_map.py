@@ -91,8 +91,8 @@ class TouchMap:
         return Path(path)
 
     def filled_depth_m(self) -> np.ndarray:
-        """The depth map with every cell filled (``filled_depth``)."""
-        return filled_depth(self.depth_m)
+        """The depth map with every cell filled (``fill_unfelt``)."""
+        return fill_unfelt(self.depth_m)
 
     def save_exports(self, folder: Path) -> None:
         """``touch_depth_map.npy`` with ``touch_surface.yaml``, and ``touch_map.ply``."""
@@ -124,19 +124,19 @@ class TouchMap:
         trimesh.Trimesh(vertices_0.reshape(-1, 3), faces).export(folder / MESH_FILE)
 
 
-def filled_depth(depth_m: np.ndarray) -> np.ndarray:
-    """A depth map's NaN cells filled: linear between felt cells, the nearest one beyond."""
+def fill_unfelt(values: np.ndarray) -> np.ndarray:
+    """A map's NaN (unfelt) cells filled: linear between felt cells, the nearest one beyond."""
     from scipy.interpolate import griddata
     from scipy.spatial import QhullError
 
-    felt = np.isfinite(depth_m)
+    felt = np.isfinite(values)
     if felt.all() or not felt.any():
-        return depth_m
-    grid = np.indices(depth_m.shape)  # (2, rows, cols): row and column of every cell
+        return values
+    grid = np.indices(values.shape)  # (2, rows, cols): row and column of every cell
     points = np.column_stack([grid[0][felt], grid[1][felt]])
-    nearest = griddata(points, depth_m[felt], (grid[0], grid[1]), method="nearest")
+    nearest = griddata(points, values[felt], (grid[0], grid[1]), method="nearest")
     try:
-        filled = griddata(points, depth_m[felt], (grid[0], grid[1]), method="linear")
+        filled = griddata(points, values[felt], (grid[0], grid[1]), method="linear")
     except QhullError:  # the felt cells lie on a line (a single pass): no triangles
         return np.asarray(nearest)
     return np.where(np.isfinite(filled), filled, nearest)
