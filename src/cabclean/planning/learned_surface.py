@@ -13,13 +13,14 @@ surface, gives the normal ``N(t)`` there every ``AHEAD_STEP_S``. The lead
 (``control.learned_normal_lead_s``) makes up for the moment loop's lag, which the map's normals
 carry from the run that learned them and the law adds again (on the default front at 0.2 m/s,
 the max tilt at the windscreen recess's edge: 3.22 deg with no lead, 2.23 with 30 ms, 2.52
-with 60 ms). Smoothed over ``AHEAD_SMOOTHING_S`` and
-differentiated, it gives the turn of the surface under the pad: ``w = N x N'`` and ``w'``.
-Where the map is unknown its weight fades to zero over the same smoothing, and the law is
-today's. The felt depth is not fed forward: its rate along the tool axis, tried as the force
-loop's reference, raised the true force's spread on the default patch (1.12 -> 1.49 % at
-0.1 m/s; 2.91 -> 3.09 % at 0.3 m/s with 1 N of noise), as the felt depths carry the pad's
-uneven squash from cell to cell.
+with 60 ms). Smoothed over ``AHEAD_SMOOTHING_S`` and differentiated, the normal gives the turn
+of the surface under the pad: ``w = N x N'`` and ``w'``. Where the map is unknown its weight
+fades to zero over the same smoothing, and the law is today's.
+
+The felt depth is not fed forward: its rate along the tool axis, tried as the force loop's
+reference, raised the true force's spread on the default patch (1.12 -> 1.49 % at 0.1 m/s;
+2.91 -> 3.09 % at 0.3 m/s with 1 N of noise), as the felt depths carry the pad's uneven squash
+from cell to cell.
 """
 
 from __future__ import annotations
