@@ -8,6 +8,11 @@ its simulated time, wall time and real-time factor (``reduced``: the prior cut t
 of one patch, as in tests/test_job.py; ``full``: the default job, about 5 minutes).
 
     python benchmarks/trial_speed.py [--surface cab_front] [--steps 3000] [--job reduced|full]
+                                     [--set KEY=VALUE ...]
+
+``--set`` overrides any configuration key of the timed trial, as ``cabclean run`` does (a
+heightfield's ``surface.resolution_m``, ``tool.pad_cells``): the cost of a model change is
+measured on the same footing as the default's.
 """
 
 from __future__ import annotations
@@ -30,10 +35,10 @@ def main() -> None:
     parser.add_argument("--surface", default="cab_front")
     parser.add_argument("--steps", type=int, default=3000)
     parser.add_argument("--job", choices=("reduced", "full"), default=None)
+    parser.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE")
     args = parser.parse_args()
-    config = load_config(
-        None, ["task.scope=patch", f"surface.kind={args.surface}", "output.images=false"]
-    )
+    defaults = ["task.scope=patch", f"surface.kind={args.surface}", "output.images=false"]
+    config = load_config(None, [*defaults, *args.overrides])
     loop = TrialLoop(config, build_cell(config))
     while loop.phase != Phase.SWEEP:
         loop.step(interrupt=False)
@@ -42,9 +47,11 @@ def main() -> None:
     )
     raw_us = raw_physics_us(loop.model, states)
     real_time_factor = 1e6 * config.sim.timestep_s / loop_us
+    given = f" ({', '.join(args.overrides)})" if args.overrides else ""
     print(
-        f"sweep on {args.surface}: trial loop {loop_us:.1f} us/step, physics {raw_us:.1f} us/step, "
-        f"ratio {loop_us / raw_us:.2f}, real-time factor {real_time_factor:.2f}"
+        f"sweep on {args.surface}{given}: trial loop {loop_us:.1f} us/step, physics "
+        f"{raw_us:.1f} us/step, ratio {loop_us / raw_us:.2f}, real-time factor "
+        f"{real_time_factor:.2f}"
     )
     if args.job is not None:
         print(job_speed(args.job))
