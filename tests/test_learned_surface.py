@@ -98,8 +98,8 @@ def test_a_file_that_is_no_touch_map_names_the_key(tmp_path: Path) -> None:
 def learned_push(
     tilt_deg: float, weight: float = 1.0, controller: HybridController | None = None
 ) -> np.ndarray:
-    """The law's feed-forward for a surface with no motion whose normal is ``tilt_deg`` off the
-    tool axis about tool x, in tool axes."""
+    """The law's feed-forward about tool x and y for a surface with no motion whose normal is
+    ``tilt_deg`` off the tool axis about tool x."""
     controller = controller or HybridController(
         ControlConfig(), ToolModel.from_config(ToolConfig()), np.ones(6), np.zeros(6), 0.001
     )
@@ -107,17 +107,18 @@ def learned_push(
     normal_0 = np.array([0.0, -math.sin(angle), math.cos(angle)])  # R_0S = I: tool = world
     zero = np.zeros(3)
     motion = SurfaceMotion(zero, zero, normal_0, weight)
-    return controller._surface_feedforward(motion, np.eye(3))
+    return controller._moment_feedforward(motion, np.eye(3))
 
 
 def test_the_tool_is_turned_towards_a_learned_normal_near_its_axis() -> None:
     push = learned_push(1.0)  # N = Rx(1 deg) z: a positive turn about tool x brings z to N
     expected = ControlConfig().learned_normal_kp * math.sin(math.radians(1.0)) * 0.8
-    assert push[3] == pytest.approx(expected) and np.abs(push[[0, 1, 2, 4, 5]]).max() == 0.0
+    assert push.shape == (2,)  # about tool x and y: it never reaches the motion or force axes
+    assert push[0] == pytest.approx(expected) and push[1] == 0.0
 
 
 def test_the_feedforward_scales_once_with_the_maps_weight() -> None:
-    assert learned_push(1.0, weight=0.5)[3] == pytest.approx(0.5 * learned_push(1.0)[3])
+    assert learned_push(1.0, weight=0.5)[0] == pytest.approx(0.5 * learned_push(1.0)[0])
 
 
 def disagreeing_controller() -> HybridController:
@@ -132,13 +133,13 @@ def disagreeing_controller() -> HybridController:
 
 def test_a_map_that_kept_disagreeing_with_the_pad_is_no_longer_followed() -> None:
     controller = disagreeing_controller()  # its running disagreement is over 4 deg
-    assert learned_push(1.0, controller=controller)[3] == 0.0
+    assert learned_push(1.0, controller=controller)[0] == 0.0
 
 
 def test_a_new_contact_trusts_the_map_afresh() -> None:
     controller = disagreeing_controller()
     controller.reset_integrators()  # as at each change of law: a patch's contact
-    assert learned_push(1.0, controller=controller)[3] == pytest.approx(learned_push(1.0)[3])
+    assert learned_push(1.0, controller=controller)[0] == pytest.approx(learned_push(1.0)[0])
 
 
 def test_a_learned_normal_far_from_the_tool_axis_is_not_trusted() -> None:

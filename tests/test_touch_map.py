@@ -10,8 +10,8 @@ import pytest
 
 from cabclean.config import RegionConfig
 from cabclean.log import PHASES, TrialLog
-from cabclean.metrics.touch import load_touch_map, touch_map_block
-from cabclean.planning.touch_map import TouchMap, touch_point_0
+from cabclean.metrics.touch import touch_map_block
+from cabclean.planning.touch_map import TouchMap, TouchMapRecord, load_touch_map, touch_point_0
 from cabclean.prior import vertical_plane
 
 REGION = RegionConfig(u_min_m=0.0, u_max_m=0.1, v_min_m=1.0, v_max_m=1.05)
@@ -134,8 +134,6 @@ def test_a_map_never_felt_has_no_error_figures() -> None:
 
 
 def load_touch_map_of(touch: TouchMap):  # type: ignore[no-untyped-def]
-    from cabclean.metrics.touch import TouchMapRecord
-
     return TouchMapRecord(
         touch.depth_m, touch.normal_0, touch.count, touch.u0_m, touch.v0_m, touch.cell_m,
         touch.plane.origin_m, touch.plane.R_0P,

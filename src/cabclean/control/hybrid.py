@@ -209,7 +209,7 @@ class HybridController:
             error[MOMENT_AXES] = -wrench_S[MOMENT_AXES]
             accel *= SIGMA_MOTION  # the reference drives the motion axes only
             if target.surface is not None:
-                accel += (1.0 - SIGMA_MOTION) * self._surface_feedforward(target.surface, R)
+                accel[MOMENT_AXES] += self._moment_feedforward(target.surface, R)
         if not self._was_saturated:  # anti-windup: no integration while a torque is saturated
             limit = gains.integral_limit
             self._integral = (self._integral + gains.ki_dt * error).clip(-limit, limit)
@@ -230,14 +230,13 @@ class HybridController:
         self._was_saturated = tau_limited.tolist() != tau.tolist()  # cheaper than NumPy on n values
         return ControlOutput(tau_limited, self._was_saturated)
 
-    def _surface_feedforward(self, surface: SurfaceMotion, R_0S: np.ndarray) -> np.ndarray:
-        """Per tool axis, ``alpha + kd w`` of the surface's turn, what the moment axes need to
-        follow it with no moment error, and a turn of the tool axis towards the learned normal
-        (only the moment axes' part is used). All of it is scaled by the map's weight and by how
-        near its normal is to the tool axis, now (fully trusted along it, not at all
-        ``control.learned_normal_trust_deg`` off it) and over the last moments
-        (``MAP_AGREES_RAD``): a map of another surface is not followed, and the law is the
-        moment loop's alone."""
+    def _moment_feedforward(self, surface: SurfaceMotion, R_0S: np.ndarray) -> np.ndarray:
+        """About tool x and y: ``alpha + kd w`` of the surface's turn, what the moment axes need
+        to follow it with no moment error, and a turn of the tool axis towards the learned
+        normal. All of it is scaled by the map's weight and by how near its normal is to the
+        tool axis, now (fully trusted along it, not at all ``control.learned_normal_trust_deg``
+        off it) and over the last moments (``MAP_AGREES_RAD``): a map of another surface is not
+        followed, and the law is the moment loop's alone."""
         g = self.gains
         nx, ny, nz = (surface.normal_0 @ R_0S).tolist()  # z x N in tool axes: (-ny, nx, 0)
         off_rad = math.acos(min(max(nz, -1.0), 1.0))
@@ -250,8 +249,7 @@ class HybridController:
             surface.weight * max(1.0 - off_rad / self._learned_trust_rad, 0.0)
             * min(max(agreement, 0.0), 1.0)
         )  # fmt: skip
-        accel = np.zeros(6)
-        accel[3:] = (surface.alpha_0 + g.moment_kd * surface.w_0) @ R_0S
-        accel[3] -= g.learned_normal_kp * ny
-        accel[4] += g.learned_normal_kp * nx
-        return trust * accel
+        turn = (surface.alpha_0 + g.moment_kd * surface.w_0) @ R_0S[:, :2]
+        turn[0] -= g.learned_normal_kp * ny
+        turn[1] += g.learned_normal_kp * nx
+        return trust * turn

@@ -40,7 +40,7 @@ from cabclean.metrics.job import (
     sample_s,
 )
 from cabclean.metrics.safety import limit_stats
-from cabclean.metrics.touch import TouchMapRecord, load_touch_map, touch_map_block
+from cabclean.metrics.touch import touch_map_block
 from cabclean.metrics.trajectory import distance_to_polyline_m, error_stats, tracking_error_m
 from cabclean.metrics.transition import (
     SETTLE_BAND_FRACTION,
@@ -48,6 +48,7 @@ from cabclean.metrics.transition import (
     transition_stats,
     transition_window,
 )
+from cabclean.planning.touch_map import TouchMapRecord, load_touch_map
 from cabclean.run_files import LOG_FILE, METRICS_FILE, SOIL_FILE, TOUCH_MAP_FILE
 
 METRICS_FORMAT = 1

@@ -14,34 +14,12 @@ share of the map's cells felt at all.
 
 from __future__ import annotations
 
-from pathlib import Path
 from typing import Any, NamedTuple
 
 import numpy as np
 
 from cabclean.log import TrialLog
-
-
-class TouchMapRecord(NamedTuple):
-    """``touch_map.npz`` as read back."""
-
-    depth_m: np.ndarray  # (rows v, cols u), NaN where never felt
-    normal_0: np.ndarray  # (rows, cols, 3)
-    felt_count: np.ndarray  # (rows, cols) samples fused per cell
-    u0_m: float
-    v0_m: float
-    cell_m: float
-    origin_m: np.ndarray
-    R_0P: np.ndarray
-
-
-def load_touch_map(path: Path) -> TouchMapRecord:
-    with np.load(path) as data:
-        return TouchMapRecord(
-            data["depth_m"], data["normal_0"], data["count"], float(data["u0_m"]),
-            float(data["v0_m"]), float(data["cell_m"]), data["origin_m"], data["R_0P"],
-        )  # fmt: skip
-
+from cabclean.planning.touch_map import TouchMapRecord
 
 JUDGED_FIGURES = (
     "rms_error_m", "max_error_m", "normal_rms_error_deg",

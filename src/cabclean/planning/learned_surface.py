@@ -35,7 +35,7 @@ from cabclean.config import ConfigError
 from cabclean.control.hybrid import SurfaceMotion
 from cabclean.planning.projection import MIN_NORMAL_ALIGNMENT
 from cabclean.planning.raster import RasterPlan
-from cabclean.planning.touch_map import fill_unfelt
+from cabclean.planning.touch_map import fill_unfelt, load_touch_map
 from cabclean.prior import ReferencePlane
 
 KNOWN_DISTANCE_M = 0.05  # a cell this near a felt one is known (passes lie 8 cm apart)
@@ -76,27 +76,22 @@ class LearnedSurface(NamedTuple):
 def load_learned_surface(path: Path) -> LearnedSurface:
     """The surface a touch map holds (see the module docstring)."""
     try:
-        with np.load(path) as data:
-            if not isinstance(data, np.lib.npyio.NpzFile):
-                raise ValueError("not an .npz archive")
-            depth = np.asarray(data["depth_m"], dtype=float)
-            normal_0 = np.asarray(data["normal_0"], dtype=float)
-            count = np.asarray(data["count"])
-            u0_m, v0_m, cell_m = (float(data[key]) for key in ("u0_m", "v0_m", "cell_m"))
-            plane = ReferencePlane(np.asarray(data["origin_m"]), np.asarray(data["R_0P"]))
+        record = load_touch_map(path)
     except (OSError, ValueError, KeyError, TypeError, EOFError) as exc:
         raise ConfigError(f"prior.touch_map: cannot read '{path}' as a touch map ({exc})") from exc
-    felt = count > 0
-    if depth.ndim != 2 or depth.shape != count.shape or normal_0.shape != (*depth.shape, 3):
+    depth, felt = record.depth_m, record.felt_count > 0
+    if depth.ndim != 2 or felt.shape != depth.shape or record.normal_0.shape != (*depth.shape, 3):
         raise ConfigError(f"prior.touch_map: '{path}' has grids of unequal shapes")
     if not felt.any():
         raise ConfigError(f"prior.touch_map: '{path}' has no felt cell")
-    normal_P = normal_0 @ plane.R_0P
+    plane = ReferencePlane(record.origin_m, record.R_0P)
+    normal_P = record.normal_0 @ plane.R_0P
     filled_normal_P = np.stack([fill_unfelt(normal_P[..., k]) for k in range(3)], axis=-1)
-    known = distance_transform_edt(~felt) * cell_m <= KNOWN_DISTANCE_M
+    known = distance_transform_edt(~felt) * record.cell_m <= KNOWN_DISTANCE_M
     return LearnedSurface(
-        plane, u0_m, v0_m, cell_m, fill_unfelt(depth), filled_normal_P, known.astype(float)
-    )
+        plane, record.u0_m, record.v0_m, record.cell_m, fill_unfelt(depth), filled_normal_P,
+        known.astype(float),
+    )  # fmt: skip
 
 
 class SurfaceAhead(NamedTuple):

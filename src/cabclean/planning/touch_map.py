@@ -19,6 +19,7 @@ mesh of the same grid (``touch_map.ply``).
 from __future__ import annotations
 
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 
@@ -37,6 +38,30 @@ def touch_point_0(
     """The pad face's centre on the surface: S (placed by the set point's squash) moved along
     the tool axis by the squash the measured force makes beyond it."""
     return p_0S - ((measured_n - setpoint_n) / stiffness_n_m) * z_0
+
+
+class TouchMapRecord(NamedTuple):
+    """``touch_map.npz`` as read back."""
+
+    depth_m: np.ndarray  # (rows v, cols u), NaN where never felt
+    normal_0: np.ndarray  # (rows, cols, 3)
+    felt_count: np.ndarray  # (rows, cols) samples fused per cell
+    u0_m: float
+    v0_m: float
+    cell_m: float
+    origin_m: np.ndarray
+    R_0P: np.ndarray
+
+
+def load_touch_map(path: Path) -> TouchMapRecord:
+    """Read ``touch_map.npz``: OSError, ValueError, KeyError, TypeError or EOFError when the
+    file is no such map (a ``.npy`` array, another archive, an empty file)."""
+    with np.load(path) as data:
+        return TouchMapRecord(
+            np.asarray(data["depth_m"], dtype=float), np.asarray(data["normal_0"], dtype=float),
+            np.asarray(data["count"]), float(data["u0_m"]), float(data["v0_m"]),
+            float(data["cell_m"]), np.asarray(data["origin_m"]), np.asarray(data["R_0P"]),
+        )  # fmt: skip
 
 
 class TouchMap:

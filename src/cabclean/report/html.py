@@ -20,7 +20,7 @@ from matplotlib.figure import Figure
 from cabclean.log import TrialLog, read_log
 from cabclean.metrics.coverage import SoilRecord, load_soil
 from cabclean.metrics.score import read_metrics
-from cabclean.metrics.touch import load_touch_map, touch_map_errors
+from cabclean.metrics.touch import touch_map_errors
 from cabclean.metrics.verdict import (
     AT_LEAST,
     CRITERION_LABELS,
@@ -29,6 +29,7 @@ from cabclean.metrics.verdict import (
     Tolerances,
     verdict,
 )
+from cabclean.planning.touch_map import load_touch_map
 from cabclean.report.job import front_figure, timeline_figure
 from cabclean.report.plots import (
     coverage_figure,
@@ -38,7 +39,7 @@ from cabclean.report.plots import (
     png_bytes,
     tilt_figure,
 )
-from cabclean.report.touch import compared_rows, learning_run_metrics, touch_error_figure
+from cabclean.report.touch import touch_error_figure
 from cabclean.run_files import LOG_FILE, SOIL_FILE, TOUCH_MAP_FILE
 
 REPORT_FILE = "report.html"
@@ -187,7 +188,9 @@ def _per_pass_table(metrics: Mapping[str, Any]) -> str:
     return _table(header, rows) if rows else _note("No raster pass in the log.")
 
 
-_PATCH_COLUMNS = (
+Column = tuple[str, tuple[str, str], str]  # label, (block, key) in metrics.json, unit name
+
+_PATCH_COLUMNS: tuple[Column, ...] = (
     ("force std", ("force", "std_n"), "std_n"),
     ("force mean", ("force", "mean_n"), "mean_n"),
     ("mean projected", ("trajectory", "mean_projected_error_m"), "mean_projected_error_m"),
@@ -201,14 +204,26 @@ _PATCH_COLUMNS = (
 )
 
 
+# A run that fed a touch map forward, beside the run that learned it: the patch table's figures
+_COMPARED_COLUMNS: tuple[Column, ...] = (
+    ("robot time", ("timing", "sim_time_s"), "sim_time_s"),
+    *_PATCH_COLUMNS,
+    ("touch map depth error RMS", ("touch_map", "rms_error_m"), "rms_error_m"),
+)
+
+
+def _figures(metrics: Mapping[str, Any], columns: tuple[Column, ...]) -> list[str]:
+    """Each column's figure of ``metrics`` (a run's or a patch's), formatted for people."""
+    return [
+        format_value(name, (metrics.get(block) or {}).get(key)) for _, (block, key), name in columns
+    ]
+
+
 def _patches_table(metrics: Mapping[str, Any]) -> str:
     """One row per patch of the job: where it is, how it ended, its figures (Sec. 4)."""
     rows = []
     for patch in metrics.get("patches", []):
-        figures = [
-            format_value(name, (patch.get(block) or {}).get(key))
-            for _, (block, key), name in _PATCH_COLUMNS
-        ]
+        figures = _figures(patch, _PATCH_COLUMNS)
         where = f"S{patch['station'] + 1} r{patch['row'] + 1} c{patch['column'] + 1}"
         rows.append([str(patch["index"] + 1), where, html.escape(patch["status"]), *figures])
     header = ["patch", "station, row, column", "status", *(label for label, _, _ in _PATCH_COLUMNS)]
@@ -250,15 +265,21 @@ def _touch_body(run_dir: Path, metrics: Mapping[str, Any], log: TrialLog) -> str
     body = ""
     fed_forward = log.meta.get("touch_map_fed_forward")
     if fed_forward is not None:
-        learning = learning_run_metrics(fed_forward)
-        name = html.escape(Path(fed_forward).parent.name)
+        learning_dir = Path(fed_forward).parent
+        name = html.escape(learning_dir.name)
         body += f"<p>This run fed forward the map of <code>{html.escape(fed_forward)}</code>.</p>"
-        body += (
-            _note(f"No metrics.json beside that map: the run {name} cannot be compared.")
-            if learning is None
-            else _table(["figure", f"the run that learned it ({name})", "this run"],
-                        compared_rows(learning, metrics))
-        )  # fmt: skip
+        try:
+            learning = read_metrics(learning_dir)
+        except (OSError, ValueError):
+            body += _note(f"No metrics.json beside that map: the run {name} cannot be compared.")
+        else:
+            figures = zip(
+                _COMPARED_COLUMNS, _figures(learning, _COMPARED_COLUMNS),
+                _figures(metrics, _COMPARED_COLUMNS), strict=True,
+            )  # fmt: skip
+            rows = [["status", html.escape(learning["status"]), html.escape(metrics["status"])]]
+            rows += [[label, then, now] for (label, _, _), then, now in figures]
+            body += _table(["figure", f"the run that learned it ({name})", "this run"], rows)
     path = run_dir / TOUCH_MAP_FILE
     touch = load_touch_map(path) if path.is_file() else None
     errors = None if touch is None else touch_map_errors(log, touch)
