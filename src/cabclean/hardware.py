@@ -21,6 +21,7 @@ import numpy as np
 from cabclean.config import ConfigError, TrialConfig, dump_config
 from cabclean.control.tool import ToolModel
 from cabclean.drivers.ur import URStopError
+from cabclean.jit import warm_up
 from cabclean.log import LogWriter, log_columns
 from cabclean.metrics.score import score_run_dir, write_metrics
 from cabclean.planning.supervisor import ArmLimits
@@ -96,6 +97,8 @@ def run_on_robot(
         torque_limit_nm=robot.torque_limit_nm, joint_range_rad=robot.joint_range_rad,
         start_q_rad=start_q_rad, dt_s=control_period_s(config),
     )  # fmt: skip
+    start_s = time.perf_counter()
+    jit_warmup_s = warm_up()  # before the arm is driven: no control cycle waits for Numba
     state = robot.state()
     p_0S = stack.controller.contact_kinematics(state, robot.dynamics(), 0.0).p_0
     distance_m = float(np.linalg.norm(stack.supervisor.p_start_0 - p_0S))
@@ -108,7 +111,6 @@ def run_on_robot(
     writer = LogWriter(out_dir / LOG_FILE, log_columns(robot.n_joints), meta)
     rows = LogRows(job, robot.n_joints)
     error: str | None = None
-    start_s = time.perf_counter()
     try:
         with signals_as_stop_requests() as requests:
             while not stack.finished:
@@ -135,6 +137,6 @@ def run_on_robot(
             write_metrics(out_dir, score_run_dir(out_dir, "aborted", error, None))
     reason = error or stack.abort_reason
     status = "completed" if reason is None and stack.completed else "aborted"
-    metrics = score_run_dir(out_dir, status, reason, time.perf_counter() - start_s)
+    metrics = score_run_dir(out_dir, status, reason, time.perf_counter() - start_s, jit_warmup_s)
     write_metrics(out_dir, metrics)
     return TrialResult(status, reason, metrics, out_dir)

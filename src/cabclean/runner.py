@@ -47,7 +47,9 @@ def run_trial(
         raise
     finally:
         outcome = trial.finish(error)
-        metrics = score_run_dir(out_dir, outcome.status, outcome.abort_reason, outcome.wall_s)
+        metrics = score_run_dir(
+            out_dir, outcome.status, outcome.abort_reason, outcome.wall_s, outcome.jit_warmup_s
+        )
         metrics["contact_loss"] = outcome.contact_loss
         write_metrics(out_dir, metrics)
     if config.output.report:

@@ -8,6 +8,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from cabclean.jit import kernel
+
 
 def skew(a: np.ndarray) -> np.ndarray:
     """``[a]x`` of Eq. 11: ``skew(a) @ b == np.cross(a, b)``."""
@@ -58,6 +60,7 @@ def desired_wrench_to_reference(force_n: float, R_0N: np.ndarray, p_NS: np.ndarr
     return rotation_transform(R_0N) @ shift_transform(p_NS) @ wrench_S
 
 
+@kernel()
 def applied_wrench_from_reading(reading_F: np.ndarray, gravity_F: np.ndarray) -> np.ndarray:
     """The wrench the tool applies on the surface, in frame F, from the sensor's reading.
 

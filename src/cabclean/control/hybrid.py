@@ -17,19 +17,18 @@ from __future__ import annotations
 import math
 from typing import NamedTuple
 
-import mujoco
 import numpy as np
 
 from cabclean.config import ControlConfig
 from cabclean.control.opspace import PointKinematics, offset_point, task_dynamics
 from cabclean.control.tool import ToolModel
+from cabclean.jit import MAT, VEC, args, kernel
 from cabclean.robot import ArmDynamics, RobotState
 
 SIGMA_FORCE_MOTION = np.diag([1.0, 1.0, 0.0])  # Eq. 15: motion along tool x, y
 SIGMA_MOMENT_MOTION = np.diag([0.0, 0.0, 1.0])  # Eq. 15: motion about tool z
 SIGMA_MOTION = np.concatenate([np.diag(SIGMA_FORCE_MOTION), np.diag(SIGMA_MOMENT_MOTION)])
-FORCE_AXIS = 2  # tool z: the normal force's loop
-MOMENT_AXES = slice(3, 5)  # about tool x, y: the moments' loops
+FORCE_AXIS = 2  # tool z: the normal force's loop; 3:5, about tool x and y, the moments'
 # A learned surface is fed forward in full while the running RMS angle between its normal and
 # the tool axis (over about MAP_AGREEMENT_S) stays under MAP_AGREES_RAD, and not at all over
 # MAP_DISAGREES_RAD. On the default patch its own map stays within 0.94 deg; the map of another
@@ -47,18 +46,36 @@ def motion_selection(R_0N: np.ndarray) -> np.ndarray:
     return Omega
 
 
+@kernel()
 def rotation_error(R_desired: np.ndarray, R_actual: np.ndarray) -> np.ndarray:
     """Rotation vector taking ``R_actual`` to ``R_desired``, in ``R_actual``'s own axes.
 
-    That of ``R_actual^T R_desired``, through a unit quaternion (MuJoCo's ``mju_mat2Quat``,
-    ``mju_quat2Vel``; no Euler angles), which stays exact up to and including half a turn.
-    In world axes it is ``R_actual @`` this.
+    That of ``R = R_actual^T R_desired``, through its unit quaternion (no Euler angles), taken
+    from the largest of its four squares so that it stays exact up to and including half a
+    turn. In world axes it is ``R_actual @`` this.
     """
-    quat = np.empty(4)
-    mujoco.mju_mat2Quat(quat, (R_actual.T @ R_desired).ravel())
-    error = np.empty(3)
-    mujoco.mju_quat2Vel(error, quat, 1.0)
-    return error
+    R = np.ascontiguousarray(R_actual.T) @ R_desired
+    trace = R[0, 0] + R[1, 1] + R[2, 2]
+    squares = np.array([1.0 + trace, 1.0 + 2.0 * R[0, 0] - trace, 1.0 + 2.0 * R[1, 1] - trace,
+                        1.0 + 2.0 * R[2, 2] - trace])  # 4 w^2, 4 x^2, 4 y^2, 4 z^2  # fmt: skip
+    largest = np.argmax(squares)
+    root = 2.0 * math.sqrt(squares[largest])  # 4 of that component
+    differences = np.array([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]])  # 4 w v
+    sums = np.array([R[2, 1] + R[1, 2], R[0, 2] + R[2, 0], R[1, 0] + R[0, 1]])  # 4 yz, 4 zx, 4 xy
+    if largest == 0:
+        w, v = 0.25 * root, differences / root
+    else:
+        i = largest - 1
+        w, v = differences[i] / root, np.empty(3)
+        v[i] = 0.25 * root
+        v[(i + 1) % 3] = sums[(i + 2) % 3] / root
+        v[(i + 2) % 3] = sums[(i + 1) % 3] / root
+    if w < 0.0:  # the short way round: the quaternion with w >= 0
+        w, v = -w, -v
+    sin_half = math.sqrt(v[0] ** 2 + v[1] ** 2 + v[2] ** 2)
+    if sin_half < 1e-300:
+        return np.zeros(3)
+    return v * (2.0 * math.atan2(sin_half, w) / sin_half)
 
 
 class AxisGains(NamedTuple):
@@ -153,7 +170,6 @@ class HybridController:
         self.gains = gains
         self.tool = tool
         self.torque_limit_nm = np.asarray(torque_limit_nm, dtype=float)
-        self._torque_floor_nm = -self.torque_limit_nm
         self.posture_q_rad = np.asarray(posture_q_rad, dtype=float)
         self._motion_gains = AxisGains.motion(gains, dt_s)
         self._hybrid_gains = AxisGains.hybrid(gains, dt_s)
@@ -197,38 +213,22 @@ class HybridController:
         hybrid with the normal force set point ``force_n``; with None it is pure 6-D motion
         control of S.
         """
-        R = kin.R_0
-        gains = self._motion_gains if wrench_S is None else self._hybrid_gains
-        error = np.empty(6)  # per tool axis: m, rad, or N and N m on the force axes
-        error[:3] = (target.p_0 - kin.p_0) @ R  # R^T e: the position error in tool axes
-        error[3:] = rotation_error(target.R_0, R)
-        accel = np.zeros(6)  # the reference's own motion fed forward, a_ref + kd v_ref
-        accel[:3] = (target.a_0 + self.gains.position_kd * target.v_0) @ R
-        if wrench_S is not None:
-            error[FORCE_AXIS] = force_n - wrench_S[FORCE_AXIS]
-            error[MOMENT_AXES] = -wrench_S[MOMENT_AXES]
-            accel *= SIGMA_MOTION  # the reference drives the motion axes only
-            if target.surface is not None:
-                accel[MOMENT_AXES] += self._moment_feedforward(target.surface, R)
-        if not self._was_saturated:  # anti-windup: no integration while a torque is saturated
-            limit = gains.integral_limit
-            self._integral = (self._integral + gains.ki_dt * error).clip(-limit, limit)
-        accel += gains.kp * error - gains.kd * kin.twist_tool + self._integral
-
-        task = task_dynamics(dyn.M, kin.J_tool, self.gains.singular_damping)
-        J = kin.J_tool
-        tau = J.T @ (task.Lambda @ (accel - kin.Jdot_qdot_tool)) + dyn.bias_q
-        if wrench_S is not None:
-            tau += force_n * J[FORCE_AXIS]  # J^T Sf_d, Eq. 13: the set point along tool z
-        if task.null_T is not None:
-            g = self.gains
-            posture_accel = g.posture_kp * (self.posture_q_rad - state.q_rad) - (
-                g.posture_kd * state.qdot_rad_s
-            )
-            tau += task.null_T @ (dyn.M @ posture_accel)
-        tau_limited = tau.clip(self._torque_floor_nm, self.torque_limit_nm)
-        self._was_saturated = tau_limited.tolist() != tau.tolist()  # cheaper than NumPy on n values
-        return ControlOutput(tau_limited, self._was_saturated)
+        hybrid = wrench_S is not None
+        gains = self._hybrid_gains if hybrid else self._motion_gains
+        moment_ff = (
+            self._moment_feedforward(target.surface, kin.R_0)
+            if hybrid and target.surface is not None
+            else _NO_MOMENT_FEEDFORWARD
+        )
+        g = self.gains
+        tau, self._was_saturated = _hybrid_law(
+            kin.p_0, kin.R_0, kin.J_tool, kin.Jdot_qdot_tool, kin.twist_tool, dyn.M, dyn.bias_q,
+            state.q_rad, state.qdot_rad_s, target.p_0, target.v_0, target.a_0, target.R_0,
+            hybrid, _NO_WRENCH if wrench_S is None else wrench_S, force_n, moment_ff,
+            *gains, self._integral, not self._was_saturated, g.position_kd, g.singular_damping,
+            self.posture_q_rad, g.posture_kp, g.posture_kd, self.torque_limit_nm,
+        )  # fmt: skip
+        return ControlOutput(tau, self._was_saturated)
 
     def _moment_feedforward(self, surface: SurfaceMotion, R_0S: np.ndarray) -> np.ndarray:
         """About tool x and y: ``alpha + kd w`` of the surface's turn, what the moment axes need
@@ -253,3 +253,57 @@ class HybridController:
         turn[0] -= g.learned_normal_kp * ny
         turn[1] += g.learned_normal_kp * nx
         return trust * turn
+
+
+_NO_WRENCH = np.zeros(6)  # the pure motion law reads no wrench
+_NO_MOMENT_FEEDFORWARD = np.zeros(2)
+
+
+_LAW_ARGS = args(
+    VEC, MAT, MAT, VEC, VEC,  # S's kinematics
+    MAT, VEC, VEC, VEC,  # the arm's M, C + g, q, qdot
+    VEC, VEC, VEC, MAT,  # the target
+    "boolean", VEC, "float64", VEC,  # the law, the wrench, the set point, the feed-forward
+    VEC, VEC, VEC, VEC, VEC, "boolean",  # the loops' gains, their integral, whether it grows
+    "float64", "float64", VEC, "float64", "float64", VEC,  # damping, posture, torque limit
+)  # fmt: skip
+
+
+@kernel(_LAW_ARGS)
+def _hybrid_law(
+    p_0S: np.ndarray, R_0S: np.ndarray, J_tool: np.ndarray, Jdot_qdot_tool: np.ndarray,
+    twist_tool: np.ndarray, M: np.ndarray, bias_q: np.ndarray, q_rad: np.ndarray,
+    qdot_rad_s: np.ndarray, target_p_0: np.ndarray, target_v_0: np.ndarray,
+    target_a_0: np.ndarray, target_R_0: np.ndarray, hybrid: bool, wrench_S: np.ndarray,
+    force_n: float, moment_feedforward: np.ndarray, kp: np.ndarray, ki_dt: np.ndarray,
+    kd: np.ndarray, integral_limit: np.ndarray, integral: np.ndarray, integrate: bool,
+    position_kd: float, singular_damping: float, posture_q_rad: np.ndarray, posture_kp: float,
+    posture_kd: float, torque_limit_nm: np.ndarray,
+) -> tuple[np.ndarray, bool]:  # fmt: skip
+    """Eq. 7 in tool axes (the module's docstring), saturated: the torques and whether they
+    hit a limit. ``integral`` (tool axes) is updated in place, when ``integrate``."""
+    error = np.empty(6)  # per tool axis: m, rad, or N and N m on the force axes
+    R_S0 = np.ascontiguousarray(R_0S.T)
+    error[:3] = R_S0 @ (target_p_0 - p_0S)  # the position error in tool axes
+    error[3:] = rotation_error(target_R_0, R_0S)
+    accel = np.zeros(6)  # the reference's own motion fed forward, a_ref + kd v_ref
+    accel[:3] = R_S0 @ (target_a_0 + position_kd * target_v_0)
+    if hybrid:
+        error[FORCE_AXIS] = force_n - wrench_S[FORCE_AXIS]
+        error[3:5] = -wrench_S[3:5]  # the moment axes
+        accel *= SIGMA_MOTION  # the reference drives the motion axes only
+        accel[3:5] += moment_feedforward
+    if integrate:  # anti-windup: no integration while a torque is saturated
+        integral[:] = np.minimum(np.maximum(integral + ki_dt * error, -integral_limit),
+                                 integral_limit)  # fmt: skip
+    accel += kp * error - kd * twist_tool + integral
+
+    task = task_dynamics(M, J_tool, singular_damping)
+    tau = np.ascontiguousarray(J_tool.T) @ (task.Lambda @ (accel - Jdot_qdot_tool)) + bias_q
+    if hybrid:
+        tau += force_n * J_tool[FORCE_AXIS]  # J^T Sf_d, Eq. 13: the set point along tool z
+    if M.shape[0] > 6:  # a redundant arm holds its posture in the null space
+        posture_accel = posture_kp * (posture_q_rad - q_rad) - posture_kd * qdot_rad_s
+        tau += task.null_T @ (M @ posture_accel)
+    tau_limited = np.minimum(np.maximum(tau, -torque_limit_nm), torque_limit_nm)
+    return tau_limited, bool(np.any(tau_limited != tau))

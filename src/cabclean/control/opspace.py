@@ -9,14 +9,12 @@ same. The operational-space inertia is ``Lambda = (J M^-1 J^T)^-1`` (Eq. 3);
 
 from __future__ import annotations
 
+import math
 from typing import NamedTuple
 
 import numpy as np
-from scipy.linalg import lapack
 
-from cabclean.control.frames import skew
-
-EYE_6 = np.eye(6)
+from cabclean.jit import MAT, VEC, args, kernel
 
 
 class PointKinematics(NamedTuple):
@@ -36,9 +34,10 @@ class PointKinematics(NamedTuple):
 class TaskDynamics(NamedTuple):
     Lambda: np.ndarray  # (6, 6) operational-space inertia
     Jbar: np.ndarray  # (n, 6) dynamically consistent inverse
-    null_T: np.ndarray | None  # (n, n) I - J^T Jbar^T, None for a non-redundant arm
+    null_T: np.ndarray  # (n, n) I - J^T Jbar^T: zero for a non-redundant arm
 
 
+@kernel(args(VEC, MAT, MAT, VEC, VEC, VEC))
 def offset_point(
     p_0N: np.ndarray,
     R_0N: np.ndarray,
@@ -53,50 +52,77 @@ def offset_point(
     rigid-body transport by ``p_N``: ``v = v_N + w x p_N`` and
     ``a_bias = a_N + alpha_bias x p_N + w x (w x p_N)``.
     """
+    R_N0 = np.ascontiguousarray(R_0N.T)
     n = J_0N.shape[1]
-    J_tool = (R_0N.T @ J_0N.reshape(2, 3, n)).reshape(6, n)
-    J_tool[:3] -= skew(p_N) @ J_tool[3:]
+    J_tool = np.empty((6, n))
+    J_tool[:3] = R_N0 @ np.ascontiguousarray(J_0N[:3])
+    J_tool[3:] = R_N0 @ np.ascontiguousarray(J_0N[3:])
+    for j in range(n):  # v_N + w x p_N, column by column
+        J_tool[:3, j] += cross3(J_tool[3:, j], p_N)
     twist_tool = J_tool @ qdot
-    Jdot_qdot_tool = (Jdot_qdot_0N.reshape(2, 3) @ R_0N).ravel()  # R^T a, both halves
-    Jdot_qdot_tool[:3] += _transport_bias(Jdot_qdot_tool[3:], twist_tool[3:], p_N)
+    Jdot_qdot_tool = np.empty(6)
+    Jdot_qdot_tool[:3] = R_N0 @ Jdot_qdot_0N[:3]
+    Jdot_qdot_tool[3:] = R_N0 @ Jdot_qdot_0N[3:]
+    w = twist_tool[3:]
+    Jdot_qdot_tool[:3] += cross3(Jdot_qdot_tool[3:], p_N) + cross3(w, cross3(w, p_N))
     return PointKinematics(p_0N + R_0N @ p_N, R_0N, J_tool, Jdot_qdot_tool, twist_tool)
 
 
-def _transport_bias(alpha: np.ndarray, w: np.ndarray, r: np.ndarray) -> np.ndarray:
-    """``alpha x r + w x (w x r)`` in scalar arithmetic (NumPy costs more on 3-vectors)."""
-    ax, ay, az = alpha.tolist()
-    wx, wy, wz = w.tolist()
-    rx, ry, rz = r.tolist()
-    cx, cy, cz = wy * rz - wz * ry, wz * rx - wx * rz, wx * ry - wy * rx  # w x r
+@kernel()
+def cross3(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``a x b`` of two 3-vectors."""
     return np.array(
-        [
-            ay * rz - az * ry + wy * cz - wz * cy,
-            az * rx - ax * rz + wz * cx - wx * cz,
-            ax * ry - ay * rx + wx * cy - wy * cx,
-        ]
+        [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
     )
 
 
+@kernel()
 def task_dynamics(M: np.ndarray, J: np.ndarray, damping: float) -> TaskDynamics:
     """``Lambda``, ``Jbar`` and the null-space projector of Eq. 3.
 
     Near a singular configuration ``A = J M^-1 J^T`` loses rank and its inverse blows up; the
     inverse is damped along its small eigenvalues, ``s / (s^2 + damping)`` in place of ``1 / s``,
     which equals the exact inverse wherever ``s^2 >> damping``. As a matrix function that is
-    ``(A^2 + damping I)^-1 A``: two Cholesky solves and no eigendecomposition. LAPACK is called
-    directly; NumPy's wrappers cost more than the 6x6 algebra.
+    ``(A^2 + damping I)^-1 A``: two Cholesky solves and no eigendecomposition.
     """
-    _, Minv_JT, info = lapack.dposv(M, J.T)
-    if info != 0:
-        raise np.linalg.LinAlgError(f"the joint-space inertia is not positive definite ({info})")
+    Minv_JT = cholesky_solve(M, np.ascontiguousarray(J.T))
     Lambda_inv = J @ Minv_JT
-    _, Lambda, info = lapack.dposv(Lambda_inv @ Lambda_inv + damping * EYE_6, Lambda_inv)
-    if info != 0:
-        raise np.linalg.LinAlgError(f"J M^-1 J^T is not a valid mobility ({info})")
+    Lambda = cholesky_solve(Lambda_inv @ Lambda_inv + damping * np.eye(6), Lambda_inv)
     Jbar = Minv_JT @ Lambda
-    n = M.shape[0]
-    null_T = np.eye(n) - J.T @ Jbar.T if n > 6 else None
+    null_T = np.eye(M.shape[0]) - np.ascontiguousarray(J.T) @ np.ascontiguousarray(Jbar.T)
     return TaskDynamics(Lambda, Jbar, null_T)
+
+
+@kernel()
+def cholesky_solve(A: np.ndarray, B: np.ndarray) -> np.ndarray:
+    """``A^-1 B`` for a symmetric positive definite ``A`` (n, n) and ``B`` (n, m): ``A = L L^T``,
+    then ``L Y = B`` and ``L^T X = Y``, column by column (LinAlgError if ``A`` is not)."""
+    n, m = B.shape
+    L = np.zeros((n, n))
+    for i in range(n):
+        for j in range(i + 1):
+            s = A[i, j]
+            for k in range(j):
+                s -= L[i, k] * L[j, k]
+            if i != j:
+                L[i, j] = s / L[j, j]
+            elif s > 0.0:
+                L[i, i] = math.sqrt(s)
+            else:
+                raise np.linalg.LinAlgError("the matrix is not positive definite")
+    X = B.copy()
+    for c in range(m):
+        for i in range(n):
+            s = X[i, c]
+            for k in range(i):
+                s -= L[i, k] * X[k, c]
+            X[i, c] = s / L[i, i]
+        for i in range(n - 1, -1, -1):
+            s = X[i, c]
+            for k in range(i + 1, n):
+                s -= L[k, i] * X[k, c]
+            X[i, c] = s / L[i, i]
+    return X
 
 
 def operational_bias(

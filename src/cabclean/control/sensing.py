@@ -10,6 +10,7 @@ from scipy.signal import butter
 
 from cabclean.control.frames import applied_wrench_from_reading, gravity_map_F, shift_transform
 from cabclean.control.tool import ToolModel
+from cabclean.jit import MAT, VEC, args, kernel
 
 TARE_AVERAGE_S = 0.1  # zeroing takes the estimate's running mean over about this long
 
@@ -36,10 +37,16 @@ class LowPass:
             stack[2] = self._b2_a2 * x
             stack[1] = self._b1_a1 * x + stack[2]
             self._primed = True
-        stack[0] = x
-        out = self._step @ stack
-        stack[1:] = out[1:]
-        return out[0]
+        return _filter_step(self._step, stack, x)
+
+
+@kernel(args(MAT, MAT, VEC))
+def _filter_step(step: np.ndarray, stack: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """One sample through the filter: ``[y; s1'; s2'] = step @ [x; s1; s2]``, states in place."""
+    stack[0] = x
+    out = step @ stack
+    stack[1:] = out[1:]
+    return out[0]
 
 
 class _FramesAtLoad(NamedTuple):
@@ -100,9 +107,18 @@ class ContactWrenchEstimator:
         if force_n != self._frames.force_n:  # the set point ramps; it then holds for long
             self._frames = self._frames_at(force_n)
         frames = self._frames
-        applied_F = applied_wrench_from_reading(reading_F, frames.gravity_map_F @ R_0N[2])
-        applied_S = frames.shift_SF @ applied_F
+        applied_S = _applied_at_S(reading_F, R_0N[2], frames.gravity_map_F, frames.shift_SF)
         self.unfiltered_S = applied_S - self._offset_S
         self._last = self._filter(applied_S) - self._offset_S
         self._mean_S += self._mean_rate * (self._last - self._mean_S)
         return self._last
+
+
+@kernel(args(VEC, VEC, MAT, MAT))
+def _applied_at_S(
+    reading_F: np.ndarray, vertical_F: np.ndarray, gravity_map_F: np.ndarray,
+    shift_SF: np.ndarray,
+) -> np.ndarray:  # fmt: skip
+    """The wrench the tool applies on the surface, about S (Eq. 10), from the reading in F and
+    the tool's weight there (``gravity_map_F`` of the world's vertical in F)."""
+    return shift_SF @ applied_wrench_from_reading(reading_F, gravity_map_F @ vertical_F)

@@ -374,19 +374,24 @@ def image_coverage(images: ImagePair | None) -> tuple[float | None, list[Missing
     return fraction, []
 
 
-def timing_block(log: TrialLog, wall_time_s: float | None) -> tuple[Block, list[Missing]]:
-    """Simulated time spanned by the log, control steps, wall time and their ratio."""
+def timing_block(
+    log: TrialLog, wall_time_s: float | None, jit_warmup_s: float = 0.0
+) -> tuple[Block, list[Missing]]:
+    """Simulated time spanned by the log, control steps, wall time and the loop's real-time
+    factor: the simulated time over the wall time less the kernels' warm-up (``cabclean.jit``,
+    spent once per process, on a cold cache compiling)."""
     t_s = _column(log, "t_s")
     sim_time_s = float(t_s[-1] - t_s[0]) if len(t_s) else 0.0
     block: Block = {
         "sim_time_s": sim_time_s,
         "wall_time_s": wall_time_s,
+        "jit_warmup_s": jit_warmup_s,
         "control_steps": len(log) * int(log.meta.get("log_every", 1)),
         "real_time_factor": None,
     }
-    if wall_time_s is None or wall_time_s <= 0.0:
+    if wall_time_s is None or wall_time_s - jit_warmup_s <= 0.0:
         return block, [_missing("timing.real_time_factor", "no wall time given")]
-    block["real_time_factor"] = sim_time_s / wall_time_s
+    block["real_time_factor"] = sim_time_s / (wall_time_s - jit_warmup_s)
     return block, []
 
 
@@ -411,6 +416,7 @@ def score_trial(
     abort_reason: str | None = None,
     wall_time_s: float | None = None,
     touch: TouchMapRecord | None = None,
+    jit_warmup_s: float = 0.0,
 ) -> dict[str, Any]:
     """The metrics.json dict of one trial (Sec. 4 criteria and more), JSON-serialisable.
 
@@ -438,7 +444,7 @@ def score_trial(
         ]
     alignment, alignment_missing = alignment_block(log, sweep)
     safety, safety_missing = safety_block(log)
-    timing, timing_missing = timing_block(log, wall_time_s)
+    timing, timing_missing = timing_block(log, wall_time_s, jit_warmup_s)
     job = job_block(log, patches, coverage["covered_fraction"])
     touch_map = None if touch is None else touch_map_block(log, touch)
     touch_missing = (
@@ -484,15 +490,20 @@ def score_run_dir(
     status: str | None = None,
     abort_reason: str | None = None,
     wall_time_s: float | None = None,
+    jit_warmup_s: float = 0.0,
 ) -> dict[str, Any]:
-    """``score_trial`` on a run folder: ``trial.parquet``, and ``soil.npz`` and images if there."""
+    """``score_trial`` on a run folder: ``trial.parquet``, and ``soil.npz`` and images if there.
+
+    ``jit_warmup_s``: the part of ``wall_time_s`` the kernels took to compile or load."""
     run_dir = Path(run_dir)
     log = read_log(run_dir / LOG_FILE)
     soil_path = run_dir / SOIL_FILE
     soil = load_soil(soil_path) if soil_path.is_file() else None
     touch_path = run_dir / TOUCH_MAP_FILE
     touch = load_touch_map(touch_path) if touch_path.is_file() else None
-    return score_trial(log, soil, load_images(run_dir), status, abort_reason, wall_time_s, touch)
+    return score_trial(
+        log, soil, load_images(run_dir), status, abort_reason, wall_time_s, touch, jit_warmup_s
+    )
 
 
 def write_metrics(run_dir: Path, metrics: Mapping[str, Any]) -> Path:

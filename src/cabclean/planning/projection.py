@@ -12,6 +12,8 @@ from typing import NamedTuple
 
 import numpy as np
 
+from cabclean.jit import kernel
+
 MIN_NORMAL_ALIGNMENT = 0.25  # n . z below this (tool tilted over 75 deg) makes s ill-defined
 
 
@@ -21,6 +23,7 @@ class ProjectedTarget(NamedTuple):
     a_0: np.ndarray  # (3,)
 
 
+@kernel()
 def project_reference(
     r_0: np.ndarray,
     r_dot_0: np.ndarray,
@@ -30,10 +33,10 @@ def project_reference(
     z_0: np.ndarray,
 ) -> ProjectedTarget:
     """Target position, velocity and acceleration on the tangent plane (p and z held fixed)."""
-    alignment = max(float(n_0 @ z_0), MIN_NORMAL_ALIGNMENT)
-    depth_m = float((p_0 - r_0) @ z_0) / alignment
-    depth_rate = -float(r_dot_0 @ z_0) / alignment
-    depth_accel = -float(r_ddot_0 @ z_0) / alignment
+    alignment = max(n_0 @ z_0, MIN_NORMAL_ALIGNMENT)
+    depth_m = ((p_0 - r_0) @ z_0) / alignment
+    depth_rate = -(r_dot_0 @ z_0) / alignment
+    depth_accel = -(r_ddot_0 @ z_0) / alignment
     return ProjectedTarget(
         r_0 + depth_m * n_0, r_dot_0 + depth_rate * n_0, r_ddot_0 + depth_accel * n_0
     )

@@ -16,6 +16,7 @@ from typing import Literal, NamedTuple
 import numpy as np
 
 from cabclean.config import RegionConfig, TaskConfig
+from cabclean.jit import MAT, VEC, args, kernel
 
 
 class RasterSample(NamedTuple):
@@ -92,20 +93,29 @@ class RasterPlan:
             end = self.vertices_uv_m[-1]
             zero = np.zeros(2)
             return RasterSample(end.copy(), zero, zero, int(self.segment_pass[-1]), True)
-        i = int(np.searchsorted(self.segment_start_s, max(t_s, 0.0), side="right") - 1)
-        start, end = self.vertices_uv_m[i], self.vertices_uv_m[i + 1]
-        length_m = math.hypot(*(end - start).tolist())
-        direction = (end - start) / length_m
-        s, s_dot, s_ddot = _rest_to_rest(
-            t_s - self.segment_start_s[i], self.segment_duration_s[i],
-            self.segment_speed_m_s[i], self.segment_ramp_s[i],
+        i, uv_m, uv_dot_m_s, uv_ddot_m_s2 = _segment_sample(
+            self.vertices_uv_m, self.segment_start_s, self.segment_duration_s,
+            self.segment_speed_m_s, self.segment_ramp_s, t_s,
         )  # fmt: skip
-        return RasterSample(
-            start + s * direction, s_dot * direction, s_ddot * direction,
-            int(self.segment_pass[i]), False,
-        )  # fmt: skip
+        return RasterSample(uv_m, uv_dot_m_s, uv_ddot_m_s2, int(self.segment_pass[i]), False)
 
 
+@kernel(args(MAT, VEC, VEC, VEC, VEC, "float64"))
+def _segment_sample(
+    vertices_uv_m: np.ndarray, start_s: np.ndarray, duration_s: np.ndarray,
+    speed_m_s: np.ndarray, ramp_s: np.ndarray, t_s: float,
+) -> tuple[int, np.ndarray, np.ndarray, np.ndarray]:  # fmt: skip
+    """The segment under way at ``t_s`` (before the plan's end), and its point, velocity and
+    acceleration."""
+    i = int(np.searchsorted(start_s, max(t_s, 0.0), side="right")) - 1
+    start, end = vertices_uv_m[i], vertices_uv_m[i + 1]
+    length_m = math.hypot(end[0] - start[0], end[1] - start[1])
+    direction = (end - start) / length_m
+    s, s_dot, s_ddot = _rest_to_rest(t_s - start_s[i], duration_s[i], speed_m_s[i], ramp_s[i])
+    return i, start + s * direction, s_dot * direction, s_ddot * direction
+
+
+@kernel()
 def _rest_to_rest(
     t_s: float, duration_s: float, speed_m_s: float, ramp_s: float
 ) -> tuple[float, float, float]:

@@ -16,8 +16,9 @@ from typing import NamedTuple
 import numpy as np
 
 from cabclean.config import SafetyConfig, TaskConfig
-from cabclean.control.frames import cross
 from cabclean.control.hybrid import MotionTarget
+from cabclean.control.opspace import cross3
+from cabclean.jit import MAT, VEC, args, kernel
 from cabclean.planning.learned_surface import SurfaceAhead
 from cabclean.planning.projection import project_reference
 from cabclean.planning.raster import RasterPlan, RasterSample
@@ -338,23 +339,11 @@ class Supervisor:
 
     def _projected(self, sample: RasterSample, obs: Observation) -> MotionTarget:
         plane = self.prior.plane
-        R = plane.R_0P
-        r_0 = plane.to_world(sample.uv_m[0], sample.uv_m[1])
-        r_dot_0 = R[:, :2] @ sample.uv_dot_m_s
-        r_ddot_0 = R[:, :2] @ sample.uv_ddot_m_s2
-        z_0 = obs.R_0S[:, 2]
-        target = project_reference(r_0, r_dot_0, r_ddot_0, plane.normal, obs.p_0S, z_0)
-        return MotionTarget(target.p_0, target.v_0, target.a_0, self._tool_yaw_target(z_0))
-
-    def _tool_yaw_target(self, z_0: np.ndarray) -> np.ndarray:
-        """Working orientation turned so its z is the tool's: only the yaw about z is imposed."""
-        x = self.R_work[:, 0] - (self.R_work[:, 0] @ z_0) * z_0
-        x /= math.sqrt(float(x @ x))
-        R = np.empty((3, 3))
-        R[:, 0] = x
-        R[:, 1] = cross(z_0, x)
-        R[:, 2] = z_0
-        return R
+        p, v, a, R = _projected_target(
+            plane.origin_m, plane.R_0P, sample.uv_m, sample.uv_dot_m_s, sample.uv_ddot_m_s2,
+            obs.p_0S, obs.R_0S, self.R_work,
+        )  # fmt: skip
+        return MotionTarget(p, v, a, R)
 
     def _check_safety(self, obs: Observation, dt: float) -> None:
         # The limits hold for the whole contact force, not its normal part alone (a pad that
@@ -379,20 +368,16 @@ class Supervisor:
         self._saturated_s = self._saturated_s + dt if obs.saturated else 0.0
         if self._saturated_s > SATURATION_LIMIT_S:
             self.request_abort("joint torques at their limits", obs)
-        low, high = obs.joint_range_rad[:, 0], obs.joint_range_rad[:, 1]
-        near = (obs.q_rad < low + JOINT_LIMIT_MARGIN_RAD) | (
-            obs.q_rad > high - JOINT_LIMIT_MARGIN_RAD
-        )
-        if near.any():  # names are looked up only when a limit is crossed: this runs at 1 kHz
-            j = int(np.argmax(near))
+        j = _joint_near_limit(obs.q_rad, obs.joint_range_rad, JOINT_LIMIT_MARGIN_RAD)
+        if j >= 0:  # names are looked up only when a limit is crossed: this runs at 1 kHz
+            low, high = obs.joint_range_rad[j]
             self.request_abort(
                 f"joint {self.arm.joint_names[j]} at its position limit ({obs.q_rad[j]:.3f} rad "
-                f"in [{low[j]:.3f}, {high[j]:.3f}])",
+                f"in [{low:.3f}, {high:.3f}])",
                 obs,
             )
-        fast = np.abs(obs.qdot_rad_s) > self.arm.max_joint_speed_rad_s
-        if fast.any():
-            j = int(np.argmax(fast))
+        j = _joint_too_fast(obs.qdot_rad_s, self.arm.max_joint_speed_rad_s)
+        if j >= 0:
             self.request_abort(
                 f"joint {self.arm.joint_names[j]} at {abs(obs.qdot_rad_s[j]):.2f} rad/s, above "
                 f"robot.max_joint_speed_rad_s = {self.arm.max_joint_speed_rad_s}",
@@ -414,3 +399,45 @@ class Supervisor:
             and region.v_min_m - margin <= v <= region.v_max_m + margin
         ):
             self.request_abort(f"left the region at (u, v) = ({u:.3f}, {v:.3f}) m", obs)
+
+
+@kernel(args(VEC, MAT, VEC, VEC, VEC, VEC, MAT, MAT))
+def _projected_target(
+    origin_0: np.ndarray, R_0P: np.ndarray, uv_m: np.ndarray, uv_dot_m_s: np.ndarray,
+    uv_ddot_m_s2: np.ndarray, p_0S: np.ndarray, R_0S: np.ndarray, R_work: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:  # fmt: skip
+    """The raster's sample on the plane, projected onto the tool's tangent plane (Sec. 3.2),
+    and the working orientation turned so its z is the tool's: only the yaw about z is imposed.
+    """
+    e_uv = np.ascontiguousarray(R_0P[:, :2])
+    z_0 = np.ascontiguousarray(R_0S[:, 2])
+    target = project_reference(
+        origin_0 + e_uv @ uv_m, e_uv @ uv_dot_m_s, e_uv @ uv_ddot_m_s2,
+        np.ascontiguousarray(R_0P[:, 2]), p_0S, z_0,
+    )  # fmt: skip
+    x_work_0 = np.ascontiguousarray(R_work[:, 0])
+    x_0 = x_work_0 - (x_work_0 @ z_0) * z_0
+    x_0 /= math.sqrt(x_0 @ x_0)
+    R = np.empty((3, 3))
+    R[:, 0] = x_0
+    R[:, 1] = cross3(z_0, x_0)
+    R[:, 2] = z_0
+    return target.p_0, target.v_0, target.a_0, R
+
+
+@kernel(args(VEC, MAT, "float64"))
+def _joint_near_limit(q_rad: np.ndarray, joint_range_rad: np.ndarray, margin_rad: float) -> int:
+    """The first joint within ``margin_rad`` of an end of its range (n, 2), or -1."""
+    for j in range(q_rad.size):
+        if not joint_range_rad[j, 0] + margin_rad <= q_rad[j] <= joint_range_rad[j, 1] - margin_rad:
+            return j
+    return -1
+
+
+@kernel(args(VEC, "float64"))
+def _joint_too_fast(qdot_rad_s: np.ndarray, max_speed_rad_s: float) -> int:
+    """The first joint faster than ``max_speed_rad_s``, or -1."""
+    for j in range(qdot_rad_s.size):
+        if abs(qdot_rad_s[j]) > max_speed_rad_s:
+            return j
+    return -1

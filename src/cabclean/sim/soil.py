@@ -24,6 +24,7 @@ robot's left).
 from __future__ import annotations
 
 import copy
+import math
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -32,6 +33,7 @@ import numpy as np
 import numpy.typing as npt
 
 from cabclean.config import RegionConfig, SoilConfig
+from cabclean.jit import MAT, VEC, args, kernel
 from cabclean.sim.surfaces import Extent, FloatArray, Surface
 
 INK_RGB = (20, 30, 120)  # dark blue ink
@@ -65,7 +67,6 @@ class SoilMap:
         self._removed = np.zeros((n_v + 2, n_u + 2))  # soil taken off so far; may exceed 1
         self._pressed = np.zeros((n_v + 2, n_u + 2))  # 1.0 once pressed above the threshold
         self._uv_at_index0_m = np.array([self.u0_m, self.v0_m]) - 0.5 * cfg.cell_m
-        self._last_index_uv = np.array([[n_u + 1], [n_v + 1]])
 
     @property
     def remaining(self) -> FloatArray:
@@ -103,24 +104,12 @@ class SoilMap:
         never count a soil cell twice. Removal adds up over pad cells and steps; clipping the
         total at zero equals clipping after every step, as removal only ever takes soil off.
         """
-        pressure = np.asarray(pressure_pa, dtype=float)
-        pressing = pressure > self.pressure_threshold_pa
-        if not pressing.any():
-            return
-        center_uv = (np.asarray(cells_uv_m, dtype=float) - self._uv_at_index0_m) / self.cell_m
-        half_side = 0.5 * cell_side_m / self.cell_m
-        span = int(np.ceil(2.0 * half_side)) + 1  # more soil cells than fit under one side
-        index = np.ceil(center_uv - half_side)[:, :, None] + np.arange(span)  # (k, u|v, span)
-        under = (index < (center_uv + half_side)[:, :, None]).astype(float)
-        under[:, 0] *= pressing[:, None]
-        np.clip(index, 0, self._last_index_uv, out=index)
-        n_cols = self._removed.shape[1]
-        flat = (index[:, 1, :, None] * n_cols + index[:, 0, None, :]).astype(np.intp).ravel()
-        weight = (under[:, 1, :, None] * under[:, 0, None, :]).ravel()
-        excess_pa = np.maximum(pressure - self.pressure_threshold_pa, 0.0)
-        removal = self.removal_per_pa_m * excess_pa * np.asarray(slide_m, dtype=float)
-        np.add.at(self._removed.reshape(-1), flat, np.repeat(removal, span * span) * weight)
-        np.maximum.at(self._pressed.reshape(-1), flat, weight)
+        _wipe(
+            self._removed, self._pressed, np.asarray(cells_uv_m, dtype=float),
+            np.asarray(pressure_pa, dtype=float), np.asarray(slide_m, dtype=float),
+            self._uv_at_index0_m, self.cell_m, cell_side_m, self.pressure_threshold_pa,
+            self.removal_per_pa_m,
+        )  # fmt: skip
 
     def cleared(self) -> SoilMap:
         """A copy with all its soil taken off: the panel as clean paint, the images' reference."""
@@ -236,3 +225,29 @@ def update_soil_texture(model: mujoco.MjModel, texture: SoilTexture, soil: SoilM
     start = int(model.tex_adr[tex_id])
     model.tex_data[start : start + image.size] = image.reshape(-1)
     return tex_id
+
+
+@kernel(args(MAT, MAT, MAT, VEC, VEC, VEC, "float64", "float64", "float64", "float64"))
+def _wipe(
+    removed: np.ndarray, pressed: np.ndarray, cells_uv_m: np.ndarray, pressure_pa: np.ndarray,
+    slide_m: np.ndarray, uv_at_index0_m: np.ndarray, cell_m: float, cell_side_m: float,
+    threshold_pa: float, removal_per_pa_m: float,
+) -> None:  # fmt: skip
+    """``SoilMap.apply_pad`` on the bordered grids, in place: each soil cell whose centre lies
+    in a pressing pad cell's half-open square loses that cell's dose; off the grid, the border
+    takes it."""
+    half_side = 0.5 * cell_side_m / cell_m  # in soil cells
+    last_row, last_col = removed.shape[0] - 1, removed.shape[1] - 1
+    for k in range(cells_uv_m.shape[0]):
+        excess_pa = pressure_pa[k] - threshold_pa
+        if excess_pa <= 0.0:
+            continue
+        removal = removal_per_pa_m * excess_pa * slide_m[k]
+        centre_u = (cells_uv_m[k, 0] - uv_at_index0_m[0]) / cell_m  # border index units
+        centre_v = (cells_uv_m[k, 1] - uv_at_index0_m[1]) / cell_m
+        for i in range(math.ceil(centre_v - half_side), math.ceil(centre_v + half_side)):
+            row = min(max(i, 0), last_row)
+            for j in range(math.ceil(centre_u - half_side), math.ceil(centre_u + half_side)):
+                col = min(max(j, 0), last_col)
+                removed[row, col] += removal
+                pressed[row, col] = 1.0

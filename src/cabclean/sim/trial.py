@@ -9,6 +9,7 @@ Ctrl-C/SIGTERM or an error. Scoring and the report are the runner's (``cabclean.
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
@@ -19,6 +20,7 @@ import mujoco
 import numpy as np
 
 from cabclean.config import TrialConfig
+from cabclean.jit import warm_up
 from cabclean.log import LogWriter, log_columns
 from cabclean.planning.supervisor import ArmLimits, Phase
 from cabclean.robot import RobotState
@@ -83,9 +85,8 @@ class TrialLoop:
 
     def _cells_uv(self) -> np.ndarray:
         """The pad cells' centres on the cab's reference plane, where the soil lies."""
-        return self.cell.surface.plane.to_plane(self.data.site_xpos[self.cell.touch_site_ids])[
-            :, :2
-        ]
+        uvw_m = self.cell.surface.plane.to_plane(self.data.site_xpos[self.cell.touch_site_ids])
+        return np.ascontiguousarray(uvw_m[:, :2])
 
     def step(self, interrupt: bool) -> np.ndarray:
         """Advance one control step; returns the log row (valid until the next call).
@@ -129,7 +130,7 @@ class TrialLoop:
             return "interrupted"
         if self.data.time - self.stack.patch_started_s > self.config.safety.max_duration_s:
             return "sim-time budget safety.max_duration_s exceeded"
-        if not np.all(np.isfinite(self.data.qpos)):
+        if not math.isfinite(float(self.data.qpos.sum())):  # a NaN or inf anywhere spoils it
             return "simulation diverged"
         return None
 
@@ -207,6 +208,7 @@ class TrialOutcome(NamedTuple):
     status: str  # "completed" | "aborted"
     abort_reason: str | None
     wall_s: float
+    jit_warmup_s: float  # of wall_s, spent compiling the kernels or loading them from the cache
     contact_loss: dict[str, Any]  # search events and seconds searched (Sec. 3.3)
 
 
@@ -234,9 +236,13 @@ class TrialRun:
         if self._images is not None and config.output.images:
             self._images.save_before(out_dir, self.loop.data, self.loop.soil)
         self._wall_start_s = time.perf_counter()
+        self.jit_warmup_s = 0.0
 
     def run(self, progress: bool, viewer: bool, on_frame: FrameSink | None) -> None:
-        """Step until done; Ctrl-C or SIGTERM stop the trial with the reason ``interrupted``."""
+        """Step until done; Ctrl-C or SIGTERM stop the trial with the reason ``interrupted``.
+
+        The kernels are compiled (or loaded) first, and the time it takes is reported apart.
+        """
         loop = self.loop
         film = self._filming(on_frame)
         with (
@@ -250,6 +256,7 @@ class TrialRun:
                 sync()
                 film()
 
+            self.jit_warmup_s = warm_up()
             _run(loop, self._writer, self.config, after_step, requests)
 
     def _filming(self, on_frame: FrameSink | None) -> Callable[[], None]:
@@ -288,7 +295,7 @@ class TrialRun:
             events += stack.supervisor.contact_loss_events
             searched_s += stack.supervisor.contact_lost_s
         contact_loss = {"events": events, "searched_s": round(searched_s, 4)}
-        return TrialOutcome(status, reason, wall_s, contact_loss)
+        return TrialOutcome(status, reason, wall_s, self.jit_warmup_s, contact_loss)
 
 
 @contextmanager
