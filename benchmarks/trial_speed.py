@@ -13,6 +13,10 @@ of one patch, as in tests/test_job.py; ``full``: the default job, about 5 minute
 ``--set`` overrides any configuration key of the timed trial, as ``cabclean run`` does (a
 heightfield's ``surface.resolution_m``, ``tool.pad_cells``): the cost of a model change is
 measured on the same footing as the default's.
+
+The compiled kernels' warm-up (``cabclean.jit.warm_up``) is timed first and printed apart; it
+loads them from Numba's disk cache, or compiles them where the cache is empty, as on a fresh
+machine or with ``NUMBA_CACHE_DIR`` set to an empty folder.
 """
 
 from __future__ import annotations
@@ -24,6 +28,7 @@ from pathlib import Path
 from replay import raw_physics_us, record_and_time
 
 from cabclean.config import load_config
+from cabclean.jit import warm_up
 from cabclean.planning.supervisor import Phase
 from cabclean.runner import run_trial
 from cabclean.sim.scene import build_cell
@@ -39,6 +44,7 @@ def main() -> None:
     args = parser.parse_args()
     defaults = ["task.scope=patch", f"surface.kind={args.surface}", "output.images=false"]
     config = load_config(None, [*defaults, *args.overrides])
+    print(f"kernels' warm-up (compile, or load from the disk cache): {warm_up():.2f} s")
     loop = TrialLoop(config, build_cell(config))
     while loop.phase != Phase.SWEEP:
         loop.step(interrupt=False)
@@ -68,7 +74,8 @@ def job_speed(which: str) -> str:
         timing = run_trial(config, Path(folder), progress=False).metrics["timing"]
     return (
         f"{which} whole-front job: {timing['sim_time_s']:.1f} s simulated in "
-        f"{timing['wall_time_s']:.1f} s, real-time factor {timing['real_time_factor']:.2f}"
+        f"{timing['wall_time_s']:.1f} s ({timing['jit_warmup_s']:.2f} s of it the kernels' "
+        f"warm-up), real-time factor {timing['real_time_factor']:.2f}"
     )
 
 

@@ -256,7 +256,8 @@ class TrialRun:
                 sync()
                 film()
 
-            self.jit_warmup_s = warm_up()
+            with _warming_up(progress):
+                self.jit_warmup_s = warm_up()
             _run(loop, self._writer, self.config, after_step, requests)
 
     def _filming(self, on_frame: FrameSink | None) -> Callable[[], None]:
@@ -296,6 +297,18 @@ class TrialRun:
             searched_s += stack.supervisor.contact_lost_s
         contact_loss = {"events": events, "searched_s": round(searched_s, 4)}
         return TrialOutcome(status, reason, wall_s, self.jit_warmup_s, contact_loss)
+
+
+@contextmanager
+def _warming_up(enabled: bool) -> Iterator[None]:
+    """A spinner while the kernels load: on a fresh machine they compile, for about 20 s."""
+    if not enabled:
+        yield
+        return
+    from rich.console import Console
+
+    with Console().status("loading the control step's kernels (the first run compiles them)"):
+        yield
 
 
 @contextmanager
