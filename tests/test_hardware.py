@@ -14,6 +14,7 @@ import pytest
 from test_ur_driver import Clock, StandIn
 from typer.testing import CliRunner
 
+from cabclean import hardware
 from cabclean.cli import app
 from cabclean.config import ConfigError, TrialConfig, load_config
 from cabclean.drivers.model import MujocoArmModel
@@ -93,6 +94,23 @@ def test_a_run_on_a_still_arm_stops_with_a_reason_and_keeps_its_log(
     assert log.meta["control_period_s"] == 0.002 and len(log) == len(sent)
     missing = {entry["figure"] for entry in result.metrics["missing"]}
     assert {"alignment", "safety.total", "safety.normal"} <= missing
+
+
+def test_the_kernels_warm_up_before_the_watchdog_starts_counting(
+    config: TrialConfig, start_q: list[float], model: MujocoArmModel, tmp_path: Path,
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:  # fmt: skip
+    arm, pacer = arm_and_pacer(model, StandIn(q=start_q))
+
+    def slow_warm_up() -> float:  # a cold cache: a second of compiling on the driver's clock
+        pacer.clock.now_s += 1.0
+        return 1.0
+
+    monkeypatch.setattr(hardware, "warm_up", slow_warm_up)
+    result = run_on_robot(config, arm, pacer, tmp_path)
+    assert DRIVER_STOP not in (result.abort_reason or "")  # no late cycle: it stopped on safety
+    assert len(read_log(tmp_path / "trial.parquet")) > 10
+    assert result.metrics["timing"]["jit_warmup_s"] == 1.0
 
 
 def test_its_log_is_scored_by_the_report_like_a_simulated_one(

@@ -7,26 +7,29 @@ loaded, so a type the warm-up missed shows as one more specialisation after the 
 from __future__ import annotations
 
 import json
+import os
+import shutil
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
+import pytest
 
+import cabclean
+from cabclean import jit
 from cabclean.jit import kernel, warm_up
 
 TRIAL_AFTER_WARM_UP = """
 import json
+import sys
 from cabclean.config import load_config
 from cabclean.jit import _LOOP_SIGNATURES, warm_up
 from cabclean.planning.supervisor import Phase
 from cabclean.sim.scene import build_cell
 from cabclean.sim.trial import TrialLoop
 
-config = load_config(None, [
-    "task.scope=patch", "surface.kind=plane", "output.images=false",
-    "task.region.u_min_m=0.45", "task.region.u_max_m=0.80",
-    "task.region.v_min_m=1.05", "task.region.v_max_m=1.23",
-])
+config = load_config(None, [*json.loads(sys.argv[1]), "output.images=false"])
 loop = TrialLoop(config, build_cell(config))
 warm_up()
 warmed = [len(dispatcher.signatures) for dispatcher, _ in _LOOP_SIGNATURES]
@@ -40,19 +43,41 @@ print(json.dumps({"warmed": warmed, "after": after, "names": names, "phases": so
 """
 
 
-def test_a_trial_through_every_phase_compiles_nothing_beyond_the_warm_up() -> None:
+PLANE_PATCH = [
+    "task.scope=patch", "surface.kind=plane", "task.region.u_min_m=0.45",
+    "task.region.u_max_m=0.80", "task.region.v_min_m=1.05", "task.region.v_max_m=1.23",
+]  # fmt: skip
+TWO_STATIONS = [  # tests/test_job.py's reduced front: a rail move between its two patches
+    "prior.width_m=1.0", "prior.bottom_m=0.9", "surface.wash_line_m=1.3", "task.speed_m_s=0.2",
+]  # fmt: skip
+
+
+@pytest.mark.parametrize(
+    ("overrides", "phases"),
+    [
+        (PLANE_PATCH, {"MOVE", "APPROACH", "CONTACT", "SWEEP", "DONE"}),
+        (TWO_STATIONS, {"MOVE", "APPROACH", "CONTACT", "SWEEP", "RAIL", "DONE"}),
+    ],
+    ids=["single-patch", "two-stations"],
+)
+def test_a_trial_through_every_phase_compiles_nothing_beyond_the_warm_up(
+    overrides: list[str], phases: set[str]
+) -> None:
     done = subprocess.run(
-        [sys.executable, "-c", TRIAL_AFTER_WARM_UP], capture_output=True, text=True, check=True
-    )
+        [sys.executable, "-c", TRIAL_AFTER_WARM_UP, json.dumps(overrides)],
+        capture_output=True, text=True, check=True,
+    )  # fmt: skip
     result = json.loads(done.stdout.splitlines()[-1])
-    assert {"MOVE", "APPROACH", "CONTACT", "SWEEP", "DONE"} <= set(result["phases"])
+    assert phases <= set(result["phases"])
     assert len(result["names"]) >= 8  # the loop's kernels: law, estimator, planner, soil
     counts = zip(result["names"], result["warmed"], result["after"], strict=True)
     grown = [name for name, warmed, after in counts if after != warmed]
     assert grown == [], f"compiled in the loop, not by warm_up: {grown}"
 
 
-def test_warm_up_compiles_a_kernel_for_the_types_it_names() -> None:
+def test_warm_up_compiles_a_kernel_for_the_types_it_names(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setattr(jit, "_LOOP_SIGNATURES", [])  # this kernel stays out of later warm-ups
+
     @kernel("(float64[::1], float64)")
     def scaled(x: np.ndarray, factor: float) -> np.ndarray:
         return factor * x
@@ -60,3 +85,34 @@ def test_warm_up_compiles_a_kernel_for_the_types_it_names() -> None:
     warm_up()
     assert len(scaled.signatures) == 1  # compiled by the warm-up, before any call
     np.testing.assert_array_equal(scaled(np.array([1.0, -2.0]), 3.0), [3.0, -6.0])
+
+
+APPLIED_AT_S = """
+import json
+import numpy as np
+from cabclean.control.sensing import _applied_at_S
+reading = np.array([1.0, 2.0, 3.0, 0.1, 0.2, 0.3])
+print(json.dumps(_applied_at_S(reading, np.zeros(3), np.zeros((6, 3)), np.eye(6)).tolist()))
+"""
+
+
+def test_an_edit_to_a_called_kernel_reaches_its_callers_cache(tmp_path: Path) -> None:
+    """``sensing._applied_at_S`` inlines ``frames.applied_wrench_from_reading``: after an edit to
+    the callee alone, a new process must not load the caller compiled with the old one."""
+    shutil.copytree(Path(cabclean.__file__).parent, tmp_path / "cabclean")
+    env = {**os.environ, "PYTHONPATH": str(tmp_path), "NUMBA_CACHE_DIR": str(tmp_path / "nb")}
+
+    def applied() -> list[float]:
+        done = subprocess.run(
+            [sys.executable, "-c", APPLIED_AT_S], env=env, capture_output=True, text=True,
+            check=True,
+        )  # fmt: skip
+        return json.loads(done.stdout)
+
+    before = applied()
+    frames = tmp_path / "cabclean/control/frames.py"
+    edited = frames.read_text().replace("return gravity_F - reading_F", "return 2.0 * gravity_F")
+    assert edited != frames.read_text()
+    frames.write_text(edited)
+    np.testing.assert_allclose(before, [-1.0, -2.0, -3.0, -0.1, -0.2, -0.3])
+    np.testing.assert_allclose(applied(), 0.0)  # the edited callee: twice a zero weight

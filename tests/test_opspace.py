@@ -182,7 +182,6 @@ def test_null_space_torque_gives_no_task_acceleration(arm7: Arm, seed: int) -> N
     J = tool_jacobian(arm7, q)
     M = arm7.robot.dynamics().M
     task = task_dynamics(M, J, TINY_DAMPING)
-    assert task.null_T is not None
     tau = rng.uniform(-50.0, 50.0, arm7.n)
     task_accel = J @ np.linalg.solve(M, task.null_T @ tau)
     unprojected_accel = J @ np.linalg.solve(M, tau)

@@ -88,6 +88,10 @@ def run_on_robot(
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     (out_dir / CONFIG_FILE).write_text(dump_config(config))
+    # The kernels first: from the at-rest check on, the driver's watchdog wants a cycle every
+    # control period, and a cold cache takes about 17 s to compile.
+    jit_warmup_s = warm_up()
+    start_s = time.perf_counter()
     start_q_rad = check_at_rest(robot, pacer)
     robot.zero_sensor()
     stack = CleaningStack(
@@ -97,8 +101,6 @@ def run_on_robot(
         torque_limit_nm=robot.torque_limit_nm, joint_range_rad=robot.joint_range_rad,
         start_q_rad=start_q_rad, dt_s=control_period_s(config),
     )  # fmt: skip
-    start_s = time.perf_counter()
-    jit_warmup_s = warm_up()  # before the arm is driven: no control cycle waits for Numba
     state = robot.state()
     p_0S = stack.controller.contact_kinematics(state, robot.dynamics(), 0.0).p_0
     distance_m = float(np.linalg.norm(stack.supervisor.p_start_0 - p_0S))

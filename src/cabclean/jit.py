@@ -2,27 +2,81 @@
 
 A kernel is plain Python on NumPy arrays and numbers, readable as it stands and callable as
 any function; Numba compiles it to machine code for each set of argument types it meets, and
-keeps the result in a cache on disk (``__pycache__`` beside the module, or ``NUMBA_CACHE_DIR``),
-so that a later process loads it in milliseconds. A kernel the loop calls names the argument
-types it is called with; ``warm_up`` compiles (or loads) those before a loop starts, so that no
-control step, on a real arm least of all, waits for the compiler, and says how long it took,
-for a run to report apart from its loop (about 17 s compiling on a cold cache, well under one
-loading).
+keeps the result in a cache on disk, so that a later process loads it in a fraction of a second.
+A kernel the loop calls names the argument types it is called with; ``warm_up`` compiles (or
+loads) those before a loop starts, so that no control step, on a real arm least of all, waits
+for the compiler, and says how long it took, for a run to report apart from its loop (about
+17 s compiling on a cold cache).
+
+Numba checks a cached kernel against its own file only, not against the files of the kernels
+it calls, so an edit to ``opspace.task_dynamics`` would leave ``hybrid._hybrid_law`` cached
+with the old one inlined. The cache therefore lives in a folder named by a digest of every
+module that defines kernels (``cache_folder``): any edit to one of them starts a fresh cache.
 """
 
 from __future__ import annotations
 
+import hashlib
+import os
+import shutil
+import tempfile
 import time
 from collections.abc import Callable
+from pathlib import Path
 from typing import Any, TypeVar, cast
 
 import numba
+from numba.core import config as numba_config
+
+PACKAGE = Path(__file__).resolve().parent
+KERNEL_MODULE_MARK = b"from cabclean.jit import"  # how a module that defines kernels starts them
+CACHE_PREFIX = "cabclean-"
 
 F = TypeVar("F", bound=Callable[..., Any])
 
 VEC = "float64[::1]"  # a contiguous vector, as the loop's arrays are
 MAT = "float64[:, ::1]"  # a C-ordered matrix
 _LOOP_SIGNATURES: list[tuple[Any, str]] = []  # (dispatcher, argument types) for warm_up
+
+
+def kernel_sources_digest() -> str:
+    """A digest of the source of every module of the package that defines kernels."""
+    digest = hashlib.sha256()
+    for path in sorted(PACKAGE.rglob("*.py")):
+        source = path.read_bytes()
+        if KERNEL_MODULE_MARK in source:
+            digest.update(path.relative_to(PACKAGE).as_posix().encode() + b"\0" + source)
+    return digest.hexdigest()[:16]
+
+
+def cache_folder() -> Path | None:
+    """Where the kernels are cached: ``cabclean-<digest>`` in ``NUMBA_CACHE_DIR`` if it is set,
+    else in the package's ``__pycache__`` (older digests there are removed), else in the
+    temporary folder; None if none of them can be written (the kernels then compile afresh in
+    every process)."""
+    name = CACHE_PREFIX + kernel_sources_digest()
+    given = os.environ.get("NUMBA_CACHE_DIR")
+    ours = PACKAGE / "__pycache__" / "numba"
+    for base in ([Path(given)] if given else []) + [ours, Path(tempfile.gettempdir())]:
+        folder = base / name
+        try:
+            folder.mkdir(parents=True, exist_ok=True)
+            with tempfile.TemporaryFile(dir=folder):
+                pass
+        except OSError:
+            continue
+        if base == ours:
+            for old in base.glob(CACHE_PREFIX + "*"):
+                if old != folder:
+                    shutil.rmtree(old, ignore_errors=True)
+        return folder
+    return None
+
+
+_CACHE_FOLDER = cache_folder()
+if _CACHE_FOLDER is not None:
+    # Numba reads it as each kernel is decorated (its config module sets it at run time).
+    setattr(numba_config, "CACHE_DIR", str(_CACHE_FOLDER))  # noqa: B010
 
 
 def args(*types: str) -> str:
@@ -35,7 +89,7 @@ def kernel(*signatures: str) -> Callable[[F], F]:
     are the argument types the loop calls it with, compiled by ``warm_up``."""
 
     def compiled(function: F) -> F:
-        dispatcher = numba.njit(cache=True, nogil=True)(function)
+        dispatcher = numba.njit(cache=_CACHE_FOLDER is not None, nogil=True)(function)
         _LOOP_SIGNATURES.extend((dispatcher, signature) for signature in signatures)
         return cast(F, dispatcher)
 

@@ -3,7 +3,8 @@
 The runner is the only module that sees all three: the simulator writes the log, the soil map
 and the images; the judge turns them into ``metrics.json`` (Sec. 4), whatever ended the trial;
 the report, if asked for, makes ``report.html``, and ``report.VideoWriter`` films the frames the
-simulator hands it.
+simulator hands it. Before all that the control step's compiled kernels are loaded (or
+compiled), and the time it took is reported apart from the trial's wall time.
 """
 
 from __future__ import annotations
@@ -14,6 +15,7 @@ from pathlib import Path
 from typing import Any, NamedTuple
 
 from cabclean.config import TrialConfig, dump_config
+from cabclean.jit import warm_up
 from cabclean.metrics.score import score_run_dir, write_metrics
 from cabclean.run_files import CONFIG_FILE
 from cabclean.sim.trial import FrameSink, TrialRun
@@ -37,6 +39,8 @@ def run_trial(
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     (out_dir / CONFIG_FILE).write_text(dump_config(config))
+    with _warming_up(progress):  # before the cell is built: a touch map's planning uses kernels
+        jit_warmup_s = warm_up()
     trial = TrialRun(config, out_dir)
     error: str | None = None
     try:
@@ -48,7 +52,7 @@ def run_trial(
     finally:
         outcome = trial.finish(error)
         metrics = score_run_dir(
-            out_dir, outcome.status, outcome.abort_reason, outcome.wall_s, outcome.jit_warmup_s
+            out_dir, outcome.status, outcome.abort_reason, outcome.wall_s, jit_warmup_s
         )
         metrics["contact_loss"] = outcome.contact_loss
         write_metrics(out_dir, metrics)
@@ -57,6 +61,19 @@ def run_trial(
 
         write_report(out_dir, metrics)
     return TrialResult(outcome.status, outcome.abort_reason, metrics, out_dir)
+
+
+@contextmanager
+def _warming_up(shown: bool) -> Iterator[None]:
+    """A spinner while the kernels load (``cabclean.jit``): a fresh machine compiles them, once,
+    in about 20 s."""
+    if not shown:
+        yield
+        return
+    from rich.console import Console
+
+    with Console().status("loading the control step's kernels (the first run compiles them)"):
+        yield
 
 
 @contextmanager

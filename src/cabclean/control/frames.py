@@ -17,11 +17,12 @@ def skew(a: np.ndarray) -> np.ndarray:
     return np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])
 
 
+@kernel()
 def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """``a x b`` for two 3-vectors; many times faster than ``np.cross`` on small arrays."""
-    ax, ay, az = a.tolist()
-    bx, by, bz = b.tolist()
-    return np.array([ay * bz - az * by, az * bx - ax * bz, ax * by - ay * bx])
+    """``a x b`` of two 3-vectors, in the kernels (where ``np.cross`` is not to be had)."""
+    return np.array(
+        [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
+    )
 
 
 def rotation_transform(R_ab: np.ndarray) -> np.ndarray:

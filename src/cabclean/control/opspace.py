@@ -14,6 +14,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from cabclean.control.frames import cross
 from cabclean.jit import MAT, VEC, args, kernel
 
 
@@ -34,7 +35,7 @@ class PointKinematics(NamedTuple):
 class TaskDynamics(NamedTuple):
     Lambda: np.ndarray  # (6, 6) operational-space inertia
     Jbar: np.ndarray  # (n, 6) dynamically consistent inverse
-    null_T: np.ndarray  # (n, n) I - J^T Jbar^T: zero for a non-redundant arm
+    null_T: np.ndarray  # (n, n) I - J^T Jbar^T; a non-redundant arm has no null space to use
 
 
 @kernel(args(VEC, MAT, MAT, VEC, VEC, VEC))
@@ -58,22 +59,14 @@ def offset_point(
     J_tool[:3] = R_N0 @ np.ascontiguousarray(J_0N[:3])
     J_tool[3:] = R_N0 @ np.ascontiguousarray(J_0N[3:])
     for j in range(n):  # v_N + w x p_N, column by column
-        J_tool[:3, j] += cross3(J_tool[3:, j], p_N)
+        J_tool[:3, j] += cross(J_tool[3:, j], p_N)
     twist_tool = J_tool @ qdot
     Jdot_qdot_tool = np.empty(6)
     Jdot_qdot_tool[:3] = R_N0 @ Jdot_qdot_0N[:3]
     Jdot_qdot_tool[3:] = R_N0 @ Jdot_qdot_0N[3:]
     w = twist_tool[3:]
-    Jdot_qdot_tool[:3] += cross3(Jdot_qdot_tool[3:], p_N) + cross3(w, cross3(w, p_N))
+    Jdot_qdot_tool[:3] += cross(Jdot_qdot_tool[3:], p_N) + cross(w, cross(w, p_N))
     return PointKinematics(p_0N + R_0N @ p_N, R_0N, J_tool, Jdot_qdot_tool, twist_tool)
-
-
-@kernel()
-def cross3(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """``a x b`` of two 3-vectors."""
-    return np.array(
-        [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
-    )
 
 
 @kernel()
@@ -85,18 +78,24 @@ def task_dynamics(M: np.ndarray, J: np.ndarray, damping: float) -> TaskDynamics:
     which equals the exact inverse wherever ``s^2 >> damping``. As a matrix function that is
     ``(A^2 + damping I)^-1 A``: two Cholesky solves and no eigendecomposition.
     """
-    Minv_JT = cholesky_solve(M, np.ascontiguousarray(J.T))
+    Minv_JT = cholesky_solve(
+        M, np.ascontiguousarray(J.T), "the joint-space inertia is not positive definite"
+    )
     Lambda_inv = J @ Minv_JT
-    Lambda = cholesky_solve(Lambda_inv @ Lambda_inv + damping * np.eye(6), Lambda_inv)
+    Lambda = cholesky_solve(
+        Lambda_inv @ Lambda_inv + damping * np.eye(6), Lambda_inv,
+        "J M^-1 J^T is not a valid mobility",
+    )  # fmt: skip
     Jbar = Minv_JT @ Lambda
     null_T = np.eye(M.shape[0]) - np.ascontiguousarray(J.T) @ np.ascontiguousarray(Jbar.T)
     return TaskDynamics(Lambda, Jbar, null_T)
 
 
 @kernel()
-def cholesky_solve(A: np.ndarray, B: np.ndarray) -> np.ndarray:
+def cholesky_solve(A: np.ndarray, B: np.ndarray, not_definite: str) -> np.ndarray:
     """``A^-1 B`` for a symmetric positive definite ``A`` (n, n) and ``B`` (n, m): ``A = L L^T``,
-    then ``L Y = B`` and ``L^T X = Y``, column by column (LinAlgError if ``A`` is not)."""
+    then ``L Y = B`` and ``L^T X = Y``, column by column; LinAlgError(``not_definite``) if ``A``
+    is not positive definite (or not a number)."""
     n, m = B.shape
     L = np.zeros((n, n))
     for i in range(n):
@@ -109,7 +108,7 @@ def cholesky_solve(A: np.ndarray, B: np.ndarray) -> np.ndarray:
             elif s > 0.0:
                 L[i, i] = math.sqrt(s)
             else:
-                raise np.linalg.LinAlgError("the matrix is not positive definite")
+                raise np.linalg.LinAlgError(not_definite)
     X = B.copy()
     for c in range(m):
         for i in range(n):

@@ -170,11 +170,11 @@ class URArm:
 
     @property
     def torque_limit_nm(self) -> np.ndarray:
-        return np.array(self.config.torque_limit_nm)
+        return np.array(self.config.torque_limit_nm, dtype=float)
 
     @property
     def joint_range_rad(self) -> np.ndarray:
-        return np.array(self.config.joint_range_rad)
+        return np.array(self.config.joint_range_rad, dtype=float)
 
     def start_cycle(self) -> None:
         """Check the cycle's timing; a late one stops the arm."""
@@ -189,7 +189,7 @@ class URArm:
     def state(self) -> RobotState:
         q = np.array(self.receive.getActualQ(), dtype=float)
         qdot = np.array(self.receive.getActualQd(), dtype=float)
-        reading_F = np.asarray(self.read_ft_F(), dtype=float)
+        reading_F = np.array(self.read_ft_F(), dtype=float)  # a contiguous copy, as kernels take
         n = self.n_joints
         for name, values, size in (
             ("joint angles", q, n), ("joint speeds", qdot, n), ("F/T reading", reading_F, 6)

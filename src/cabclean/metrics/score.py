@@ -377,9 +377,9 @@ def image_coverage(images: ImagePair | None) -> tuple[float | None, list[Missing
 def timing_block(
     log: TrialLog, wall_time_s: float | None, jit_warmup_s: float = 0.0
 ) -> tuple[Block, list[Missing]]:
-    """Simulated time spanned by the log, control steps, wall time and the loop's real-time
-    factor: the simulated time over the wall time less the kernels' warm-up (``cabclean.jit``,
-    spent once per process, on a cold cache compiling)."""
+    """Simulated time spanned by the log, control steps, the loop's wall time and their ratio,
+    and apart from them the kernels' warm-up before the loop (``cabclean.jit``: compiling them
+    on a cold cache, loading them on a warm one)."""
     t_s = _column(log, "t_s")
     sim_time_s = float(t_s[-1] - t_s[0]) if len(t_s) else 0.0
     block: Block = {
@@ -389,9 +389,9 @@ def timing_block(
         "control_steps": len(log) * int(log.meta.get("log_every", 1)),
         "real_time_factor": None,
     }
-    if wall_time_s is None or wall_time_s - jit_warmup_s <= 0.0:
+    if wall_time_s is None or wall_time_s <= 0.0:
         return block, [_missing("timing.real_time_factor", "no wall time given")]
-    block["real_time_factor"] = sim_time_s / (wall_time_s - jit_warmup_s)
+    block["real_time_factor"] = sim_time_s / wall_time_s
     return block, []
 
 
@@ -494,7 +494,7 @@ def score_run_dir(
 ) -> dict[str, Any]:
     """``score_trial`` on a run folder: ``trial.parquet``, and ``soil.npz`` and images if there.
 
-    ``jit_warmup_s``: the part of ``wall_time_s`` the kernels took to compile or load."""
+    ``jit_warmup_s``: what the kernels took to compile or load before the loop."""
     run_dir = Path(run_dir)
     log = read_log(run_dir / LOG_FILE)
     soil_path = run_dir / SOIL_FILE

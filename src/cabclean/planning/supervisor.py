@@ -16,8 +16,8 @@ from typing import NamedTuple
 import numpy as np
 
 from cabclean.config import SafetyConfig, TaskConfig
+from cabclean.control.frames import cross
 from cabclean.control.hybrid import MotionTarget
-from cabclean.control.opspace import cross3
 from cabclean.jit import MAT, VEC, args, kernel
 from cabclean.planning.learned_surface import SurfaceAhead
 from cabclean.planning.projection import project_reference
@@ -420,14 +420,15 @@ def _projected_target(
     x_0 /= math.sqrt(x_0 @ x_0)
     R = np.empty((3, 3))
     R[:, 0] = x_0
-    R[:, 1] = cross3(z_0, x_0)
+    R[:, 1] = cross(z_0, x_0)
     R[:, 2] = z_0
     return target.p_0, target.v_0, target.a_0, R
 
 
 @kernel(args(VEC, MAT, "float64"))
 def _joint_near_limit(q_rad: np.ndarray, joint_range_rad: np.ndarray, margin_rad: float) -> int:
-    """The first joint within ``margin_rad`` of an end of its range (n, 2), or -1."""
+    """The first joint within ``margin_rad`` of an end of its range (n, 2), or whose angle is
+    not a number; -1 if none."""
     for j in range(q_rad.size):
         if not joint_range_rad[j, 0] + margin_rad <= q_rad[j] <= joint_range_rad[j, 1] - margin_rad:
             return j

@@ -105,8 +105,9 @@ class SoilMap:
         total at zero equals clipping after every step, as removal only ever takes soil off.
         """
         _wipe(
-            self._removed, self._pressed, np.asarray(cells_uv_m, dtype=float),
-            np.asarray(pressure_pa, dtype=float), np.asarray(slide_m, dtype=float),
+            self._removed, self._pressed, np.ascontiguousarray(cells_uv_m, dtype=float),
+            np.ascontiguousarray(pressure_pa, dtype=float),
+            np.ascontiguousarray(slide_m, dtype=float),
             self._uv_at_index0_m, self.cell_m, cell_side_m, self.pressure_threshold_pa,
             self.removal_per_pa_m,
         )  # fmt: skip
@@ -240,7 +241,7 @@ def _wipe(
     last_row, last_col = removed.shape[0] - 1, removed.shape[1] - 1
     for k in range(cells_uv_m.shape[0]):
         excess_pa = pressure_pa[k] - threshold_pa
-        if excess_pa <= 0.0:
+        if not excess_pa > 0.0:  # at or under the threshold, or not a number
             continue
         removal = removal_per_pa_m * excess_pa * slide_m[k]
         centre_u = (cells_uv_m[k, 0] - uv_at_index0_m[0]) / cell_m  # border index units

@@ -20,7 +20,6 @@ import mujoco
 import numpy as np
 
 from cabclean.config import TrialConfig
-from cabclean.jit import warm_up
 from cabclean.log import LogWriter, log_columns
 from cabclean.planning.supervisor import ArmLimits, Phase
 from cabclean.robot import RobotState
@@ -208,7 +207,6 @@ class TrialOutcome(NamedTuple):
     status: str  # "completed" | "aborted"
     abort_reason: str | None
     wall_s: float
-    jit_warmup_s: float  # of wall_s, spent compiling the kernels or loading them from the cache
     contact_loss: dict[str, Any]  # search events and seconds searched (Sec. 3.3)
 
 
@@ -236,13 +234,9 @@ class TrialRun:
         if self._images is not None and config.output.images:
             self._images.save_before(out_dir, self.loop.data, self.loop.soil)
         self._wall_start_s = time.perf_counter()
-        self.jit_warmup_s = 0.0
 
     def run(self, progress: bool, viewer: bool, on_frame: FrameSink | None) -> None:
-        """Step until done; Ctrl-C or SIGTERM stop the trial with the reason ``interrupted``.
-
-        The kernels are compiled (or loaded) first, and the time it takes is reported apart.
-        """
+        """Step until done; Ctrl-C or SIGTERM stop the trial with the reason ``interrupted``."""
         loop = self.loop
         film = self._filming(on_frame)
         with (
@@ -256,8 +250,6 @@ class TrialRun:
                 sync()
                 film()
 
-            with _warming_up(progress):
-                self.jit_warmup_s = warm_up()
             _run(loop, self._writer, self.config, after_step, requests)
 
     def _filming(self, on_frame: FrameSink | None) -> Callable[[], None]:
@@ -296,19 +288,7 @@ class TrialRun:
             events += stack.supervisor.contact_loss_events
             searched_s += stack.supervisor.contact_lost_s
         contact_loss = {"events": events, "searched_s": round(searched_s, 4)}
-        return TrialOutcome(status, reason, wall_s, self.jit_warmup_s, contact_loss)
-
-
-@contextmanager
-def _warming_up(enabled: bool) -> Iterator[None]:
-    """A spinner while the kernels load: on a fresh machine they compile, for about 20 s."""
-    if not enabled:
-        yield
-        return
-    from rich.console import Console
-
-    with Console().status("loading the control step's kernels (the first run compiles them)"):
-        yield
+        return TrialOutcome(status, reason, wall_s, contact_loss)
 
 
 @contextmanager
