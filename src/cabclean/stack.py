@@ -229,7 +229,7 @@ class CleaningStack:
         measured_n = float(obs.wrench_S[2])
         if measured_n < self.task.contact_threshold_n:
             return
-        z_0 = obs.R_0S[:, 2]
+        z_0 = np.ascontiguousarray(obs.R_0S[:, 2])
         point_0 = touch_point_0(p_0S, z_0, measured_n, self.force_n, self.tool.pad_stiffness_n_m)
         self.touch_map.add(point_0, z_0, obs.t_s)
 

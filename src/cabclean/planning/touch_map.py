@@ -24,6 +24,7 @@ from typing import NamedTuple
 import numpy as np
 
 from cabclean.config import RegionConfig
+from cabclean.jit import MAT, VEC, args, kernel
 from cabclean.prior import ReferencePlane
 
 TOUCH_CELL_M = 0.01  # grid step of the map
@@ -83,15 +84,11 @@ class TouchMap:
 
     def add(self, point_0: np.ndarray, normal_0: np.ndarray, t_s: float) -> None:
         """Fuse one felt point and normal (world frame); points off the grid are left out."""
-        u, v, depth = self.plane.to_plane(point_0)
-        row = int((v - self.v0_m) // self.cell_m)
-        col = int((u - self.u0_m) // self.cell_m)
-        if not (0 <= row < self.count.shape[0] and 0 <= col < self.count.shape[1]):
-            return
-        self.count[row, col] += 1
-        self._depth_sum[row, col] += depth
-        self._normal_sum[row, col] += normal_0
-        self.last_seen_s[row, col] = t_s
+        _fuse(
+            self.count, self._depth_sum, self._normal_sum, self.last_seen_s,
+            self.plane.origin_m, self.plane.R_0P, self.u0_m, self.v0_m, self.cell_m,
+            point_0, normal_0, t_s,
+        )  # fmt: skip
 
     @property
     def depth_m(self) -> np.ndarray:
@@ -165,3 +162,26 @@ def fill_unfelt(values: np.ndarray) -> np.ndarray:
     except QhullError:  # the felt cells lie on a line (a single pass): no triangles
         return np.asarray(nearest)
     return np.where(np.isfinite(filled), filled, nearest)
+
+
+@kernel(
+    args(
+        "int64[:, ::1]", MAT, "float64[:, :, ::1]", MAT, VEC, MAT, "float64", "float64",
+        "float64", VEC, VEC, "float64",
+    )
+)  # fmt: skip
+def _fuse(
+    count: np.ndarray, depth_sum: np.ndarray, normal_sum: np.ndarray, last_seen_s: np.ndarray,
+    origin_0: np.ndarray, R_0P: np.ndarray, u0_m: float, v0_m: float, cell_m: float,
+    point_0: np.ndarray, normal_0: np.ndarray, t_s: float,
+) -> None:  # fmt: skip
+    """``TouchMap.add`` on its grids, in place: the point's plane coordinates pick the cell."""
+    u, v, depth = (point_0 - origin_0) @ R_0P
+    row = int((v - v0_m) // cell_m)
+    col = int((u - u0_m) // cell_m)
+    if not (0 <= row < count.shape[0] and 0 <= col < count.shape[1]):
+        return
+    count[row, col] += 1
+    depth_sum[row, col] += depth
+    normal_sum[row, col] += normal_0
+    last_seen_s[row, col] = t_s
