@@ -8,20 +8,23 @@ its simulated time, wall time and real-time factor (``reduced``: the prior cut t
 of one patch, as in tests/test_job.py; ``full``: the default job, about 5 minutes).
 
     python benchmarks/trial_speed.py [--surface cab_front] [--steps 3000] [--job reduced|full]
-                                     [--set KEY=VALUE ...]
+                                     [--cold] [--set KEY=VALUE ...]
 
 ``--set`` overrides any configuration key of the timed trial, as ``cabclean run`` does (a
 heightfield's ``surface.resolution_m``, ``tool.pad_cells``): the cost of a model change is
 measured on the same footing as the default's.
 
 The compiled kernels' warm-up (``cabclean.jit.warm_up``) is timed first and printed apart; it
-loads them from Numba's disk cache, or compiles them where the cache is empty, as on a fresh
-machine or with ``NUMBA_CACHE_DIR`` set to an empty folder.
+loads them from Numba's disk cache, or compiles them where the cache is empty. ``--cold`` also
+times a warm-up in a fresh process on an empty cache, as a fresh machine's first run pays it.
 """
 
 from __future__ import annotations
 
 import argparse
+import os
+import subprocess
+import sys
 import tempfile
 from pathlib import Path
 
@@ -40,10 +43,13 @@ def main() -> None:
     parser.add_argument("--surface", default="cab_front")
     parser.add_argument("--steps", type=int, default=3000)
     parser.add_argument("--job", choices=("reduced", "full"), default=None)
+    parser.add_argument("--cold", action="store_true", help="also time a warm-up, empty cache")
     parser.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE")
     args = parser.parse_args()
     defaults = ["task.scope=patch", f"surface.kind={args.surface}", "output.images=false"]
     config = load_config(None, [*defaults, *args.overrides])
+    if args.cold:
+        print(f"kernels' warm-up on an empty cache, in a fresh process: {cold_warm_up_s():.2f} s")
     print(f"kernels' warm-up (compile, or load from the disk cache): {warm_up():.2f} s")
     loop = TrialLoop(config, build_cell(config))
     while loop.phase != Phase.SWEEP:
@@ -61,6 +67,21 @@ def main() -> None:
     )
     if args.job is not None:
         print(job_speed(args.job))
+
+
+COLD_WARM_UP = (
+    "import cabclean.sim.trial, cabclean.stack; from cabclean.jit import warm_up; print(warm_up())"
+)
+
+
+def cold_warm_up_s() -> float:
+    """The seconds ``warm_up`` takes in a new process whose kernel cache is an empty folder."""
+    with tempfile.TemporaryDirectory() as empty:
+        done = subprocess.run(
+            [sys.executable, "-c", COLD_WARM_UP], env={**os.environ, "NUMBA_CACHE_DIR": empty},
+            capture_output=True, text=True, check=True,
+        )  # fmt: skip
+    return float(done.stdout.split()[-1])
 
 
 REDUCED_FRONT = ["prior.width_m=1.0", "prior.bottom_m=0.9", "surface.wash_line_m=1.3"]
