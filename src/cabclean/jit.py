@@ -29,7 +29,7 @@ import numba
 from numba.core import config as numba_config
 
 PACKAGE = Path(__file__).resolve().parent
-KERNEL_MODULE_MARK = b"from cabclean.jit import"  # how a module that defines kernels starts them
+KERNEL_MODULE_MARK = b"from cabclean.jit import"  # the import of every module with kernels
 CACHE_PREFIX = "cabclean-"
 
 F = TypeVar("F", bound=Callable[..., Any])
