@@ -1,7 +1,8 @@
 """Wall time per control step of the whole trial loop against the raw physics step.
 
 The whole loop is what ``run_trial`` runs each step: physics, faults, the F/T estimate, the
-supervisor, the controller, soil and the log row. Both figures are measured in one run on the
+supervisor, the controller, soil and the log row; below 1 kHz of control (``control.rate_hz``)
+its time is given per physics step, the stack's cost shared among the steps it holds. Both figures are measured in one run on the
 same model and states (the raw step timed again from every state the loop went through), and
 the real-time factor comes from the same run. ``--job`` also runs a whole-front job and gives
 its simulated time, wall time and real-time factor (``reduced``: the prior cut to two stations
@@ -54,9 +55,10 @@ def main() -> None:
     loop = TrialLoop(config, build_cell(config))
     while loop.phase != Phase.SWEEP:
         loop.step(interrupt=False)
-    loop_us, states = record_and_time(
+    control_us, states = record_and_time(
         loop.model, loop.data, lambda: loop.step(interrupt=False), args.steps
     )
+    loop_us = control_us / loop.physics_per_control  # below 1 kHz a control step holds several
     raw_us = raw_physics_us(loop.model, states)
     real_time_factor = 1e6 * config.sim.timestep_s / loop_us
     given = f" ({', '.join(args.overrides)})" if args.overrides else ""
