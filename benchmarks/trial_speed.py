@@ -2,11 +2,12 @@
 
 The whole loop is what ``run_trial`` runs each step: physics, faults, the F/T estimate, the
 supervisor, the controller, soil and the log row; below 1 kHz of control (``control.rate_hz``)
-its time is given per physics step, the stack's cost shared among the steps it holds. Both figures are measured in one run on the
-same model and states (the raw step timed again from every state the loop went through), and
-the real-time factor comes from the same run. ``--job`` also runs a whole-front job and gives
-its simulated time, wall time and real-time factor (``reduced``: the prior cut to two stations
-of one patch, as in tests/test_job.py; ``full``: the default job, about 5 minutes).
+its time is given per physics step, the stack's cost shared among the steps it holds. Both
+figures are measured in one run on the same model and states (the raw step timed again from
+every state the loop went through), and the real-time factor comes from the same run.
+``--job`` also runs a whole-front job and gives its simulated time, wall time and real-time
+factor (``reduced``: the prior cut to two stations of one patch, as in tests/test_job.py;
+``full``: the default job, about 4 minutes).
 
     python benchmarks/trial_speed.py [--surface cab_front] [--steps 3000] [--job reduced|full]
                                      [--cold] [--set KEY=VALUE ...]
