@@ -189,6 +189,12 @@ def test_null_space_torque_gives_no_task_acceleration(arm7: Arm, seed: int) -> N
     assert np.linalg.norm(task.null_T @ tau) > 1e-3  # the projector does not kill everything
 
 
+def test_a_six_joint_arm_has_no_null_space_projector(ur10e: Arm) -> None:
+    q = ur10e.random_configuration(np.random.default_rng(0))
+    task = task_dynamics(ur10e.robot.dynamics().M, tool_jacobian(ur10e, q), TINY_DAMPING)
+    assert task.null_T.shape == (0, 0)
+
+
 def test_damped_inverse_stays_bounded_at_straight_elbow(ur10e: Arm) -> None:
     damping = ControlConfig().singular_damping
     bound = 1.0 / (2.0 * np.sqrt(damping))  # the peak of s / (s^2 + damping)

@@ -302,7 +302,7 @@ def _hybrid_law(
     tau = np.ascontiguousarray(J_tool.T) @ (task.Lambda @ (accel - Jdot_qdot_tool)) + bias_q
     if hybrid:
         tau += force_n * J_tool[FORCE_AXIS]  # J^T Sf_d, Eq. 13: the set point along tool z
-    if M.shape[0] > 6:  # a redundant arm holds its posture in the null space
+    if task.null_T.size > 0:  # a redundant arm holds its posture in the null space
         posture_accel = posture_kp * (posture_q_rad - q_rad) - posture_kd * qdot_rad_s
         tau += task.null_T @ (M @ posture_accel)
     tau_limited = np.minimum(np.maximum(tau, -torque_limit_nm), torque_limit_nm)

@@ -35,7 +35,7 @@ class PointKinematics(NamedTuple):
 class TaskDynamics(NamedTuple):
     Lambda: np.ndarray  # (6, 6) operational-space inertia
     Jbar: np.ndarray  # (n, 6) dynamically consistent inverse
-    null_T: np.ndarray  # (n, n) I - J^T Jbar^T; a non-redundant arm has no null space to use
+    null_T: np.ndarray  # (n, n) I - J^T Jbar^T; (0, 0) for a non-redundant arm, which has none
 
 
 @kernel(args(VEC, MAT, MAT, VEC, VEC, VEC))
@@ -87,7 +87,10 @@ def task_dynamics(M: np.ndarray, J: np.ndarray, damping: float) -> TaskDynamics:
         "J M^-1 J^T is not a valid mobility",
     )  # fmt: skip
     Jbar = Minv_JT @ Lambda
-    null_T = np.eye(M.shape[0]) - np.ascontiguousarray(J.T) @ np.ascontiguousarray(Jbar.T)
+    n = M.shape[0]
+    if n <= 6:  # no null space: nothing to project, and no n x n products every control step
+        return TaskDynamics(Lambda, Jbar, np.zeros((0, 0)))
+    null_T = np.eye(n) - np.ascontiguousarray(J.T) @ np.ascontiguousarray(Jbar.T)
     return TaskDynamics(Lambda, Jbar, null_T)
 
 
