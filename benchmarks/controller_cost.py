@@ -40,6 +40,7 @@ def _control_step(loop: TrialLoop) -> Callable[[], None]:
     hybrid = force_n > 0
 
     def step() -> None:
+        loop.cell.place_cell_planes(d)
         mujoco.mj_step1(m, d)
         reading = mujoco_reading(d, loop.cell.force_adr, loop.cell.torque_adr)
         robot.set_reading(reading)

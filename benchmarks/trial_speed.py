@@ -16,6 +16,10 @@ factor (``reduced``: the prior cut to two stations of one patch, as in tests/tes
 heightfield's ``surface.resolution_m``, ``tool.pad_cells``): the cost of a model change is
 measured on the same footing as the default's.
 
+The physics is MuJoCo's step alone; with ``sim.cell_contact`` = ``tangent_plane`` (the
+default) the loop also puts each pad cell's plane under it before the step, and that cost,
+part of the loop's, is printed apart.
+
 The compiled kernels' warm-up (``cabclean.jit.warm_up``) is timed first and printed apart; it
 loads them from Numba's disk cache, or compiles them where the cache is empty. ``--cold`` also
 times a warm-up in a fresh process on an empty cache, as a fresh machine's first run pays it.
@@ -28,6 +32,7 @@ import os
 import subprocess
 import sys
 import tempfile
+import time
 from pathlib import Path
 
 from replay import raw_physics_us, record_and_time
@@ -68,8 +73,19 @@ def main() -> None:
         f"{raw_us:.1f} us/step, ratio {loop_us / raw_us:.2f}, real-time factor "
         f"{real_time_factor:.2f}"
     )
+    if loop.cell.cell_planes is not None:
+        print(f"  of the loop, placing the cells' planes: {placing_us(loop):.1f} us/step")
     if args.job is not None:
         print(job_speed(args.job))
+
+
+def placing_us(loop: TrialLoop, repeats: int = 2000) -> float:
+    """Microseconds the loop spends each step putting the cells' planes under them
+    (``sim.contact``), in the sweep's last pose."""
+    start = time.perf_counter()
+    for _ in range(repeats):
+        loop.cell.place_cell_planes(loop.data)
+    return (time.perf_counter() - start) / repeats * 1e6
 
 
 COLD_WARM_UP = (

@@ -89,6 +89,7 @@ class Rig:
     ) -> tuple[PointKinematics, np.ndarray]:
         """One control step; ``force_n`` None is pure motion control. Returns S and its wrench."""
         m, d, cell = self.model, self.data, self.cell
+        cell.place_cell_planes(d)
         mujoco.mj_step1(m, d)
         reading = mujoco_reading(d, cell.force_adr, cell.torque_adr)
         self.robot.set_reading(reading)

@@ -29,6 +29,7 @@ from cabclean.log import PHASES, TrialLog, log_columns, read_log
 from cabclean.robot import RobotState
 from cabclean.runner import run_trial
 from cabclean.sim.arm import ARM_PREFIX
+from cabclean.sim.contact import plane_name
 from cabclean.sim.scene import SURFACE_GEOM
 from cabclean.sim.soil import SoilMap
 from cabclean.sim.tool import TOOL_BODY, cell_name, touch_sensor_name
@@ -199,7 +200,13 @@ class _Recorder:
                 "touch_adr": model.sensor_adr[touch],
                 "spheres": np.array(spheres),
                 "radius_m": model.geom_size[spheres, 0],
-                "surface": mujoco.mj_name2id(model, geom, SURFACE_GEOM),
+                # the heightfield, and the cells' planes standing in for it (sim.contact)
+                "surface": np.array(
+                    [
+                        mujoco.mj_name2id(model, geom, name)
+                        for name in [SURFACE_GEOM, *map(plane_name, range(cells))]
+                    ]
+                ),
                 "tool_geom": in_tool[model.geom_bodyid],
             }
         return self._ids
@@ -232,14 +239,15 @@ def _tool_on_surface_force(
     """
     n = data.ncon
     geom1, geom2 = data.contact.geom1[:n], data.contact.geom2[:n]
-    surface, tool = ids["surface"], ids["tool_geom"]
-    pairs = ((geom1 == surface) & tool[geom2]) | ((geom2 == surface) & tool[geom1])
+    tool = ids["tool_geom"]
+    on_surface1, on_surface2 = np.isin(geom1, ids["surface"]), np.isin(geom2, ids["surface"])
+    pairs = (on_surface1 & tool[geom2]) | (on_surface2 & tool[geom1])
     total = np.zeros(3)
     wrench = np.zeros(6)
     for i in np.flatnonzero(pairs):
         mujoco.mj_contactForce(model, data, int(i), wrench)
         on_geom2 = data.contact.frame[i].reshape(3, 3).T @ wrench[:3]
-        total += on_geom2 if geom2[i] == surface else -on_geom2
+        total += on_geom2 if on_surface2[i] else -on_geom2
     return total
 
 

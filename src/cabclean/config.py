@@ -322,6 +322,11 @@ class SimConfig(_Section):
     timestep_s: float = Field(0.001, gt=0, le=0.005, description="physics and control step")
     seed: int = Field(0, ge=0, description="seed of every random draw of the trial")
     log_every: int = Field(1, ge=1, description="log one step in this many")
+    cell_contact: Literal["tangent_plane", "heightfield"] = Field(
+        "tangent_plane",
+        description="each pad cell meets the heightfield's plane at its nearest point (one "
+        "contact), or the heightfield's prisms themselves (MuJoCo's, several contacts)",
+    )
 
 
 class SoilConfig(_Section):

@@ -30,6 +30,7 @@ from cabclean.planning.raster import plan_for_task
 from cabclean.planning.supervisor import facing_orientation
 from cabclean.prior import PriorKnowledge, ReferencePlane, front_prior, vertical_plane
 from cabclean.sim.arm import ARM_PREFIX, ArmIndex, load_arm_spec
+from cabclean.sim.contact import CellPlanes, add_cell_planes
 from cabclean.sim.placement import (
     PlacementError,
     ToolPose,
@@ -55,6 +56,7 @@ from cabclean.sim.tool import (
     PadLayout,
     add_tool,
     cell_name,
+    contact_geom_name,
     touch_sensor_name,
 )
 
@@ -83,10 +85,17 @@ class Cell:
     touch_adr: np.ndarray  # (cells,) sensordata addresses of the per-cell touch sensors
     touch_site_ids: np.ndarray  # (cells,) sites at the cells' contact spheres
     contact_force_adr: int  # sensordata address of the tool's net contact force (3,)
+    cell_planes: CellPlanes | None  # the cells' tangent planes (``sim.cell_contact``), if any
     start_q_rad: np.ndarray  # the arm's starting configuration
     soil_texture: SoilTexture
     rail: RailIndex | None  # the base's rail, or None for a fixed base
     job: JobPlan  # the patches in order, each with what its supervisor is told
+
+    def place_cell_planes(self, data: mujoco.MjData) -> None:
+        """Put the cells' planes under them: before every ``mj_step`` or ``mj_step1`` on
+        ``data``, which would otherwise meet them where they were."""
+        if self.cell_planes is not None:
+            self.cell_planes.place(data)
 
     @property
     def prior(self) -> PriorKnowledge:
@@ -180,19 +189,27 @@ def build_spec(config: TrialConfig, soil_texture: bool = True) -> _Built:
         }
     )
     arm_spec, mount = load_arm_spec(config.robot.mjcf, config.robot.flange)
+    tangent_planes = config.sim.cell_contact == "tangent_plane"
     pad = add_tool(
         arm_spec, arm_spec.body(mount.body_name), mount.pos, mount.quat, tool_cfg,
-        payload_kg=scale.payload_kg,
+        payload_kg=scale.payload_kg, cells_meet_surface=not tangent_planes,
     )  # fmt: skip
     spec.attach(arm_spec, prefix=ARM_PREFIX, frame=_base_frame(spec, config))
+    if tangent_planes:
+        add_cell_planes(spec, cell_contact_geoms(pad), SURFACE_GEOM)
+    # The tool touches nothing but the surface and, in its stead, the cells' planes.
     spec.add_sensor(
         name=CONTACT_SENSOR, type=mujoco.mjtSensor.mjSENS_CONTACT,
         objtype=mujoco.mjtObj.mjOBJ_XBODY, objname=ARM_PREFIX + TOOL_BODY,
-        reftype=mujoco.mjtObj.mjOBJ_GEOM, refname=SURFACE_GEOM,
         intprm=[CONTACT_DATA_FORCE, CONTACT_REDUCE_NETFORCE, 1],
     )  # fmt: skip
     _add_surroundings(spec, region)
     return _Built(spec, surface, job, pad, texture, config)
+
+
+def cell_contact_geoms(pad: PadLayout) -> list[str]:
+    """The names of the cells' contact spheres in the cell's model."""
+    return [ARM_PREFIX + contact_geom_name(i) for i in range(len(pad.centres_xy_m))]
 
 
 def coarse_surface_config(surface: SurfaceConfig) -> SurfaceConfig:
@@ -302,10 +319,15 @@ def build_cell(config: TrialConfig) -> Cell:
         ]
     )
     start_q = _starting_configuration(model, arm, tool, job.patches[0], config)
+    planes = (
+        CellPlanes(model, cell_contact_geoms(pad), SURFACE_GEOM)
+        if config.sim.cell_contact == "tangent_plane"
+        else None
+    )
     return Cell(
         model, config, surface, arm, tool, pad, int(sensor[ARM_PREFIX + FORCE_SENSOR]),
         int(sensor[ARM_PREFIX + TORQUE_SENSOR]), touch_adr, touch_sites,
-        int(sensor[CONTACT_SENSOR]), start_q, texture, RailIndex.from_model(model), job,
+        int(sensor[CONTACT_SENSOR]), planes, start_q, texture, RailIndex.from_model(model), job,
     )  # fmt: skip
 
 

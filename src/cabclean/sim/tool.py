@@ -48,6 +48,10 @@ def cell_name(index: int) -> str:
     return f"pad_cell{index}"
 
 
+def contact_geom_name(index: int) -> str:
+    return f"{cell_name(index)}_contact"
+
+
 def touch_sensor_name(index: int) -> str:
     return f"pad_touch{index}"
 
@@ -59,11 +63,13 @@ def add_tool(
     flange_quat: np.ndarray,
     tool: ToolConfig,
     payload_kg: float = 0.0,
+    cells_meet_surface: bool = True,
 ) -> PadLayout:
     """Mount sensor, shaft and sponge on the flange; add the F/T and per-cell touch sensors.
 
     ``payload_kg`` is an unmodelled mass on the tool (a fault): the controller's tool model does
-    not know it.
+    not know it. Without ``cells_meet_surface`` the cells' spheres collide with nothing by
+    their collision bits, and meet the surface only through the pairs ``sim.contact`` adds.
     """
     housing = flange_body.add_body(name="ft_housing", pos=flange_pos, quat=flange_quat)
     housing.add_site(name=FLANGE_SITE, size=[0.008, 0, 0])
@@ -99,6 +105,7 @@ def add_tool(
     cell_stiffness = tool.pad_stiffness_n_m / cells
     cell_damping = tool.pad_damping_ns_m / cells
     radius = layout.contact_radius_m
+    sphere_bits = COLLIDES_WITH_SURFACE if cells_meet_surface else VISUAL_ONLY
     half_side = 0.5 * layout.cell_side_m
     for index, (x, y) in enumerate(layout.centres_xy_m):
         cell = body.add_body(name=cell_name(index), pos=[x, y, tool.shaft_length_m])
@@ -109,10 +116,10 @@ def add_tool(
         joint.stiffness[0] = cell_stiffness
         joint.damping[0] = cell_damping
         cell.add_geom(
-            name=f"{cell_name(index)}_contact", type=mujoco.mjtGeom.mjGEOM_SPHERE,
+            name=contact_geom_name(index), type=mujoco.mjtGeom.mjGEOM_SPHERE,
             size=[radius, 0, 0], pos=[0, 0, tool.pad_thickness_m - radius],
             mass=0.0, friction=[tool.pad_friction, 0.005, 0.0001], solimp=CONTACT_SOLIMP,
-            rgba=SPONGE_RGBA, group=3, **COLLIDES_WITH_SURFACE,
+            rgba=SPONGE_RGBA, group=3, **sphere_bits,
         )  # fmt: skip
         cell.add_geom(
             name=f"{cell_name(index)}_visual", type=mujoco.mjtGeom.mjGEOM_BOX,

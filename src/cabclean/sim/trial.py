@@ -46,6 +46,7 @@ class TrialLoop:
         self.data = mujoco.MjData(cell.model)
         self.data.qpos[cell.arm.qpos_adr] = cell.start_q_rad
         mujoco.mj_forward(self.model, self.data)
+        cell.place_cell_planes(self.data)
         # The rail holds the base where it is until the job asks for a move (its servo's
         # control is set here, before the reading below: a zero control would fling the base).
         rail = cell.config.robot.rail
@@ -94,6 +95,7 @@ class TrialLoop:
         torque held (a zero-order hold, as a robot's controller holds a command between cycles).
         """
         m, d, cell = self.model, self.data, self.cell
+        cell.place_cell_planes(d)
         mujoco.mj_step1(m, d)
         raw = mujoco_reading(d, cell.force_adr, cell.torque_adr)
         reading = self.sensor_delay(self.sensor_faults(d.time, raw))
@@ -119,6 +121,7 @@ class TrialLoop:
         if first:
             mujoco.mj_step2(m, d)
         else:
+            self.cell.place_cell_planes(d)
             mujoco.mj_step(m, d)
         self.physics_steps += 1
         self._update_soil()

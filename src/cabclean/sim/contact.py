@@ -1,0 +1,275 @@
+"""One contact per sponge cell: each cell's sphere meets the plane tangent to the heightfield at
+the point of the heightfield nearest to it (issue 14, a cheaper sponge contact).
+
+MuJoCo meets a sphere with a heightfield prism by prism, and a cell pressed on the surface
+overlaps two to six of the 10 mm grid's triangular prisms: 90 contacts for 25 cells, nearly all
+of them the same contact repeated on coplanar faces, and each costs collision, constraint rows
+and solver time. Here each cell's sphere meets instead one plane of its own, a mocap body that
+``CellPlanes.place`` puts, before every physics step, through the nearest point of the
+heightfield's triangles to the sphere's centre, normal to the direction from that point to the
+centre. On a face that is the face's plane; over an edge or a corner the normal turns with the
+sphere as the prism's own contact normal does. The pair's parameters are those MuJoCo would
+give the cell and the heightfield (``mixed_pair_parameters``), so the contact is as stiff, as
+damped and as rough as before; the heightfield stays in the world for the rest of the tool and
+for the eye.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+from cabclean.jit import MAT, VEC, args, kernel
+
+PLANE_PREFIX = "cell_plane"
+PLANE_AWAY_M = 1.0  # where a plane waits, behind the surface, while its cell is out of reach
+REACH_MARGIN_M = 0.002  # beyond the sphere's radius: a cell moves far less in one step
+
+
+@dataclass(frozen=True)
+class PairParameters:
+    """What MuJoCo's contact between two geoms uses (``mj_contactParam``'s mix of the two)."""
+
+    condim: int
+    friction: tuple[float, float, float, float, float]  # slide, slide, spin, roll, roll
+    solref: tuple[float, float]
+    solimp: tuple[float, float, float, float, float]
+    margin: float
+    gap: float
+
+
+def mixed_pair_parameters(geom_a: mujoco.MjsGeom, geom_b: mujoco.MjsGeom) -> PairParameters:
+    """The parameters MuJoCo mixes for two geoms of equal priority with standard ``solref``.
+
+    The larger condim, friction (each of slide, spin and roll), margin and gap; ``solref`` and
+    ``solimp`` weighted by ``solmix``.
+    """
+    if geom_a.priority != geom_b.priority or min(geom_a.solref[0], geom_b.solref[0]) <= 0:
+        raise ValueError(
+            f"geoms {geom_a.name!r} and {geom_b.name!r}: only equal priorities and standard "
+            "solref are mixed here"
+        )
+    total = geom_a.solmix + geom_b.solmix
+    mix = 0.5 if total < mujoco.mjMINVAL else geom_a.solmix / total
+    slide, spin, roll = np.maximum(geom_a.friction, geom_b.friction).tolist()
+    solref = mix * np.asarray(geom_a.solref) + (1 - mix) * np.asarray(geom_b.solref)
+    solimp = mix * np.asarray(geom_a.solimp) + (1 - mix) * np.asarray(geom_b.solimp)
+    return PairParameters(
+        condim=max(geom_a.condim, geom_b.condim),
+        friction=(slide, slide, spin, roll, roll),
+        solref=(float(solref[0]), float(solref[1])),
+        solimp=tuple(float(x) for x in solimp),  # type: ignore[arg-type]
+        margin=max(geom_a.margin, geom_b.margin),
+        gap=max(geom_a.gap, geom_b.gap),
+    )
+
+
+def plane_name(index: int) -> str:
+    return f"{PLANE_PREFIX}{index}"
+
+
+def add_cell_planes(spec: mujoco.MjSpec, cell_geoms: list[str], surface_geom: str) -> None:
+    """A mocap plane for each cell's contact sphere, and the pair that alone lets them meet.
+
+    The planes collide with nothing else and are not drawn (group 5, clear). The cells'
+    spheres must not meet the heightfield themselves (``tool.CELL_COLLISION_BITS``).
+    """
+    surface = spec.geom(surface_geom)
+    for index, name in enumerate(cell_geoms):
+        sphere = spec.geom(name)
+        body = spec.worldbody.add_body(name=plane_name(index), mocap=True, pos=[0, 0, -10.0])
+        body.add_geom(
+            name=plane_name(index), type=mujoco.mjtGeom.mjGEOM_PLANE, size=[0.02, 0.02, 0.01],
+            contype=0, conaffinity=0, group=5, rgba=[0, 0, 0, 0],
+        )  # fmt: skip
+        mixed = mixed_pair_parameters(sphere, surface)
+        spec.add_pair(
+            name=plane_name(index), geomname1=name, geomname2=plane_name(index),
+            condim=mixed.condim, friction=list(mixed.friction), solref=list(mixed.solref),
+            solimp=list(mixed.solimp), margin=mixed.margin, gap=mixed.gap,
+        )  # fmt: skip
+
+
+class CellPlanes:
+    """Puts each cell's plane where its sphere meets the heightfield, before a physics step.
+
+    The spheres' centres are those of the last kinematics (the step before): at 0.2 m/s a cell
+    is 0.2 mm further on, and the plane of the nearest point barely turns in that.
+    """
+
+    def __init__(self, model: mujoco.MjModel, cell_geoms: list[str], surface_geom: str) -> None:
+        geom = mujoco.mjtObj.mjOBJ_GEOM
+        self._spheres = np.array([mujoco.mj_name2id(model, geom, name) for name in cell_geoms])
+        mocap = [
+            int(model.body_mocapid[mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, name)])
+            for name in map(plane_name, range(len(cell_geoms)))
+        ]
+        if mocap != list(range(mocap[0], mocap[0] + len(mocap))):
+            raise ValueError("the cells' planes must be consecutive mocap bodies")
+        self._mocap = slice(mocap[0], mocap[0] + len(mocap))
+        hfield_geom = mujoco.mj_name2id(model, geom, surface_geom)
+        hfield = model.geom_dataid[hfield_geom]
+        nrow, ncol = int(model.hfield_nrow[hfield]), int(model.hfield_ncol[hfield])
+        size_x, size_y, size_z, _ = model.hfield_size[hfield]
+        start = model.hfield_adr[hfield]
+        elevation = model.hfield_data[start : start + nrow * ncol].reshape(nrow, ncol)
+        self._heights_m = np.ascontiguousarray(elevation, dtype=float) * size_z
+        self._dx_m = 2.0 * size_x / (ncol - 1)
+        self._dy_m = 2.0 * size_y / (nrow - 1)
+        self._p_0H = np.array(model.geom_pos[hfield_geom], dtype=float)
+        R_0H = np.zeros(9)
+        mujoco.mju_quat2Mat(R_0H, model.geom_quat[hfield_geom])
+        self._R_0H = R_0H.reshape(3, 3)
+        self._reach_m = float(model.geom_size[self._spheres, 0].max()) + REACH_MARGIN_M
+
+    def place(self, data: mujoco.MjData) -> None:
+        """Move the planes to the spheres' nearest points (call before ``mj_step``/``mj_step1``)."""
+        tangent_planes(
+            np.ascontiguousarray(data.geom_xpos[self._spheres]), self._p_0H, self._R_0H,
+            self._heights_m, self._dx_m, self._dy_m, self._reach_m,
+            data.mocap_pos[self._mocap], data.mocap_quat[self._mocap],
+        )  # fmt: skip
+
+
+@kernel()
+def _nearest_on_triangle(
+    px: float, py: float, pz: float,
+    ax: float, ay: float, az: float,
+    bx: float, by: float, bz: float,
+    cx: float, cy: float, cz: float,
+) -> tuple[float, float, float]:  # fmt: skip
+    """The point of triangle abc nearest to p, by the region of the triangle p projects into."""
+    abx, aby, abz = bx - ax, by - ay, bz - az
+    acx, acy, acz = cx - ax, cy - ay, cz - az
+    d1 = abx * (px - ax) + aby * (py - ay) + abz * (pz - az)
+    d2 = acx * (px - ax) + acy * (py - ay) + acz * (pz - az)
+    if d1 <= 0.0 and d2 <= 0.0:
+        return ax, ay, az
+    d3 = abx * (px - bx) + aby * (py - by) + abz * (pz - bz)
+    d4 = acx * (px - bx) + acy * (py - by) + acz * (pz - bz)
+    if d3 >= 0.0 and d4 <= d3:
+        return bx, by, bz
+    vc = d1 * d4 - d3 * d2
+    if vc <= 0.0 and d1 >= 0.0 and d3 <= 0.0:
+        t = d1 / (d1 - d3)
+        return ax + t * abx, ay + t * aby, az + t * abz
+    d5 = abx * (px - cx) + aby * (py - cy) + abz * (pz - cz)
+    d6 = acx * (px - cx) + acy * (py - cy) + acz * (pz - cz)
+    if d6 >= 0.0 and d5 <= d6:
+        return cx, cy, cz
+    vb = d5 * d2 - d1 * d6
+    if vb <= 0.0 and d2 >= 0.0 and d6 <= 0.0:
+        t = d2 / (d2 - d6)
+        return ax + t * acx, ay + t * acy, az + t * acz
+    va = d3 * d6 - d5 * d4
+    if va <= 0.0 and d4 - d3 >= 0.0 and d5 - d6 >= 0.0:
+        t = (d4 - d3) / ((d4 - d3) + (d5 - d6))
+        return bx + t * (cx - bx), by + t * (cy - by), bz + t * (cz - bz)
+    scale = 1.0 / (va + vb + vc)
+    v, w = vb * scale, vc * scale
+    return ax + v * abx + w * acx, ay + v * aby + w * acy, az + v * abz + w * acz
+
+
+@kernel()
+def _surface_under(
+    px: float, py: float, heights_m: np.ndarray, dx_m: float, dy_m: float, size_x: float,
+    size_y: float,
+) -> tuple[float, float, float, float]:  # fmt: skip
+    """The heightfield's top straight under (px, py) in frame H, and that triangle's normal;
+    outside the grid, its nearest edge."""
+    nrow, ncol = heights_m.shape
+    u = min(max((px + size_x) / dx_m, 0.0), ncol - 1.0)
+    v = min(max((py + size_y) / dy_m, 0.0), nrow - 1.0)
+    c, r = min(int(u), ncol - 2), min(int(v), nrow - 2)
+    fu, fv = u - c, v - r
+    z00, z10 = heights_m[r, c], heights_m[r + 1, c]
+    z01, z11 = heights_m[r, c + 1], heights_m[r + 1, c + 1]
+    if fv >= fu:  # triangle (r, c) (r + 1, c) (r + 1, c + 1)
+        slope_x, slope_y = (z11 - z10) / dx_m, (z10 - z00) / dy_m
+    else:  # triangle (r, c) (r + 1, c + 1) (r, c + 1)
+        slope_x, slope_y = (z01 - z00) / dx_m, (z11 - z01) / dy_m
+    z = z00 + fu * dx_m * slope_x + fv * dy_m * slope_y
+    norm = math.sqrt(slope_x * slope_x + slope_y * slope_y + 1.0)
+    return z, -slope_x / norm, -slope_y / norm, 1.0 / norm
+
+
+@kernel(args(MAT, VEC, MAT, MAT, "float64", "float64", "float64", MAT, MAT))
+def tangent_planes(
+    centres_0: np.ndarray,
+    p_0H: np.ndarray,
+    R_0H: np.ndarray,
+    heights_m: np.ndarray,
+    dx_m: float,
+    dy_m: float,
+    reach_m: float,
+    plane_pos_0: np.ndarray,
+    plane_quat: np.ndarray,
+) -> None:
+    """Each sphere's plane: through the heightfield's nearest point, its z along the way out.
+
+    ``heights_m[r, c]`` is the top of sample (row r, column c) at x = c dx - size_x,
+    y = r dy - size_y in the heightfield's frame H; MuJoCo cuts the square of rows r, r + 1 and
+    columns c, c + 1 along its diagonal (r, c) (r + 1, c + 1) (``mjc_ConvexHField``). Only the
+    triangles within ``reach_m`` of a centre are searched; a sphere with none waits, its plane
+    ``PLANE_AWAY_M`` beyond it; a centre under the surface is pushed out along the face above.
+    """
+    nrow, ncol = heights_m.shape
+    size_x, size_y = 0.5 * dx_m * (ncol - 1), 0.5 * dy_m * (nrow - 1)
+    for i in range(centres_0.shape[0]):
+        # the centre in frame H
+        d0, d1, d2 = centres_0[i, 0] - p_0H[0], centres_0[i, 1] - p_0H[1], centres_0[i, 2] - p_0H[2]
+        px = R_0H[0, 0] * d0 + R_0H[1, 0] * d1 + R_0H[2, 0] * d2
+        py = R_0H[0, 1] * d0 + R_0H[1, 1] * d1 + R_0H[2, 1] * d2
+        pz = R_0H[0, 2] * d0 + R_0H[1, 2] * d1 + R_0H[2, 2] * d2
+        c_lo = max(0, math.floor((px - reach_m + size_x) / dx_m))
+        c_hi = min(ncol - 1, math.ceil((px + reach_m + size_x) / dx_m))
+        r_lo = max(0, math.floor((py - reach_m + size_y) / dy_m))
+        r_hi = min(nrow - 1, math.ceil((py + reach_m + size_y) / dy_m))
+        best_d2 = math.inf
+        qx = qy = qz = 0.0
+        for r in range(r_lo, r_hi):
+            y0, y1 = r * dy_m - size_y, (r + 1) * dy_m - size_y
+            for c in range(c_lo, c_hi):
+                x0, x1 = c * dx_m - size_x, (c + 1) * dx_m - size_x
+                z00, z10 = heights_m[r, c], heights_m[r + 1, c]
+                z01, z11 = heights_m[r, c + 1], heights_m[r + 1, c + 1]
+                for half in range(2):
+                    if half == 0:
+                        ax, ay, az, bx, by, bz = x0, y0, z00, x0, y1, z10
+                    else:
+                        ax, ay, az, bx, by, bz = x0, y0, z00, x1, y0, z01
+                    cx, cy, cz = x1, y1, z11
+                    if max(az, bz, cz) < pz - reach_m:
+                        continue  # wholly below the sphere's reach
+                    nx, ny, nz = _nearest_on_triangle(
+                        px, py, pz, ax, ay, az, bx, by, bz, cx, cy, cz
+                    )
+                    dist2 = (px - nx) ** 2 + (py - ny) ** 2 + (pz - nz) ** 2
+                    if dist2 < best_d2:
+                        best_d2 = dist2
+                        qx, qy, qz = nx, ny, nz
+        under_z, ux, uy, uz = _surface_under(px, py, heights_m, dx_m, dy_m, size_x, size_y)
+        if pz < under_z:  # under the surface: pushed out along the face above it
+            qx, qy, qz = px, py, under_z
+            nx, ny, nz = ux, uy, uz
+        elif best_d2 > reach_m * reach_m:  # out of reach: the plane waits behind the sphere
+            qx, qy, qz = px, py, pz - reach_m - PLANE_AWAY_M
+            nx, ny, nz = 0.0, 0.0, 1.0
+        else:
+            out = max(math.sqrt(best_d2), 1e-12)
+            nx, ny, nz = (px - qx) / out, (py - qy) / out, (pz - qz) / out
+        for k in range(3):
+            plane_pos_0[i, k] = p_0H[k] + R_0H[k, 0] * qx + R_0H[k, 1] * qy + R_0H[k, 2] * qz
+        wx = R_0H[0, 0] * nx + R_0H[0, 1] * ny + R_0H[0, 2] * nz
+        wy = R_0H[1, 0] * nx + R_0H[1, 1] * ny + R_0H[1, 2] * nz
+        wz = R_0H[2, 0] * nx + R_0H[2, 1] * ny + R_0H[2, 2] * nz
+        # the quaternion turning world z onto the normal: about z x n by the angle between
+        if wz > -1.0 + 1e-12:
+            s = math.sqrt(2.0 * (1.0 + wz))
+            plane_quat[i, 0], plane_quat[i, 1] = 0.5 * s, -wy / s
+            plane_quat[i, 2], plane_quat[i, 3] = wx / s, 0.0
+        else:
+            plane_quat[i, 0], plane_quat[i, 1], plane_quat[i, 2], plane_quat[i, 3] = 0, 1, 0, 0
