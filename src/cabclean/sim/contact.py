@@ -102,7 +102,9 @@ class CellPlanes:
 
     def __init__(self, model: mujoco.MjModel, cell_geoms: list[str], surface_geom: str) -> None:
         geom = mujoco.mjtObj.mjOBJ_GEOM
-        self._spheres = np.array([mujoco.mj_name2id(model, geom, name) for name in cell_geoms])
+        self._spheres = np.array(
+            [mujoco.mj_name2id(model, geom, name) for name in cell_geoms], dtype=np.int64
+        )
         mocap = [
             int(model.body_mocapid[mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, name)])
             for name in map(plane_name, range(len(cell_geoms)))
@@ -128,7 +130,7 @@ class CellPlanes:
     def place(self, data: mujoco.MjData) -> None:
         """Move the planes to the spheres' nearest points (call before ``mj_step``/``mj_step1``)."""
         tangent_planes(
-            np.ascontiguousarray(data.geom_xpos[self._spheres]), self._p_0H, self._R_0H,
+            data.geom_xpos, self._spheres, self._p_0H, self._R_0H,
             self._heights_m, self._dx_m, self._dy_m, self._reach_m,
             data.mocap_pos[self._mocap], data.mocap_quat[self._mocap],
         )  # fmt: skip
@@ -196,9 +198,10 @@ def _surface_under(
     return z, -slope_x / norm, -slope_y / norm, 1.0 / norm
 
 
-@kernel(args(MAT, VEC, MAT, MAT, "float64", "float64", "float64", MAT, MAT))
+@kernel(args(MAT, "int64[::1]", VEC, MAT, MAT, "float64", "float64", "float64", MAT, MAT))
 def tangent_planes(
-    centres_0: np.ndarray,
+    geom_xpos_0: np.ndarray,
+    spheres: np.ndarray,
     p_0H: np.ndarray,
     R_0H: np.ndarray,
     heights_m: np.ndarray,
@@ -218,9 +221,10 @@ def tangent_planes(
     """
     nrow, ncol = heights_m.shape
     size_x, size_y = 0.5 * dx_m * (ncol - 1), 0.5 * dy_m * (nrow - 1)
-    for i in range(centres_0.shape[0]):
-        # the centre in frame H
-        d0, d1, d2 = centres_0[i, 0] - p_0H[0], centres_0[i, 1] - p_0H[1], centres_0[i, 2] - p_0H[2]
+    for i in range(spheres.shape[0]):
+        # sphere i's centre (geom ``spheres[i]`` of ``geom_xpos_0``) in frame H
+        centre = geom_xpos_0[spheres[i]]
+        d0, d1, d2 = centre[0] - p_0H[0], centre[1] - p_0H[1], centre[2] - p_0H[2]
         px = R_0H[0, 0] * d0 + R_0H[1, 0] * d1 + R_0H[2, 0] * d2
         py = R_0H[0, 1] * d0 + R_0H[1, 1] * d1 + R_0H[2, 1] * d2
         pz = R_0H[0, 2] * d0 + R_0H[1, 2] * d1 + R_0H[2, 2] * d2

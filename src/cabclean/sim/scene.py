@@ -30,7 +30,7 @@ from cabclean.planning.raster import plan_for_task
 from cabclean.planning.supervisor import facing_orientation
 from cabclean.prior import PriorKnowledge, ReferencePlane, front_prior, vertical_plane
 from cabclean.sim.arm import ARM_PREFIX, ArmIndex, load_arm_spec
-from cabclean.sim.contact import CellPlanes, add_cell_planes
+from cabclean.sim.contact import CellPlanes, add_cell_planes, plane_name
 from cabclean.sim.placement import (
     PlacementError,
     ToolPose,
@@ -319,11 +319,8 @@ def build_cell(config: TrialConfig) -> Cell:
         ]
     )
     start_q = _starting_configuration(model, arm, tool, job.patches[0], config)
-    planes = (
-        CellPlanes(model, cell_contact_geoms(pad), SURFACE_GEOM)
-        if config.sim.cell_contact == "tangent_plane"
-        else None
-    )
+    has_planes = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, plane_name(0)) >= 0
+    planes = CellPlanes(model, cell_contact_geoms(pad), SURFACE_GEOM) if has_planes else None
     return Cell(
         model, config, surface, arm, tool, pad, int(sensor[ARM_PREFIX + FORCE_SENSOR]),
         int(sensor[ARM_PREFIX + TORQUE_SENSOR]), touch_adr, touch_sites,
