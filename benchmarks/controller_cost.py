@@ -42,7 +42,7 @@ def _control_step(loop: TrialLoop) -> Callable[[], None]:
     def step() -> None:
         loop.cell.place_cell_planes(d)
         mujoco.mj_step1(m, d)
-        reading = mujoco_reading(d, loop.cell.force_adr, loop.cell.torque_adr)
+        reading = mujoco_reading(d.sensordata, loop.cell.force_adr, loop.cell.torque_adr)
         robot.set_reading(reading)
         state = robot.state()
         dyn = robot.dynamics()

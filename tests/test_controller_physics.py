@@ -91,7 +91,7 @@ class Rig:
         m, d, cell = self.model, self.data, self.cell
         cell.place_cell_planes(d)
         mujoco.mj_step1(m, d)
-        reading = mujoco_reading(d, cell.force_adr, cell.torque_adr)
+        reading = mujoco_reading(d.sensordata, cell.force_adr, cell.torque_adr)
         self.robot.set_reading(reading)
         state, dyn = self.robot.state(), self.robot.dynamics()
         wrench_S = self.estimator(reading, dyn.R_0N, self.force_n)

@@ -159,3 +159,39 @@ def test_a_joint_faster_than_the_speed_limit_stops_the_trial(sweeping) -> None:
     assert supervisor.abort_reason == (
         "joint elbow at 3.50 rad/s, above robot.max_joint_speed_rad_s = 3.0"
     )
+
+
+def test_a_sensor_stale_past_its_limit_stops_with_how_long(sweeping) -> None:
+    supervisor, t = sweeping
+    observation = _observation(t, TASK.force_n, np.array([0.0, 0.45, 1.15]))
+    stale_s = SafetyConfig().sensor_stale_s + 0.001
+    supervisor.step(observation._replace(sensor_stale_s=stale_s))
+    assert supervisor.abort_reason == f"non-finite F/T sensor data for {stale_s:.3f} s"
+
+
+def test_torques_saturated_past_the_limit_stop_the_trial(sweeping) -> None:
+    supervisor, t = sweeping
+    observation = _observation(t, TASK.force_n, np.array([0.0, 0.45, 1.15]))
+    steps = round(0.05 / DT)  # SATURATION_LIMIT_S is reached, not yet passed
+    for k in range(steps):
+        supervisor.step(observation._replace(t_s=t + k * DT, saturated=True))
+    assert supervisor.phase == Phase.SWEEP
+    supervisor.step(observation._replace(t_s=t + steps * DT, saturated=True))
+    assert supervisor.abort_reason == "joint torques at their limits"
+
+
+def test_leaving_the_region_past_its_margin_names_where(sweeping) -> None:
+    supervisor, t = sweeping
+    u_m = TASK.region.u_max_m + SafetyConfig().region_margin_m + 0.002  # (u, v) = (y, z) here
+    supervisor.step(_observation(t, TASK.force_n, np.array([0.0, u_m, 1.15])))
+    assert supervisor.abort_reason == f"left the region at (u, v) = ({u_m:.3f}, 1.150) m"
+
+
+def test_the_first_limit_broken_in_the_checks_order_is_the_reason(sweeping) -> None:
+    # Over the force limit and at a joint limit at once: the force, checked first, is named.
+    supervisor, t = sweeping
+    q_rad = np.zeros(6)
+    q_rad[0] = 6.0
+    observation = _observation(t, 31.0, np.array([0.0, 0.45, 1.15]))
+    supervisor.step(observation._replace(q_rad=q_rad))
+    assert supervisor.abort_reason == "force 31.0 N above the limit 30.0 N"

@@ -21,7 +21,8 @@ from cabclean.config import ControlConfig, SafetyConfig, TaskConfig, TrialConfig
 from cabclean.control.hybrid import ControlOutput, HybridController, MotionTarget
 from cabclean.control.sensing import ContactWrenchEstimator
 from cabclean.control.tool import ToolModel
-from cabclean.log import log_columns
+from cabclean.jit import MAT, VEC, args, kernel
+from cabclean.log import BASE_COLUMNS, log_columns
 from cabclean.planning.job import JobPlan, PatchJob
 from cabclean.planning.stations import RAIL_SETTLE_S, at_depth
 from cabclean.planning.supervisor import (
@@ -34,7 +35,7 @@ from cabclean.planning.supervisor import (
     free_motion_contact,
     move_duration_s,
 )
-from cabclean.planning.touch_map import TouchMap, touch_point_0
+from cabclean.planning.touch_map import TouchMap
 from cabclean.prior import ReferencePlane
 from cabclean.robot import ArmDynamics, RobotState
 
@@ -151,6 +152,7 @@ class CleaningStack:
         self.contact_lost_s = 0.0
         self.tool = tool
         self.touch_map = TouchMap(job.cab_plane, job.target)  # the surface as felt (issue 15)
+        self._contact_threshold_n = task.contact_threshold_n
 
     def _supervisor(self, index: int) -> Supervisor:
         patch = self.job.patches[index]
@@ -227,11 +229,11 @@ class CleaningStack:
     def _feel(self, obs: Observation, p_0S: np.ndarray) -> None:
         """Add the point the pad touches and its normal (the tool axis) to the touch map."""
         measured_n = float(obs.wrench_S[2])
-        if measured_n < self.task.contact_threshold_n:
+        if measured_n < self._contact_threshold_n:
             return
-        z_0 = np.ascontiguousarray(obs.R_0S[:, 2])
-        point_0 = touch_point_0(p_0S, z_0, measured_n, self.force_n, self.tool.pad_stiffness_n_m)
-        self.touch_map.add(point_0, z_0, obs.t_s)
+        self.touch_map.add_felt(
+            p_0S, obs.R_0S, measured_n, self.force_n, self.tool.pad_stiffness_n_m, obs.t_s
+        )
 
     def _after_patch(self, obs: Observation, rail_position_m: float | None) -> None:
         """Once a patch is lifted off from, start the next: at once, or after a rail move."""
@@ -288,25 +290,54 @@ class LogRows:
 
     def fill(self, out: StackStep, state: RobotState, force_n: float) -> np.ndarray:
         """The row of this step (valid until the next call); ``force_n``: the set point."""
-        row, c = self.row, self.col
-        command, p_0S, R_0S = out.command, out.p_0S, out.R_0S
-        row[c["t_s"]] = state.t_s
-        row[c["phase"]] = int(command.phase)
-        row[c["patch_index"]] = out.patch_index
+        command = out.command
         local_pass = command.pass_index
         first_pass = self._first_pass[out.patch_index]
-        row[c["pass_index"]] = -1 if local_pass < 0 else local_pass + first_pass
-        row[c["setpoint_n"]] = force_n
-        row[c["sensor_fx_n"] : c["sensor_fx_n"] + 6] = out.wrench_S
-        row[c["px_m"] : c["px_m"] + 3] = p_0S
-        row[c["zx"] : c["zx"] + 3] = R_0S[:, 2]
-        row[c["xx"] : c["xx"] + 3] = R_0S[:, 0]
-        row[c["ref_u_m"] : c["ref_u_m"] + 2] = command.ref_uv_m
-        row[c["pos_u_m"] : c["pos_u_m"] + 3] = self._planes[out.patch_index].to_plane(p_0S)
-        n = state.q_rad.size
-        row[c["q0_rad"] : c["q0_rad"] + n] = state.q_rad
-        row[c["tau0_nm"] : c["tau0_nm"] + n] = out.control.tau_nm
-        return row
+        plane = self._planes[out.patch_index]
+        _fill_row(
+            self.row, state.t_s, int(command.phase), out.patch_index,
+            -1 if local_pass < 0 else local_pass + first_pass, force_n, out.wrench_S, out.p_0S,
+            out.R_0S, command.ref_uv_m, plane.origin_m, plane.R_0P, state.q_rad,
+            out.control.tau_nm,
+        )  # fmt: skip
+        return self.row
+
+
+# Where ``_fill_row`` writes: the first column of each block of ``log.BASE_COLUMNS``.
+_T_S, _PHASE, _PATCH, _PASS, _SETPOINT, _WRENCH, _P, _Z, _X, _REF_UV, _POS_UVW = (
+    BASE_COLUMNS.index(name)
+    for name in (
+        "t_s", "phase", "patch_index", "pass_index", "setpoint_n", "sensor_fx_n", "px_m", "zx",
+        "xx", "ref_u_m", "pos_u_m",
+    )
+)  # fmt: skip
+_JOINTS = len(BASE_COLUMNS)  # then q0_rad ... and tau0_nm ...
+
+
+@kernel(
+    args(
+        VEC, "float64", "int64", "int64", "int64", "float64", VEC, VEC, MAT, VEC, VEC, MAT, VEC,
+        VEC,
+    )
+)  # fmt: skip
+def _fill_row(
+    row: np.ndarray, t_s: float, phase: int, patch_index: int, pass_index: int,
+    setpoint_n: float, wrench_S: np.ndarray, p_0S: np.ndarray, R_0S: np.ndarray,
+    ref_uv_m: np.ndarray, plane_origin_0: np.ndarray, R_0P: np.ndarray, q_rad: np.ndarray,
+    tau_nm: np.ndarray,
+) -> None:  # fmt: skip
+    """The stack's columns of one log row, in place; ``pos_*`` are S on the patch's plane."""
+    row[_T_S], row[_PHASE], row[_PATCH] = t_s, phase, patch_index
+    row[_PASS], row[_SETPOINT] = pass_index, setpoint_n
+    row[_WRENCH : _WRENCH + 6] = wrench_S
+    row[_P : _P + 3] = p_0S
+    row[_Z : _Z + 3] = R_0S[:, 2]
+    row[_X : _X + 3] = R_0S[:, 0]
+    row[_REF_UV : _REF_UV + 2] = ref_uv_m
+    row[_POS_UVW : _POS_UVW + 3] = (p_0S - plane_origin_0) @ R_0P
+    n = q_rad.size
+    row[_JOINTS : _JOINTS + n] = q_rad
+    row[_JOINTS + n : _JOINTS + 2 * n] = tau_nm
 
 
 def control_period_s(config: TrialConfig) -> float:

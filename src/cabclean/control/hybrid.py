@@ -178,6 +178,7 @@ class HybridController:
         self._map_disagreement_rad2 = 0.0  # running mean square angle, learned normal to z
         self._map_agreement_rate = dt_s / MAP_AGREEMENT_S
         self._was_saturated = False
+        self._p_NS_at = (math.nan, np.zeros(3))  # (load, S on the flange there): loads hold long
 
     @property
     def saturated(self) -> bool:
@@ -193,10 +194,11 @@ class HybridController:
         self, state: RobotState, dyn: ArmDynamics, force_n: float
     ) -> PointKinematics:
         """Kinematics of S on the pad loaded with ``force_n``."""
+        if force_n != self._p_NS_at[0]:
+            self._p_NS_at = (force_n, self.tool.p_NS(force_n))
         return offset_point(
-            dyn.p_0N, dyn.R_0N, dyn.J_0N, dyn.Jdot_qdot_0N, state.qdot_rad_s,
-            self.tool.p_NS(force_n),
-        )  # fmt: skip
+            dyn.p_0N, dyn.R_0N, dyn.J_0N, dyn.Jdot_qdot_0N, state.qdot_rad_s, self._p_NS_at[1]
+        )
 
     def torque(
         self,

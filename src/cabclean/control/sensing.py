@@ -25,19 +25,28 @@ class LowPass:
     def __init__(self, cutoff_hz: float, dt_s: float, size: int) -> None:
         (b0, b1, b2), (_, a1, a2) = butter(2, cutoff_hz, fs=1.0 / dt_s)
         self._b1_a1, self._b2_a2 = float(b1 - a1), float(b2 - a2)
-        self._step = np.array(
+        self.step_matrix = np.array(
             [[b0, 1.0, 0.0], [b1 - a1 * b0, -a1, 1.0], [b2 - a2 * b0, -a2, 0.0]]
         )  # y = b0 x + s1;  s1' = b1 x - a1 y + s2;  s2' = b2 x - a2 y
-        self._stack = np.zeros((3, size))  # [x; s1; s2]
+        self.state = np.zeros((3, size))  # [x; s1; s2]
         self._primed = False
 
+    @property
+    def primed(self) -> bool:
+        """Whether the filter has had its first sample (and starts from rest on it)."""
+        return self._primed
+
+    def prime(self, x: np.ndarray) -> None:
+        """Start at rest on the sample ``x``: no step from zero."""
+        stack = self.state
+        stack[2] = self._b2_a2 * x
+        stack[1] = self._b1_a1 * x + stack[2]
+        self._primed = True
+
     def __call__(self, x: np.ndarray) -> np.ndarray:
-        stack = self._stack
-        if not self._primed:  # start at rest on the first sample: no step from zero
-            stack[2] = self._b2_a2 * x
-            stack[1] = self._b1_a1 * x + stack[2]
-            self._primed = True
-        return _filter_step(self._step, stack, x)
+        if not self._primed:
+            self.prime(x)
+        return _filter_step(self.step_matrix, self.state, x)
 
 
 @kernel(args(MAT, MAT, VEC))
@@ -107,11 +116,33 @@ class ContactWrenchEstimator:
         if force_n != self._frames.force_n:  # the set point ramps; it then holds for long
             self._frames = self._frames_at(force_n)
         frames = self._frames
-        applied_S = _applied_at_S(reading_F, R_0N[2], frames.gravity_map_F, frames.shift_SF)
-        self.unfiltered_S = applied_S - self._offset_S
-        self._last = self._filter(applied_S) - self._offset_S
-        self._mean_S += self._mean_rate * (self._last - self._mean_S)
+        vertical_F = R_0N[2]  # the world's z in tool axes
+        if not self._filter.primed:
+            self._filter.prime(
+                _applied_at_S(reading_F, vertical_F, frames.gravity_map_F, frames.shift_SF)
+            )
+        self._last = _estimate(
+            reading_F, vertical_F, frames.gravity_map_F, frames.shift_SF,
+            self._filter.step_matrix, self._filter.state, self._offset_S, self._mean_S,
+            self._mean_rate, self.unfiltered_S,
+        )  # fmt: skip
         return self._last
+
+
+@kernel(args(VEC, VEC, MAT, MAT, MAT, MAT, VEC, VEC, "float64", VEC))
+def _estimate(
+    reading_F: np.ndarray, vertical_F: np.ndarray, gravity_map_F: np.ndarray,
+    shift_SF: np.ndarray, filter_step: np.ndarray, filter_stack: np.ndarray,
+    offset_S: np.ndarray, mean_S: np.ndarray, mean_rate: float, unfiltered_S: np.ndarray,
+) -> np.ndarray:  # fmt: skip
+    """One estimate (Eq. 8-11): the filtered wrench about S less the tare ``offset_S``;
+    ``unfiltered_S`` gets it before the filter, and ``mean_S`` (the running mean that a tare
+    takes as zero) moves towards it, both in place, as the filter's state does."""
+    applied_S = _applied_at_S(reading_F, vertical_F, gravity_map_F, shift_SF)
+    unfiltered_S[:] = applied_S - offset_S
+    filtered_S = _filter_step(filter_step, filter_stack, applied_S) - offset_S
+    mean_S += mean_rate * (filtered_S - mean_S)
+    return filtered_S
 
 
 @kernel(args(VEC, VEC, MAT, MAT))

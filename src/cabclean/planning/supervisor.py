@@ -190,6 +190,7 @@ class Supervisor:
         self._ramp_from_n = 0.0
         self._hold_0 = self.p_start_0
         self._last_t_s: float | None = None
+        self._limits = safety_limits(prior, task, safety, arm)
 
     def request_abort(self, reason: str, obs: Observation) -> None:
         """Stop: retract from where the tool is and end the trial with ``reason``."""
@@ -346,59 +347,133 @@ class Supervisor:
         return MotionTarget(p, v, a, R)
 
     def _check_safety(self, obs: Observation, dt: float) -> None:
-        # The limits hold for the whole contact force, not its normal part alone (a pad that
-        # snags on an edge or in a gap loads the tool sideways), and act on the force before the
-        # low-pass filter: a snag raises the true force by 2 N a millisecond, and the filter's
-        # lag of about 5 ms would let it rise unseen.
-        limit_n = self.safety.force_limit_factor * self.task.force_n
-        fx, fy, fz = obs.force_unfiltered_S.tolist()
-        force_n = math.sqrt(fx * fx + fy * fy + fz * fz)
-        sideways_n = math.hypot(fx, fy)
-        sideways_limit_n = self.safety.sideways_limit_factor * self.task.force_n
-        if obs.sensor_stale_s > self.safety.sensor_stale_s:
-            self.request_abort(f"non-finite F/T sensor data for {obs.sensor_stale_s:.3f} s", obs)
-        elif force_n > limit_n:
-            self.request_abort(f"force {force_n:.1f} N above the limit {limit_n:.1f} N", obs)
-        elif sideways_n > sideways_limit_n:
-            self.request_abort(
-                f"sideways force {sideways_n:.1f} N above {sideways_limit_n:.1f} N "
-                "(the pad snagged)",
-                obs,
-            )
-        self._saturated_s = self._saturated_s + dt if obs.saturated else 0.0
-        if self._saturated_s > SATURATION_LIMIT_S:
-            self.request_abort("joint torques at their limits", obs)
-        j = _joint_near_limit(obs.q_rad, obs.joint_range_rad, JOINT_LIMIT_MARGIN_RAD)
-        if j >= 0:  # names are looked up only when a limit is crossed: this runs at 1 kHz
-            low, high = obs.joint_range_rad[j]
-            self.request_abort(
-                f"joint {self.arm.joint_names[j]} at its position limit ({obs.q_rad[j]:.3f} rad "
-                f"in [{low:.3f}, {high:.3f}])",
-                obs,
-            )
-        j = _joint_too_fast(obs.qdot_rad_s, self.arm.max_joint_speed_rad_s)
-        if j >= 0:
-            self.request_abort(
-                f"joint {self.arm.joint_names[j]} at {abs(obs.qdot_rad_s[j]):.2f} rad/s, above "
-                f"robot.max_joint_speed_rad_s = {self.arm.max_joint_speed_rad_s}",
-                obs,
-            )
-        if self.phase == Phase.SWEEP:
-            self._check_contact_and_region(obs, dt)
+        """Stop at the first limit the step breaks (``_first_breach``), with its reason.
 
-    def _check_contact_and_region(self, obs: Observation, dt: float) -> None:
-        if self._search is not None and obs.t_s - self._search[1] > self.safety.contact_loss_s:
-            self.request_abort(f"contact lost for over {self.safety.contact_loss_s:.2f} s", obs)
-        u, v, _ = self.prior.plane.to_plane(obs.p_0S)
-        region, margin = self.prior.region, self.safety.region_margin_m
-        height_m = float(obs.p_0S[2])  # world z: up from the rail, on any patch's plane
-        if height_m > self.prior.wash_line_m:
-            self.request_abort(f"crossed the wash line at a height of {height_m:.3f} m", obs)
-        elif not (
-            region.u_min_m - margin <= u <= region.u_max_m + margin
-            and region.v_min_m - margin <= v <= region.v_max_m + margin
-        ):
-            self.request_abort(f"left the region at (u, v) = ({u:.3f}, {v:.3f}) m", obs)
+        The limits hold for the whole contact force, not its normal part alone (a pad that
+        snags on an edge or in a gap loads the tool sideways), and act on the force before the
+        low-pass filter: a snag raises the true force by 2 N a millisecond, and the filter's
+        lag of about 5 ms would let it rise unseen.
+        """
+        self._saturated_s = self._saturated_s + dt if obs.saturated else 0.0
+        searching_s = -1.0 if self._search is None else obs.t_s - self._search[1]
+        breach, joint, value_a, value_b = _first_breach(
+            obs.force_unfiltered_S, obs.sensor_stale_s, self._saturated_s, obs.q_rad,
+            obs.qdot_rad_s, obs.joint_range_rad, self.phase == Phase.SWEEP, searching_s,
+            obs.p_0S, self.prior.plane.origin_m, self.prior.plane.R_0P, self._limits,
+        )  # fmt: skip
+        if breach != Breach.NONE:  # the words are made only when a limit is crossed
+            self.request_abort(
+                self._breach_reason(Breach(breach), joint, value_a, value_b, obs), obs
+            )
+
+    def _breach_reason(
+        self, breach: Breach, joint: int, value_a: float, value_b: float, obs: Observation
+    ) -> str:
+        limits = self._limits
+        if breach == Breach.SENSOR_STALE:
+            return f"non-finite F/T sensor data for {obs.sensor_stale_s:.3f} s"
+        if breach == Breach.FORCE:
+            return f"force {value_a:.1f} N above the limit {limits[_FORCE_N]:.1f} N"
+        if breach == Breach.SIDEWAYS:
+            return (
+                f"sideways force {value_a:.1f} N above {limits[_SIDEWAYS_N]:.1f} N "
+                "(the pad snagged)"
+            )
+        if breach == Breach.SATURATED:
+            return "joint torques at their limits"
+        name = self.arm.joint_names[joint] if joint >= 0 else ""
+        if breach == Breach.JOINT_LIMIT:
+            low, high = obs.joint_range_rad[joint]
+            return (
+                f"joint {name} at its position limit ({obs.q_rad[joint]:.3f} rad "
+                f"in [{low:.3f}, {high:.3f}])"
+            )
+        if breach == Breach.JOINT_SPEED:
+            return (
+                f"joint {name} at {abs(obs.qdot_rad_s[joint]):.2f} rad/s, above "
+                f"robot.max_joint_speed_rad_s = {self.arm.max_joint_speed_rad_s}"
+            )
+        if breach == Breach.CONTACT_LOST:
+            return f"contact lost for over {self.safety.contact_loss_s:.2f} s"
+        if breach == Breach.WASH_LINE:
+            return f"crossed the wash line at a height of {value_a:.3f} m"
+        return f"left the region at (u, v) = ({value_a:.3f}, {value_b:.3f}) m"
+
+
+class Breach(IntEnum):
+    """The safety limit a control step broke first, in the order ``_first_breach`` checks."""
+
+    NONE = 0
+    SENSOR_STALE = 1
+    FORCE = 2
+    SIDEWAYS = 3
+    SATURATED = 4
+    JOINT_LIMIT = 5
+    JOINT_SPEED = 6
+    CONTACT_LOST = 7  # the sweep only, as the three below
+    WASH_LINE = 8
+    REGION = 9
+
+
+# The entries of the supervisor's ``_limits`` vector (``safety_limits``).
+_STALE_S, _FORCE_N, _SIDEWAYS_N, _SATURATED_S, _JOINT_MARGIN_RAD, _JOINT_SPEED_RAD_S = range(6)
+_CONTACT_LOSS_S, _WASH_LINE_M, _U_MIN_M, _U_MAX_M, _V_MIN_M, _V_MAX_M = range(6, 12)
+
+
+def safety_limits(
+    prior: PriorKnowledge, task: TaskConfig, safety: SafetyConfig, arm: ArmLimits
+) -> np.ndarray:
+    """The limits ``_first_breach`` checks, as one vector (entries ``_STALE_S`` ...)."""
+    region, margin = prior.region, safety.region_margin_m
+    return np.array([
+        safety.sensor_stale_s, safety.force_limit_factor * task.force_n,
+        safety.sideways_limit_factor * task.force_n, SATURATION_LIMIT_S, JOINT_LIMIT_MARGIN_RAD,
+        arm.max_joint_speed_rad_s, safety.contact_loss_s, prior.wash_line_m,
+        region.u_min_m - margin, region.u_max_m + margin, region.v_min_m - margin,
+        region.v_max_m + margin,
+    ])  # fmt: skip
+
+
+@kernel(args(VEC, "float64", "float64", VEC, VEC, MAT, "boolean", "float64", VEC, VEC, MAT, VEC))
+def _first_breach(
+    force_unfiltered_S: np.ndarray, sensor_stale_s: float, saturated_s: float, q_rad: np.ndarray,
+    qdot_rad_s: np.ndarray, joint_range_rad: np.ndarray, sweeping: bool, searching_s: float,
+    p_0S: np.ndarray, plane_origin_0: np.ndarray, R_0P: np.ndarray, limits: np.ndarray,
+) -> tuple[int, int, float, float]:  # fmt: skip
+    """The first limit broken (a ``Breach``), the joint it concerns (or -1) and up to two
+    values for its reason; ``searching_s``: how long a lost contact has been searched (< 0:
+    none). The sweep adds the search's length, the wash line (world z) and the region."""
+    fx, fy, fz = force_unfiltered_S[0], force_unfiltered_S[1], force_unfiltered_S[2]
+    force_n = math.sqrt(fx * fx + fy * fy + fz * fz)
+    sideways_n = math.hypot(fx, fy)
+    if sensor_stale_s > limits[_STALE_S]:
+        return Breach.SENSOR_STALE, -1, sensor_stale_s, 0.0
+    if force_n > limits[_FORCE_N]:
+        return Breach.FORCE, -1, force_n, 0.0
+    if sideways_n > limits[_SIDEWAYS_N]:
+        return Breach.SIDEWAYS, -1, sideways_n, 0.0
+    if saturated_s > limits[_SATURATED_S]:
+        return Breach.SATURATED, -1, saturated_s, 0.0
+    margin_rad = limits[_JOINT_MARGIN_RAD]
+    for j in range(q_rad.size):  # an angle that is not a number is out of range too
+        if not joint_range_rad[j, 0] + margin_rad <= q_rad[j] <= joint_range_rad[j, 1] - margin_rad:
+            return Breach.JOINT_LIMIT, j, q_rad[j], 0.0
+    for j in range(qdot_rad_s.size):
+        if abs(qdot_rad_s[j]) > limits[_JOINT_SPEED_RAD_S]:
+            return Breach.JOINT_SPEED, j, qdot_rad_s[j], 0.0
+    if not sweeping:
+        return Breach.NONE, -1, 0.0, 0.0
+    if searching_s > limits[_CONTACT_LOSS_S]:
+        return Breach.CONTACT_LOST, -1, searching_s, 0.0
+    if p_0S[2] > limits[_WASH_LINE_M]:  # world z: up from the rail, on any patch's plane
+        return Breach.WASH_LINE, -1, p_0S[2], 0.0
+    uvw_m = (p_0S - plane_origin_0) @ R_0P
+    u, v = uvw_m[0], uvw_m[1]
+    if not (
+        limits[_U_MIN_M] <= u <= limits[_U_MAX_M] and limits[_V_MIN_M] <= v <= limits[_V_MAX_M]
+    ):
+        return Breach.REGION, -1, u, v
+    return Breach.NONE, -1, 0.0, 0.0
 
 
 @kernel(args(VEC, MAT, VEC, VEC, VEC, VEC, MAT, MAT))
@@ -423,22 +498,3 @@ def _projected_target(
     R[:, 1] = cross(z_0, x_0)
     R[:, 2] = z_0
     return target.p_0, target.v_0, target.a_0, R
-
-
-@kernel(args(VEC, MAT, "float64"))
-def _joint_near_limit(q_rad: np.ndarray, joint_range_rad: np.ndarray, margin_rad: float) -> int:
-    """The first joint within ``margin_rad`` of an end of its range (n, 2), or whose angle is
-    not a number; -1 if none."""
-    for j in range(q_rad.size):
-        if not joint_range_rad[j, 0] + margin_rad <= q_rad[j] <= joint_range_rad[j, 1] - margin_rad:
-            return j
-    return -1
-
-
-@kernel(args(VEC, "float64"))
-def _joint_too_fast(qdot_rad_s: np.ndarray, max_speed_rad_s: float) -> int:
-    """The first joint faster than ``max_speed_rad_s``, or -1."""
-    for j in range(qdot_rad_s.size):
-        if abs(qdot_rad_s[j]) > max_speed_rad_s:
-            return j
-    return -1

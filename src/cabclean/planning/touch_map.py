@@ -33,6 +33,7 @@ SURFACE_FILE = "touch_surface.yaml"
 MESH_FILE = "touch_map.ply"
 
 
+@kernel()
 def touch_point_0(
     p_0S: np.ndarray, z_0: np.ndarray, measured_n: float, setpoint_n: float, stiffness_n_m: float
 ) -> np.ndarray:
@@ -88,6 +89,17 @@ class TouchMap:
             self.count, self._depth_sum, self._normal_sum, self.last_seen_s,
             self.plane.origin_m, self.plane.R_0P, self.u0_m, self.v0_m, self.cell_m,
             point_0, normal_0, t_s,
+        )  # fmt: skip
+
+    def add_felt(
+        self, p_0S: np.ndarray, R_0S: np.ndarray, measured_n: float, setpoint_n: float,
+        stiffness_n_m: float, t_s: float,
+    ) -> None:  # fmt: skip
+        """Fuse what the pad feels: the point ``touch_point_0`` gives, the tool axis its normal."""
+        _fuse_felt(
+            self.count, self._depth_sum, self._normal_sum, self.last_seen_s,
+            self.plane.origin_m, self.plane.R_0P, self.u0_m, self.v0_m, self.cell_m,
+            p_0S, R_0S, measured_n, setpoint_n, stiffness_n_m, t_s,
         )  # fmt: skip
 
     @property
@@ -185,3 +197,22 @@ def _fuse(
     depth_sum[row, col] += depth
     normal_sum[row, col] += normal_0
     last_seen_s[row, col] = t_s
+
+
+@kernel(
+    args(
+        "int64[:, ::1]", MAT, "float64[:, :, ::1]", MAT, VEC, MAT, "float64", "float64",
+        "float64", VEC, MAT, "float64", "float64", "float64", "float64",
+    )
+)  # fmt: skip
+def _fuse_felt(
+    count: np.ndarray, depth_sum: np.ndarray, normal_sum: np.ndarray, last_seen_s: np.ndarray,
+    origin_0: np.ndarray, R_0P: np.ndarray, u0_m: float, v0_m: float, cell_m: float,
+    p_0S: np.ndarray, R_0S: np.ndarray, measured_n: float, setpoint_n: float,
+    stiffness_n_m: float, t_s: float,
+) -> None:  # fmt: skip
+    """``TouchMap.add_felt`` on its grids, in place."""
+    z_0 = np.ascontiguousarray(R_0S[:, 2])
+    point_0 = touch_point_0(p_0S, z_0, measured_n, setpoint_n, stiffness_n_m)
+    _fuse(count, depth_sum, normal_sum, last_seen_s, origin_0, R_0P, u0_m, v0_m, cell_m,
+          point_0, z_0, t_s)  # fmt: skip

@@ -12,6 +12,7 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
+from cabclean.jit import MAT, VEC, args, kernel
 from cabclean.robot import ArmDynamics, RobotState
 
 BUILTIN_UR10E = Path(__file__).parent / "robots" / "ur10e.xml"
@@ -154,10 +155,15 @@ class ArmIndex:
         )  # fmt: skip
 
 
-def mujoco_reading(data: mujoco.MjData, force_adr: int, torque_adr: int) -> np.ndarray:
-    """MuJoCo's F/T sensor data as a real sensor reports it (what the tool exerts on it)."""
-    s = data.sensordata
-    return -np.concatenate([s[force_adr : force_adr + 3], s[torque_adr : torque_adr + 3]])
+@kernel(args(VEC, "int64", "int64"))
+def mujoco_reading(sensordata: np.ndarray, force_adr: int, torque_adr: int) -> np.ndarray:
+    """MuJoCo's F/T sensor data (``MjData.sensordata``) as a real sensor reports it: what the
+    tool exerts on the sensor, the opposite of what MuJoCo's sensors give."""
+    reading = np.empty(6)
+    for k in range(3):
+        reading[k] = -sensordata[force_adr + k]
+        reading[3 + k] = -sensordata[torque_adr + k]
+    return reading
 
 
 def _block(addresses: np.ndarray) -> slice | np.ndarray:
@@ -188,6 +194,15 @@ class MujocoArm:
         self._jac_dot = np.zeros((6, model.nv))
         self._reading_F = np.zeros(6)
         self._n = n
+        # Views of the buffers read every step, made once: MjData's arrays never move, and
+        # each attribute access would make a new view.
+        site = index.flange_site
+        self._jac_rows = (self._jac[:3], self._jac[3:], self._jac_dot[:3], self._jac_dot[3:])
+        self._qpos, self._qvel, self._ctrl = data.qpos, data.qvel, data.ctrl
+        self._qfrc_bias = data.qfrc_bias
+        self._site_xpos, self._site_xmat = data.site_xpos[site], data.site_xmat[site]
+        self._site_body = int(model.site_bodyid[site])
+        self._dofs_int = np.ascontiguousarray(index.dof_adr, dtype=np.int64)
 
     @property
     def n_joints(self) -> int:
@@ -210,34 +225,45 @@ class MujocoArm:
         self._reading_F = reading_F
 
     def state(self) -> RobotState:
-        d = self.data
         return RobotState(
-            float(d.time), d.qpos[self._qpos_block].copy(), d.qvel[self._dof_block].copy(),
-            self._reading_F,
+            self.data.time, self._qpos[self._qpos_block].copy(),
+            self._qvel[self._dof_block].copy(), self._reading_F,
         )  # fmt: skip
 
     def dynamics(self) -> ArmDynamics:
-        m, d, dofs = self.model, self.data, self._dofs
-        site = self.index.flange_site
+        m, d = self.model, self.data
+        jacp, jacr, jacp_dot, jacr_dot = self._jac_rows
         mujoco.mj_fullM(m, d, self._M_full)
-        mujoco.mj_jacSite(m, d, self._jac[:3], self._jac[3:], site)
-        mujoco.mj_jacDot(
-            m, d, self._jac_dot[:3], self._jac_dot[3:], d.site_xpos[site], m.site_bodyid[site]
-        )
-        block = self._dof_block
-        M = (
-            self._M_full[block, block].copy()
-            if isinstance(block, slice)
-            else self._M_full[np.ix_(dofs, dofs)]
-        )
-        return ArmDynamics(
-            M=M,
-            bias_q=d.qfrc_bias[block].copy(),
-            p_0N=d.site_xpos[site].copy(),
-            R_0N=d.site_xmat[site].reshape(3, 3).copy(),
-            J_0N=self._jac[:, block].copy(),
-            Jdot_qdot_0N=self._jac_dot[:, block] @ d.qvel[block],
-        )
+        mujoco.mj_jacSite(m, d, jacp, jacr, self.index.flange_site)
+        mujoco.mj_jacDot(m, d, jacp_dot, jacr_dot, self._site_xpos, self._site_body)
+        M, bias_q, R_0N, J_0N, Jdot_qdot_0N = _arm_terms(
+            self._M_full, self._jac, self._jac_dot, self._qvel, self._qfrc_bias,
+            self._site_xmat, self._dofs_int,
+        )  # fmt: skip
+        return ArmDynamics(M, bias_q, self._site_xpos.copy(), R_0N, J_0N, Jdot_qdot_0N)
 
     def apply_torque(self, tau_nm: np.ndarray) -> None:
-        self.data.ctrl[self._actuator_block] = tau_nm
+        self._ctrl[self._actuator_block] = tau_nm
+
+
+@kernel(args(MAT, MAT, MAT, VEC, VEC, VEC, "int64[::1]"))
+def _arm_terms(
+    M_full: np.ndarray, jac: np.ndarray, jac_dot: np.ndarray, qvel: np.ndarray,
+    qfrc_bias: np.ndarray, site_xmat: np.ndarray, dofs: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:  # fmt: skip
+    """The arm's own rows and columns of the model's terms (``dofs``): M, C + g, the flange's
+    orientation (from its row-major ``site_xmat``), its Jacobian and its ``Jdot qdot``."""
+    n = dofs.size
+    M = np.empty((n, n))
+    J = np.empty((6, n))
+    Jdot_qdot = np.zeros(6)
+    bias_q = np.empty(n)
+    for a in range(n):
+        i = dofs[a]
+        bias_q[a] = qfrc_bias[i]
+        for b in range(n):
+            M[a, b] = M_full[i, dofs[b]]
+        for r in range(6):
+            J[r, a] = jac[r, i]
+            Jdot_qdot[r] += jac_dot[r, i] * qvel[i]
+    return M, bias_q, site_xmat.reshape(3, 3).copy(), J, Jdot_qdot

@@ -82,6 +82,8 @@ class TrialLoop:
         self._rows = LogRows(cell.job, cell.arm.qpos_adr.size)
         self._col = self._rows.col
         self._cell_area_m2 = cell.pad.cell_side_m**2
+        self._max_duration_s = config.safety.max_duration_s
+        self._qpos_ones = np.ones(self.model.nq)  # qpos . ones: NaN or inf if any entry is
 
     def _cells_uv(self) -> np.ndarray:
         """The pad cells' centres on the cab's reference plane, where the soil lies."""
@@ -97,7 +99,7 @@ class TrialLoop:
         m, d, cell = self.model, self.data, self.cell
         cell.place_cell_planes(d)
         mujoco.mj_step1(m, d)
-        raw = mujoco_reading(d, cell.force_adr, cell.torque_adr)
+        raw = mujoco_reading(d.sensordata, cell.force_adr, cell.torque_adr)
         reading = self.sensor_delay(self.sensor_faults(d.time, raw))
         self.robot.set_reading(reading)
         state = self.robot.state()
@@ -130,9 +132,9 @@ class TrialLoop:
         """Why the loop stops the stack this step: Ctrl-C/SIGTERM, the time budget, divergence."""
         if interrupt:
             return "interrupted"
-        if self.data.time - self.stack.patch_started_s > self.config.safety.max_duration_s:
+        if self.data.time - self.stack.patch_started_s > self._max_duration_s:
             return "sim-time budget safety.max_duration_s exceeded"
-        if not math.isfinite(float(self.data.qpos.sum())):  # a NaN or inf anywhere spoils it
+        if not math.isfinite(self.data.qpos.dot(self._qpos_ones)):  # a NaN or inf spoils it
             return "simulation diverged"
         return None
 
