@@ -286,3 +286,15 @@ def test_a_wrong_prior_depth_moves_the_approach_not_the_outcome(
     first_contact = np.flatnonzero(log["phase"] == PHASES.index("contact"))[0]
     travel_m = log["pos_depth_m"][first_contact] - start_depth_m
     assert travel_m == pytest.approx(0.05 - prior_error_m, abs=2e-3)  # + a 2 N squash, 0.7 mm
+
+
+def test_a_state_mujoco_resets_as_not_a_number_stops_the_stack_as_diverged() -> None:
+    # MuJoCo resets a state with a NaN at the next step, and warns: the trial must not go on
+    # from the reset as if nothing had happened.
+    config = load_config(None, SMALL_PLANE)
+    loop = TrialLoop(config, build_cell(config))
+    loop.step(interrupt=False)
+    assert loop.stack.abort_reason is None
+    loop.data.qvel[-1] = np.nan  # the last entry: a sponge cell, not the arm
+    loop.step(interrupt=False)
+    assert loop.stack.abort_reason == "simulation diverged (MuJoCo found and reset a bad qvel)"

@@ -126,13 +126,20 @@ class CellPlanes:
         mujoco.mju_quat2Mat(R_0H, model.geom_quat[hfield_geom])
         self._R_0H = R_0H.reshape(3, 3)
         self._reach_m = float(model.geom_size[self._spheres, 0].max()) + REACH_MARGIN_M
+        self._data: mujoco.MjData | None = None
+        self._geom_xpos = self._mocap_pos = self._mocap_quat = np.zeros((0, 3))
 
     def place(self, data: mujoco.MjData) -> None:
         """Move the planes to the spheres' nearest points (call before ``mj_step``/``mj_step1``)."""
+        if self._data is not data:  # views of its buffers, made once per data
+            self._data, self._geom_xpos = data, data.geom_xpos
+            self._mocap_pos, self._mocap_quat = (
+                data.mocap_pos[self._mocap],
+                data.mocap_quat[self._mocap],
+            )
         tangent_planes(
-            data.geom_xpos, self._spheres, self._p_0H, self._R_0H,
-            self._heights_m, self._dx_m, self._dy_m, self._reach_m,
-            data.mocap_pos[self._mocap], data.mocap_quat[self._mocap],
+            self._geom_xpos, self._spheres, self._p_0H, self._R_0H, self._heights_m, self._dx_m,
+            self._dy_m, self._reach_m, self._mocap_pos, self._mocap_quat,
         )  # fmt: skip
 
 

@@ -21,12 +21,19 @@ class SensorFaults:
         self._rng = np.random.default_rng(seed)
         self._last = np.zeros(6)
         self._dropout_start_s: float | None = None
+        # With no sensor fault at all the reading passes unchanged, and costs no copy.
+        self._none = (
+            faults.force_bias_n == faults.force_drift_n_per_s == faults.force_noise_std_n == 0.0
+            and faults.dropout_s == 0.0
+        )
 
     def sweep_started(self, t_s: float) -> None:
         if self._dropout_start_s is None:
             self._dropout_start_s = t_s + self.faults.dropout_at_s
 
     def __call__(self, t_s: float, reading_F: np.ndarray) -> np.ndarray:
+        if self._none:
+            return reading_F
         f = self.faults
         faulty = reading_F.copy()
         faulty[2] += f.force_bias_n + f.force_drift_n_per_s * t_s

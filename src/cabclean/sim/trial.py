@@ -20,6 +20,7 @@ import mujoco
 import numpy as np
 
 from cabclean.config import TrialConfig
+from cabclean.jit import MAT, VEC, args, kernel
 from cabclean.log import LogWriter, log_columns
 from cabclean.planning.supervisor import ArmLimits, Phase
 from cabclean.robot import RobotState
@@ -34,6 +35,11 @@ from cabclean.sim.soil import SoilMap
 from cabclean.stack import CleaningStack, LogRows, StackStep, control_period_s, log_meta
 
 SOIL_EVERY = 5  # steps between soil updates
+_BAD_STATE = {  # MuJoCo's warnings of a state that is not a number or huge, which it resets
+    "qpos": mujoco.mjtWarning.mjWARN_BADQPOS,
+    "qvel": mujoco.mjtWarning.mjWARN_BADQVEL,
+    "qacc": mujoco.mjtWarning.mjWARN_BADQACC,
+}
 
 
 class TrialLoop:
@@ -78,17 +84,18 @@ class TrialLoop:
         self.phase = Phase.MOVE
         self.steps = 0  # control steps
         self.physics_steps = 0
+        self._touch_sites = np.ascontiguousarray(cell.touch_site_ids, dtype=np.int64)
         self._cells_uv_prev = self._cells_uv()
         self._rows = LogRows(cell.job, cell.arm.qpos_adr.size)
         self._col = self._rows.col
         self._cell_area_m2 = cell.pad.cell_side_m**2
         self._max_duration_s = config.safety.max_duration_s
-        self._qpos_ones = np.ones(self.model.nq)  # qpos . ones: NaN or inf if any entry is
+        self._warning_counts = self.data.warning.number  # a view: MuJoCo counts as it warns
 
     def _cells_uv(self) -> np.ndarray:
         """The pad cells' centres on the cab's reference plane, where the soil lies."""
-        uvw_m = self.cell.surface.plane.to_plane(self.data.site_xpos[self.cell.touch_site_ids])
-        return np.ascontiguousarray(uvw_m[:, :2])
+        plane = self.cell.surface.plane
+        return _on_plane_uv(self.data.site_xpos, self._touch_sites, plane.origin_m, plane.R_0P)
 
     def step(self, interrupt: bool) -> np.ndarray:
         """Advance one control step; returns the log row (valid until the next call).
@@ -134,8 +141,12 @@ class TrialLoop:
             return "interrupted"
         if self.data.time - self.stack.patch_started_s > self._max_duration_s:
             return "sim-time budget safety.max_duration_s exceeded"
-        if not math.isfinite(self.data.qpos.dot(self._qpos_ones)):  # a NaN or inf spoils it
-            return "simulation diverged"
+        counts = self._warning_counts
+        if not counts.any():
+            return None
+        bad = [name for name, warning in _BAD_STATE.items() if counts[warning] > 0]
+        if bad:  # MuJoCo has reset the state it found bad: what follows is no longer the trial
+            return f"simulation diverged (MuJoCo found and reset a bad {' and '.join(bad)})"
         return None
 
     def _on_phase(self, phase: Phase, t_s: float) -> None:
@@ -153,12 +164,10 @@ class TrialLoop:
         if self.physics_steps % SOIL_EVERY != 0:
             return
         cells_uv = self._cells_uv()
-        slide_m = np.sqrt(np.square(cells_uv - self._cells_uv_prev).sum(axis=1))
+        slide_m = _distances_m(cells_uv, self._cells_uv_prev)
         self._cells_uv_prev = cells_uv
-        touch_n = self.data.sensordata[self.cell.touch_adr]
-        self.soil.apply_pad(
-            cells_uv, touch_n / self._cell_area_m2, slide_m, self.cell.pad.cell_side_m
-        )
+        pressure_pa = self.data.sensordata[self.cell.touch_adr] / self._cell_area_m2
+        self.soil.apply_pad(cells_uv, pressure_pa, slide_m, self.cell.pad.cell_side_m)
 
     def _fill_row(self, out: StackStep, state: RobotState) -> np.ndarray:
         """One log row in ``log_columns`` order; the true normal force waits for the flush."""
@@ -204,6 +213,27 @@ class TrialLoop:
             + offsets[None, :, 1:] * y_0[:, None, :]
         )  # fmt: skip
         return self.cell.surface.plane.to_plane(cells_0)[..., :2]
+
+
+@kernel(args(MAT, "int64[::1]", VEC, MAT))
+def _on_plane_uv(
+    site_xpos: np.ndarray, sites: np.ndarray, origin_0: np.ndarray, R_0P: np.ndarray
+) -> np.ndarray:
+    """Plane coordinates (k, 2) of the sites ``sites`` (``MjData.site_xpos`` rows)."""
+    uv_m = np.empty((sites.size, 2))
+    for k in range(sites.size):
+        uvw_m = (site_xpos[sites[k]] - origin_0) @ R_0P
+        uv_m[k, 0], uv_m[k, 1] = uvw_m[0], uvw_m[1]
+    return uv_m
+
+
+@kernel(args(MAT, MAT))
+def _distances_m(a_m: np.ndarray, b_m: np.ndarray) -> np.ndarray:
+    """Row by row, the distance between two sets of points (k, 2)."""
+    out = np.empty(a_m.shape[0])
+    for k in range(a_m.shape[0]):
+        out[k] = math.sqrt((a_m[k, 0] - b_m[k, 0]) ** 2 + (a_m[k, 1] - b_m[k, 1]) ** 2)
+    return out
 
 
 class TrialOutcome(NamedTuple):
