@@ -142,10 +142,9 @@ class TrialLoop:
         if self.data.time - self.stack.patch_started_s > self._max_duration_s:
             return "sim-time budget safety.max_duration_s exceeded"
         counts = self._warning_counts
-        if not counts.any():
-            return None
-        bad = [name for name, warning in _BAD_STATE.items() if counts[warning] > 0]
-        if bad:  # MuJoCo has reset the state it found bad: what follows is no longer the trial
+        qpos, qvel, qacc = _BAD_STATE.values()
+        if counts[qpos] or counts[qvel] or counts[qacc]:  # MuJoCo has reset the state it found
+            bad = [name for name, warning in _BAD_STATE.items() if counts[warning] > 0]
             return f"simulation diverged (MuJoCo found and reset a bad {' and '.join(bad)})"
         return None
 
