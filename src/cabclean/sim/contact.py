@@ -45,15 +45,16 @@ def mixed_pair_parameters(geom_a: mujoco.MjsGeom, geom_b: mujoco.MjsGeom) -> Pai
     """The parameters MuJoCo mixes for two geoms of equal priority with standard ``solref``.
 
     The larger condim, friction (each of slide, spin and roll), margin and gap; ``solref`` and
-    ``solimp`` weighted by ``solmix``.
+    ``solimp`` weighted by ``solmix`` (``_solmix``).
     """
     if geom_a.priority != geom_b.priority or min(geom_a.solref[0], geom_b.solref[0]) <= 0:
         raise ValueError(
             f"geoms {geom_a.name!r} and {geom_b.name!r}: only equal priorities and standard "
             "solref are mixed here"
         )
-    total = geom_a.solmix + geom_b.solmix
-    mix = 0.5 if total < mujoco.mjMINVAL else geom_a.solmix / total
+    solmix_a, solmix_b = _solmix(geom_a), _solmix(geom_b)
+    total = solmix_a + solmix_b
+    mix = 0.5 if total < mujoco.mjMINVAL else solmix_a / total
     slide, spin, roll = np.maximum(geom_a.friction, geom_b.friction).tolist()
     solref = mix * np.asarray(geom_a.solref) + (1 - mix) * np.asarray(geom_b.solref)
     solimp = mix * np.asarray(geom_a.solimp) + (1 - mix) * np.asarray(geom_b.solimp)
@@ -65,6 +66,12 @@ def mixed_pair_parameters(geom_a: mujoco.MjsGeom, geom_b: mujoco.MjsGeom) -> Pai
         margin=max(geom_a.margin, geom_b.margin),
         gap=max(geom_a.gap, geom_b.gap),
     )
+
+
+def _solmix(geom: mujoco.MjsGeom) -> float:
+    """The geom's weight in the mix of ``solref`` and ``solimp``: its ``solmix`` up to MuJoCo
+    4.0; 4.1 took the attribute away and weighs the two geoms equally, as equal ``solmix`` do."""
+    return float(getattr(geom, "solmix", 1.0))
 
 
 def plane_name(index: int) -> str:
