@@ -1,13 +1,14 @@
 """Wall time per control step of the whole trial loop against the raw physics step.
 
 The whole loop is what ``run_trial`` runs each step: physics, faults, the F/T estimate, the
-supervisor, the controller, soil and the log row; below 1 kHz of control (``control.rate_hz``)
-its time is given per physics step, the stack's cost shared among the steps it holds. Both
+supervisor, the controller, soil and the log row, written to a log that adds the ground truth
+to each block it flushes; below 1 kHz of control (``control.rate_hz``) its time is given per
+physics step, the stack's cost shared among the steps it holds. Both
 figures are measured in one run on the same model and states (the raw step timed again from
 every state the loop went through), and the real-time factor comes from the same run.
 ``--job`` also runs a whole-front job and gives its simulated time, wall time and real-time
 factor (``reduced``: the prior cut to two stations of one patch, as in tests/test_job.py;
-``full``: the default job, about 4 minutes).
+``full``: the default job, about 2-3 minutes).
 
     python benchmarks/trial_speed.py [--surface cab_front] [--steps 3000] [--job reduced|full]
                                      [--cold] [--set KEY=VALUE ...]
@@ -37,12 +38,15 @@ from pathlib import Path
 
 from replay import raw_physics_us, record_and_time
 
-from cabclean.config import load_config
+from cabclean.config import TrialConfig, load_config
 from cabclean.jit import warm_up
+from cabclean.log import LogWriter, log_columns
 from cabclean.planning.supervisor import Phase
+from cabclean.run_files import LOG_FILE
 from cabclean.runner import run_trial
 from cabclean.sim.scene import build_cell
 from cabclean.sim.trial import TrialLoop
+from cabclean.stack import log_meta
 
 
 def main() -> None:
@@ -61,9 +65,12 @@ def main() -> None:
     loop = TrialLoop(config, build_cell(config))
     while loop.phase != Phase.SWEEP:
         loop.step(interrupt=False)
-    control_us, states = record_and_time(
-        loop.model, loop.data, lambda: loop.step(interrupt=False), args.steps
-    )
+    with tempfile.TemporaryDirectory() as folder:
+        writer = logged(loop, config, Path(folder))
+        control_us, states = record_and_time(
+            loop.model, loop.data, lambda: writer.append(loop.step(interrupt=False)), args.steps
+        )
+        writer.close()
     loop_us = control_us / loop.physics_per_control  # below 1 kHz a control step holds several
     raw_us = raw_physics_us(loop.model, states)
     real_time_factor = 1e6 * config.sim.timestep_s / loop_us
@@ -77,6 +84,16 @@ def main() -> None:
         print(f"  of the loop, placing the cells' planes: {placing_us(loop):.1f} us/step")
     if args.job is not None:
         print(job_speed(args.job))
+
+
+def logged(loop: TrialLoop, config: TrialConfig, folder: Path) -> LogWriter:
+    """The log a run writes, every row (``sim.log_every`` = 1), with the ground truth added to
+    each block before it is flushed, as ``TrialRun`` writes it."""
+    cell = loop.cell
+    return LogWriter(
+        folder / LOG_FILE, log_columns(cell.arm.qpos_adr.size),
+        log_meta(config, cell.job, cell.arm.joint_names), before_flush=loop.ground_truth,
+    )  # fmt: skip
 
 
 def placing_us(loop: TrialLoop, repeats: int = 2000) -> float:
