@@ -142,8 +142,8 @@ class TrialLoop:
         if self.data.time - self.stack.patch_started_s > self._max_duration_s:
             return "sim-time budget safety.max_duration_s exceeded"
         counts = self._warning_counts
-        qpos, qvel, qacc = _BAD_STATE.values()
-        if counts[qpos] or counts[qvel] or counts[qacc]:  # MuJoCo has reset the state it found
+        bad_qpos, bad_qvel, bad_qacc = _BAD_STATE.values()
+        if counts[bad_qpos] or counts[bad_qvel] or counts[bad_qacc]:  # MuJoCo reset the state
             bad = [name for name, warning in _BAD_STATE.items() if counts[warning] > 0]
             return f"simulation diverged (MuJoCo found and reset a bad {' and '.join(bad)})"
         return None
