@@ -152,7 +152,6 @@ class CleaningStack:
         self.contact_lost_s = 0.0
         self.tool = tool
         self.touch_map = TouchMap(job.cab_plane, job.target)  # the surface as felt (issue 15)
-        self._contact_threshold_n = task.contact_threshold_n
 
     def _supervisor(self, index: int) -> Supervisor:
         patch = self.job.patches[index]
@@ -229,7 +228,7 @@ class CleaningStack:
     def _feel(self, obs: Observation, p_0S: np.ndarray) -> None:
         """Add the point the pad touches and its normal (the tool axis) to the touch map."""
         measured_n = float(obs.wrench_S[2])
-        if measured_n < self._contact_threshold_n:
+        if measured_n < self.task.contact_threshold_n:
             return
         self.touch_map.add_felt(
             p_0S, obs.R_0S, measured_n, self.force_n, self.tool.pad_stiffness_n_m, obs.t_s

@@ -185,7 +185,6 @@ class MujocoArm:
         self.data = data
         self.index = index
         n = len(index.dof_adr)
-        self._dofs = index.dof_adr
         self._dof_block = _block(index.dof_adr)
         self._qpos_block = _block(index.qpos_adr)
         self._actuator_block = _block(index.actuator_ids)
@@ -202,7 +201,7 @@ class MujocoArm:
         self._qfrc_bias = data.qfrc_bias
         self._site_xpos, self._site_xmat = data.site_xpos[site], data.site_xmat[site]
         self._site_body = int(model.site_bodyid[site])
-        self._dofs_int = np.ascontiguousarray(index.dof_adr, dtype=np.int64)
+        self._dofs = np.ascontiguousarray(index.dof_adr, dtype=np.int64)
 
     @property
     def n_joints(self) -> int:
@@ -238,7 +237,7 @@ class MujocoArm:
         mujoco.mj_jacDot(m, d, jacp_dot, jacr_dot, self._site_xpos, self._site_body)
         M, bias_q, R_0N, J_0N, Jdot_qdot_0N = _arm_terms(
             self._M_full, self._jac, self._jac_dot, self._qvel, self._qfrc_bias,
-            self._site_xmat, self._dofs_int,
+            self._site_xmat, self._dofs,
         )  # fmt: skip
         return ArmDynamics(M, bias_q, self._site_xpos.copy(), R_0N, J_0N, Jdot_qdot_0N)
 

@@ -89,7 +89,6 @@ class TrialLoop:
         self._rows = LogRows(cell.job, cell.arm.qpos_adr.size)
         self._col = self._rows.col
         self._cell_area_m2 = cell.pad.cell_side_m**2
-        self._max_duration_s = config.safety.max_duration_s
         self._warning_counts = self.data.warning.number  # a view: MuJoCo counts as it warns
 
     def _cells_uv(self) -> np.ndarray:
@@ -139,7 +138,7 @@ class TrialLoop:
         """Why the loop stops the stack this step: Ctrl-C/SIGTERM, the time budget, divergence."""
         if interrupt:
             return "interrupted"
-        if self.data.time - self.stack.patch_started_s > self._max_duration_s:
+        if self.data.time - self.stack.patch_started_s > self.config.safety.max_duration_s:
             return "sim-time budget safety.max_duration_s exceeded"
         counts = self._warning_counts
         bad_qpos, bad_qvel, bad_qacc = _BAD_STATE.values()
