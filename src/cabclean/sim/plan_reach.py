@@ -83,7 +83,8 @@ def reach_patch(
     pose = ToolPose(arm.tool.p_NS(config.task.force_n), facing_orientation(patch.plane))
     raster_uv_m = patch.raster.vertices_uv_m
     approach_depth_m = patch.start_depth_m - config.task.standoff_m
-    start_uvd_m = (*raster_uv_m[0].tolist(), approach_depth_m - READY_BACKOFF_M)
+    start_u_m, start_v_m = (float(x) for x in raster_uv_m[0])
+    start_uvd_m = (start_u_m, start_v_m, approach_depth_m - READY_BACKOFF_M)
     depths_m = (approach_depth_m, *contact_depths_m(0.0))
     return place_arm(
         arm.model, arm.arm, pose, patch.plane, raster_uv_m, depths_m, start_uvd_m, seeds_rad

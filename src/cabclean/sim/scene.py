@@ -347,7 +347,8 @@ def _starting_configuration(
     pose = ToolPose(tool.p_NS(config.task.force_n), facing_orientation(prior.plane))
     raster_uv_m = patch.raster.vertices_uv_m
     approach_depth_m = prior.expected_start_depth_m - config.task.standoff_m
-    start_uvd_m = (*raster_uv_m[0].tolist(), approach_depth_m - READY_BACKOFF_M)
+    start_u_m, start_v_m = (float(x) for x in raster_uv_m[0])
+    start_uvd_m = (start_u_m, start_v_m, approach_depth_m - READY_BACKOFF_M)
     seeds = start_seeds_rad(model, arm, home_q(model, arm, config))
     depths_m = (approach_depth_m, *contact_depths_m(prior.nearest_depth_m))
     placement = place_arm(model, arm, pose, prior.plane, raster_uv_m, depths_m, start_uvd_m, seeds)
