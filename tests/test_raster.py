@@ -266,6 +266,17 @@ def test_vertical_passes_mirror_horizontal_ones(
 
 
 @pytest.mark.parametrize("passes", ["horizontal", "vertical"])
+def test_starting_at_high_u_mirrors_the_path_across_the_regions_middle(passes: str) -> None:
+    ordinary = plan(passes=passes)
+    mirrored = plan_raster(DEFAULT, PAD, 0.2, passes, SPEED, ACCEL, JERK, start_at_high_u=True)  # type: ignore[arg-type]
+    middle_u = 0.5 * (DEFAULT.u_min_m + DEFAULT.u_max_m)
+    expected = ordinary.vertices_uv_m * [-1.0, 1.0] + [2 * middle_u, 0.0]
+    np.testing.assert_allclose(mirrored.vertices_uv_m, expected, atol=1e-12)
+    assert mirrored.duration_s == pytest.approx(ordinary.duration_s, rel=1e-12)
+    np.testing.assert_array_equal(mirrored.segment_pass, ordinary.segment_pass)
+
+
+@pytest.mark.parametrize("passes", ["horizontal", "vertical"])
 def test_region_narrower_than_pad_gives_single_centred_column(passes: str) -> None:
     region = RegionConfig(u_min_m=0.40, u_max_m=0.47, v_min_m=0.9, v_max_m=1.3)
     vertices = plan(region, PAD, 0.2, passes).vertices_uv_m

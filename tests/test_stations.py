@@ -160,6 +160,20 @@ def test_one_station_per_column_in_order_along_the_rail(cab_plan: StationPlan) -
     assert [s.base_m[1] for s in backwards.stations] == pytest.approx(bases_u[::-1])
 
 
+def test_every_raster_starts_nearer_the_centre_line_and_runs_outward(
+    cab_plan: StationPlan,
+) -> None:
+    off_centre = 0
+    for patch in cab_plan.patches:
+        first, second = _points_0(patch)[:2]  # the first pass, world y = the cab's u
+        centre_u = 0.5 * (patch.area.u_min_m + patch.area.u_max_m)
+        if abs(centre_u) > 1e-6:  # the middle column's either way
+            off_centre += 1
+            assert abs(first[1]) < abs(second[1])
+            assert np.sign(second[1] - first[1]) == np.sign(centre_u)
+    assert off_centre == len(cab_plan.patches) - len(cab_plan.patches) // len(cab_plan.stations)
+
+
 def test_the_job_time_adds_up(cab_plan: StationPlan) -> None:
     times = cab_plan.times
     patches = cab_plan.patches

@@ -148,21 +148,23 @@ def plan_raster(
     speed_m_s: float,
     max_accel_m_s2: float,
     max_jerk_m_s3: float,
+    start_at_high_u: bool = False,
 ) -> RasterPlan:
     """The boustrophedon over ``region`` for a square pad of side ``pad_width_m``.
 
     Horizontal passes start at the top (nearest the wash line) and work down, as one washes;
-    vertical passes start at the left.
+    vertical passes start at the left. ``start_at_high_u`` mirrors the plan across u: the
+    first horizontal pass runs towards low u, the first vertical pass is the rightmost.
     """
     half = 0.5 * pad_width_m
     if passes == "horizontal":
         levels = pass_levels_m(region.v_min_m, region.v_max_m, pad_width_m, overlap, True)
         along = _span(region.u_min_m, region.u_max_m, half)
-        vertices = _zigzag(levels, along, horizontal=True)
+        vertices = _zigzag(levels, along[::-1] if start_at_high_u else along, horizontal=True)
     else:
-        levels = pass_levels_m(region.u_min_m, region.u_max_m, pad_width_m, overlap)[::-1]
+        levels = pass_levels_m(region.u_min_m, region.u_max_m, pad_width_m, overlap)
         along = _span(region.v_min_m, region.v_max_m, half, lone_at_high=True)
-        vertices = _zigzag(levels, along, horizontal=False)
+        vertices = _zigzag(levels if start_at_high_u else levels[::-1], along, horizontal=False)
     return _timed(vertices, speed_m_s, max_accel_m_s2, max_jerk_m_s3, passes == "horizontal")
 
 
@@ -215,9 +217,11 @@ def _timed(
     return RasterPlan(vertices_uv_m, pass_of_segment, starts, durations, speeds, ramps)
 
 
-def plan_for_task(task: TaskConfig, pad_width_m: float) -> RasterPlan:
+def plan_for_task(
+    task: TaskConfig, pad_width_m: float, start_at_high_u: bool = False
+) -> RasterPlan:
     """The raster a task configuration asks for (``plan_raster`` with its keys)."""
     return plan_raster(
         task.region, pad_width_m, task.overlap, task.passes, task.speed_m_s,
-        task.max_accel_m_s2, task.max_jerk_m_s3,
+        task.max_accel_m_s2, task.max_jerk_m_s3, start_at_high_u,
     )  # fmt: skip

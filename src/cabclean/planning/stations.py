@@ -13,7 +13,10 @@ prior knowledge of "surface height and width" to cover the whole surface. Here t
 - **A patch's own plane**, tangent to the coarse shape at the centre of its area (see
   ``tangent_plane``); its raster region is the bounding box, in that plane's coordinates, of its
   area put on the coarse shape; its raster is ``plan_raster``'s. The region's top is capped so a
-  raster vertex's height plus half a pad stays below the wash line.
+  raster vertex's height plus half a pad stays below the wash line. Every raster starts at the
+  end of its first pass nearer the cab's centre line and runs outward: a first pass has no pass
+  above it whose touch tells where edges are (``planning.pace``), and the front's recesses (the
+  windscreen's) lie inboard, so it climbs out of them rather than dropping in.
 - **Stations**: one per column, the base on the rail where its u is the column centre's; each
   column is washed top to bottom (the dirty water runs onto what is still to clean), the
   stations in order along the rail.
@@ -362,7 +365,10 @@ def plan_stations(
         for row, col, area, plane, region in grid.cells:
             if col != column:
                 continue
-            raster = plan_for_task(task.model_copy(update={"region": region}), pad_width_m)
+            outward = 0.5 * (area.u_min_m + area.u_max_m) < 0.0  # left of the centre line
+            raster = plan_for_task(
+                task.model_copy(update={"region": region}), pad_width_m, start_at_high_u=outward
+            )
             start_depth = coarse_depth_m(front, plane, raster.vertices_uv_m[0])
             approach_start = _off_plane_m(
                 plane, raster.vertices_uv_m[0], start_depth - task.standoff_m
