@@ -70,6 +70,25 @@ def test_the_saved_map_reads_back_as_it_was(tmp_path: Path) -> None:
     assert np.allclose(record.depth_m, touch.depth_m) and record.cell_m == 0.01
 
 
+def test_a_cell_keeps_the_largest_lag_felt_in_it_and_reads_it_back(tmp_path: Path) -> None:
+    touch = TouchMap(vertical_plane(), REGION, cell_m=0.01)
+    for lag_s in (0.01, 0.04, 0.02):
+        touch.add(np.array([0.02, 0.055, 1.025]), plane_normal_0(), 0.0, lag_s)
+    assert touch.lag_s[2, 5] == 0.04 and np.count_nonzero(touch.lag_s) == 1
+    record = load_touch_map(touch.save(tmp_path / "touch_map.npz"))
+    np.testing.assert_array_equal(record.lag_s, touch.lag_s)
+
+
+def test_a_map_saved_before_lags_were_felt_reads_back_with_none(tmp_path: Path) -> None:
+    touch, _ = felt_plane()
+    touch.save(tmp_path / "touch_map.npz")
+    with np.load(tmp_path / "touch_map.npz") as data:
+        older = {key: data[key] for key in data.files if key != "lag_s"}
+    np.savez(tmp_path / "older.npz", **older)
+    record = load_touch_map(tmp_path / "older.npz")
+    assert record.lag_s.shape == touch.depth_m.shape and not record.lag_s.any()
+
+
 def log_of_the_felt_points(
     uv: np.ndarray, point_normal_0: np.ndarray | None = None, point_offset_m: float = 0.0
 ) -> TrialLog:
@@ -136,7 +155,7 @@ def test_a_map_never_felt_has_no_error_figures() -> None:
 def load_touch_map_of(touch: TouchMap):  # type: ignore[no-untyped-def]
     return TouchMapRecord(
         touch.depth_m, touch.normal_0, touch.count, touch.u0_m, touch.v0_m, touch.cell_m,
-        touch.plane.origin_m, touch.plane.R_0P,
+        touch.plane.origin_m, touch.plane.R_0P, touch.lag_s,
     )  # fmt: skip
 
 

@@ -188,6 +188,16 @@ class TaskConfig(_Section):
     overlap: float = Field(0.2, ge=0, lt=0.9, description="fraction of pad width shared")
     max_accel_m_s2: float = Field(0.5, gt=0, description="raster acceleration bound")
     max_jerk_m_s3: float = Field(5.0, gt=0, description="raster jerk bound")
+    edge_speed_m_s: float = Field(
+        0.1, gt=0, le=1.0,
+        description="speed where a pass nears an edge felt on an earlier pass (edge_lag_s); "
+        "at or above speed_m_s the passes never slow",
+    )  # fmt: skip
+    edge_lag_s: float = Field(
+        0.025, gt=0,
+        description="the felt lag that marks an edge: the pad's centre of pressure off its "
+        "centre, over the pad's speed",
+    )  # fmt: skip
     surface_depth_m: float | None = Field(
         None,
         description="where the robot is told the surface starts along n over the region; "

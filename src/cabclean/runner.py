@@ -55,6 +55,7 @@ def run_trial(
             out_dir, outcome.status, outcome.abort_reason, outcome.wall_s, jit_warmup_s
         )
         metrics["contact_loss"] = outcome.contact_loss
+        metrics["pace"] = outcome.pace
         write_metrics(out_dir, metrics)
     if config.output.report:
         from cabclean.report import write_report

@@ -24,6 +24,7 @@ from cabclean.control.tool import ToolModel
 from cabclean.jit import MAT, VEC, args, kernel
 from cabclean.log import BASE_COLUMNS, log_columns
 from cabclean.planning.job import JobPlan, PatchJob
+from cabclean.planning.pace import EdgeWatch, felt_lag_s
 from cabclean.planning.stations import RAIL_SETTLE_S, at_depth
 from cabclean.planning.supervisor import (
     ArmLimits,
@@ -53,6 +54,14 @@ class StackStep(NamedTuple):
     control: ControlOutput  # the saturated joint torques to apply, and whether they saturated
     patch_index: int  # the job's patch this step belongs to
     rail_target_m: float | None  # where the rail is to go (None: no move asked)
+
+
+class PatchCounts(NamedTuple):
+    """What the supervisors count in their sweeps, summed over patches."""
+
+    contact_loss_events: int  # contacts lost and searched for
+    contact_lost_s: float  # time spent searching
+    slowed_s: float  # time below the raster's speed, for edges felt before (planning.pace)
 
 
 class _Transfer:
@@ -134,6 +143,8 @@ class CleaningStack:
         posture target of a redundant arm."""
         self.job = job
         self.task, self.safety, self.arm = task, safety, arm
+        self.tool = tool
+        self.touch_map = TouchMap(job.cab_plane, job.target)  # the surface as felt (issue 15)
         self.patch_index = 0
         self.patch_started_s = 0.0
         self.supervisor = self._supervisor(0)
@@ -148,14 +159,24 @@ class CleaningStack:
         self._transfer: _Transfer | None = None
         self._next: Supervisor | None = None  # the next station's first patch, during a transfer
         self._abort_reason: str | None = None
-        self.contact_loss_events = 0
-        self.contact_lost_s = 0.0
-        self.tool = tool
-        self.touch_map = TouchMap(job.cab_plane, job.target)  # the surface as felt (issue 15)
+        self._earlier_patches = PatchCounts(0, 0.0, 0.0)
 
     def _supervisor(self, index: int) -> Supervisor:
         patch = self.job.patches[index]
-        return Supervisor(patch.prior, patch.raster, self.task, self.safety, self.arm, patch.ahead)
+        edges = EdgeWatch(self.touch_map, patch.prior.plane, self.task, self.tool.pad_width_m)
+        return Supervisor(
+            patch.prior, patch.raster, self.task, self.safety, self.arm, patch.ahead, edges
+        )
+
+    @property
+    def patch_counts(self) -> PatchCounts:
+        """The sweeps' counts over the patches so far, this one included."""
+        earlier, supervisor = self._earlier_patches, self.supervisor
+        return PatchCounts(
+            earlier.contact_loss_events + supervisor.contact_loss_events,
+            earlier.contact_lost_s + supervisor.contact_lost_s,
+            earlier.slowed_s + supervisor.slowed_s,
+        )
 
     @property
     def finished(self) -> bool:
@@ -210,7 +231,7 @@ class CleaningStack:
             self.estimator.tare()
         force_n = command.force_n
         if command.phase == Phase.SWEEP and force_n is not None:
-            self._feel(obs, kin.p_0)
+            self._feel(obs, kin.p_0, float(np.linalg.norm(command.target.v_0)))
 
         if (force_n is None) != (self._last_force_n is None):
             self.controller.reset_integrators()  # a change of law starts its loops afresh
@@ -225,21 +246,22 @@ class CleaningStack:
         rail_target_m = transfer.rail_to_m if transfer is not None and on_rail else None
         return StackStep(command, wrench_S, kin.p_0, kin.R_0, output, patch_index, rail_target_m)
 
-    def _feel(self, obs: Observation, p_0S: np.ndarray) -> None:
-        """Add the point the pad touches and its normal (the tool axis) to the touch map."""
+    def _feel(self, obs: Observation, p_0S: np.ndarray, speed_m_s: float) -> None:
+        """Add the point the pad touches, its normal (the tool axis) and the lag felt there
+        (``pace.felt_lag_s``, at ``speed_m_s``) to the touch map."""
         measured_n = float(obs.wrench_S[2])
         if measured_n < self.task.contact_threshold_n:
             return
+        lag_s = felt_lag_s(obs.wrench_S, speed_m_s, self.task.edge_speed_m_s)
         self.touch_map.add_felt(
-            p_0S, obs.R_0S, measured_n, self.force_n, self.tool.pad_stiffness_n_m, obs.t_s
-        )
+            p_0S, obs.R_0S, measured_n, self.force_n, self.tool.pad_stiffness_n_m, obs.t_s,
+            lag_s,
+        )  # fmt: skip
 
     def _after_patch(self, obs: Observation, rail_position_m: float | None) -> None:
         """Once a patch is lifted off from, start the next: at once, or after a rail move."""
         if not self.supervisor.finished or self.supervisor.phase != Phase.DONE or self.finished:
             return
-        self.contact_loss_events += self.supervisor.contact_loss_events
-        self.contact_lost_s += self.supervisor.contact_lost_s
         here, there = self.job.patches[self.patch_index : self.patch_index + 2]
         if there.station == here.station or there.rail_position_m is None:
             self._start_patch(self.patch_index + 1, obs.t_s)
@@ -253,6 +275,7 @@ class CleaningStack:
         )
 
     def _start_patch(self, index: int, t_s: float, supervisor: Supervisor | None = None) -> None:
+        self._earlier_patches = self.patch_counts
         self.patch_index = index
         self.patch_started_s = t_s
         self.supervisor = supervisor or self._supervisor(index)

@@ -17,9 +17,10 @@ import numpy as np
 
 from cabclean.config import SafetyConfig, TaskConfig
 from cabclean.control.frames import cross
-from cabclean.control.hybrid import MotionTarget
+from cabclean.control.hybrid import MotionTarget, SurfaceMotion
 from cabclean.jit import MAT, VEC, args, kernel
 from cabclean.planning.learned_surface import SurfaceAhead
+from cabclean.planning.pace import EdgeWatch, RasterClock
 from cabclean.planning.projection import project_reference
 from cabclean.planning.raster import RasterPlan, RasterSample
 from cabclean.prior import PriorKnowledge, ReferencePlane
@@ -161,10 +162,13 @@ class Supervisor:
         safety: SafetyConfig,
         arm: ArmLimits,
         ahead: SurfaceAhead | None = None,
+        edges: EdgeWatch | None = None,
     ) -> None:
-        """``ahead``: the learned surface's motion along the raster, fed forward in the sweep."""
+        """``ahead``: the learned surface's motion along the raster, fed forward in the sweep;
+        ``edges``: where the raster slows for edges felt before (``planning.pace``)."""
         self.prior = prior
         self.ahead = ahead
+        self.edges = edges
         self.arm = arm
         self.plan = plan
         self.task = task
@@ -191,6 +195,9 @@ class Supervisor:
         self._hold_0 = self.p_start_0
         self._last_t_s: float | None = None
         self._limits = safety_limits(prior, task, safety, arm)
+        self.clock = RasterClock(0.0, task)  # the raster's time, from the sweep's start
+        self._target_rate = 1.0
+        self.slowed_s = 0.0  # sweep time spent below the plan's speed
 
     def request_abort(self, reason: str, obs: Observation) -> None:
         """Stop: retract from where the tool is and end the trial with ``reason``."""
@@ -280,7 +287,12 @@ class Supervisor:
         where contact was lost, until the force crosses the contact threshold again; the set
         point then ramps up from there.
         """
-        sample = self.plan.sample(obs.t_s - self._phase_t0_s)
+        plan_t_s = self.clock.advance(obs.t_s, self._target_rate)
+        sample = self.clock.paced(self.plan.sample(plan_t_s))
+        if self.edges is not None:
+            self._target_rate = self.edges.rate(sample, self.clock.rate, obs.t_s)
+        if self.clock.rate < 1.0:
+            self.slowed_s += dt
         if sample.finished:
             self._start_retract(obs, Phase.RETRACT)
             return self._retract(obs)
@@ -299,7 +311,7 @@ class Supervisor:
         force_set_n = self._ramp_from_n + (self.task.force_n - self._ramp_from_n) * ramp
         target = self._projected(sample, obs)
         if self.ahead is not None:
-            target = target._replace(surface=self.ahead.at(obs.t_s - self._phase_t0_s))
+            target = target._replace(surface=self._surface_ahead(plan_t_s))
         return Command(Phase.SWEEP, target, force_set_n, sample.pass_index, sample.uv_m)
 
     def _searching(
@@ -331,6 +343,19 @@ class Supervisor:
         self.phase = phase
         self._phase_t0_s = t_s
         self._line = None
+        if phase == Phase.SWEEP:
+            self.clock = RasterClock(t_s, self.task)
+
+    def _surface_ahead(self, plan_t_s: float) -> SurfaceMotion:
+        """The learned surface's motion at the raster's time, in the sweep's time."""
+        assert self.ahead is not None, "only with a learned surface"
+        motion = self.ahead.at(plan_t_s)
+        rate, rate_dot = self.clock.rate, self.clock.rate_dot
+        if rate == 1.0 and rate_dot == 0.0:
+            return motion
+        return motion._replace(
+            w_0=motion.w_0 * rate, alpha_0=motion.alpha_0 * rate**2 + motion.w_0 * rate_dot
+        )
 
     def _start_retract(self, obs: Observation, phase: Phase) -> None:
         self.phase = phase

@@ -5,15 +5,17 @@ axis is the surface's normal there, and the pad face, squashed by the measured f
 pad's stiffness, is on the surface. ``touch_point_0`` gives that point from the robot's own
 signals (S placed by the set point's squash, moved by the measured force's difference); a
 ``TouchMap`` fuses points and normals on a grid over a plane: per cell the mean depth along the
-plane's normal, the mean normal, the count and the time last seen. No simulator is involved.
+plane's normal, the mean normal, the count, the time last seen and the largest lag felt there
+(``planning.pace``: how far the pad's tilt trailed the surface's turn). No simulator is
+involved.
 
 ``touch_map.npz`` holds ``depth_m``, ``normal_0`` (rows up v, columns across u), ``count``,
-``last_seen_s``, the grid's ``u0_m``, ``v0_m``, ``cell_m`` and the plane's ``origin_m``, ``R_0P``;
-cells never touched hold NaN depth and normal and a count of 0. ``save_exports`` also writes the
-map as a depth map (``touch_depth_map.npy``, the cells between the felt ones filled by linear
-interpolation and the rest by the nearest felt one) with ``touch_surface.yaml``, the
-``surface`` keys that make it the true surface of a trial (``kind: heightmap``), and as a PLY
-mesh of the same grid (``touch_map.ply``).
+``last_seen_s``, ``lag_s``, the grid's ``u0_m``, ``v0_m``, ``cell_m`` and the plane's
+``origin_m``, ``R_0P``; cells never touched hold NaN depth and normal, a count and a lag of 0.
+``save_exports`` also writes the map as a depth map (``touch_depth_map.npy``, the cells between
+the felt ones filled by linear interpolation and the rest by the nearest felt one) with
+``touch_surface.yaml``, the ``surface`` keys that make it the true surface of a trial
+(``kind: heightmap``), and as a PLY mesh of the same grid (``touch_map.ply``).
 """
 
 from __future__ import annotations
@@ -53,16 +55,19 @@ class TouchMapRecord(NamedTuple):
     cell_m: float
     origin_m: np.ndarray
     R_0P: np.ndarray
+    lag_s: np.ndarray  # (rows, cols) the largest felt lag, 0 where never felt
 
 
 def load_touch_map(path: Path) -> TouchMapRecord:
     """Read ``touch_map.npz``: OSError, ValueError, KeyError, TypeError or EOFError when the
     file is no such map (a ``.npy`` array, another archive, an empty file)."""
     with np.load(path) as data:
+        depth_m = np.asarray(data["depth_m"], dtype=float)
+        lag_s = data["lag_s"] if "lag_s" in data else np.zeros_like(depth_m)  # older maps
         return TouchMapRecord(
-            np.asarray(data["depth_m"], dtype=float), np.asarray(data["normal_0"], dtype=float),
-            np.asarray(data["count"]), float(data["u0_m"]), float(data["v0_m"]),
-            float(data["cell_m"]), np.asarray(data["origin_m"]), np.asarray(data["R_0P"]),
+            depth_m, np.asarray(data["normal_0"], dtype=float), np.asarray(data["count"]),
+            float(data["u0_m"]), float(data["v0_m"]), float(data["cell_m"]),
+            np.asarray(data["origin_m"]), np.asarray(data["R_0P"]), np.asarray(lag_s, dtype=float),
         )  # fmt: skip
 
 
@@ -82,24 +87,29 @@ class TouchMap:
         self._depth_sum = np.zeros(shape)
         self._normal_sum = np.zeros((*shape, 3))
         self.last_seen_s = np.full(shape, np.nan)
+        self.lag_s = np.zeros(shape)
 
-    def add(self, point_0: np.ndarray, normal_0: np.ndarray, t_s: float) -> None:
-        """Fuse one felt point and normal (world frame); points off the grid are left out."""
+    def add(
+        self, point_0: np.ndarray, normal_0: np.ndarray, t_s: float, lag_s: float = 0.0
+    ) -> None:
+        """Fuse one felt point and normal (world frame) and the lag felt there; points off the
+        grid are left out."""
         _fuse(
-            self.count, self._depth_sum, self._normal_sum, self.last_seen_s,
+            self.count, self._depth_sum, self._normal_sum, self.last_seen_s, self.lag_s,
             self.plane.origin_m, self.plane.R_0P, self.u0_m, self.v0_m, self.cell_m,
-            point_0, normal_0, t_s,
+            point_0, normal_0, t_s, lag_s,
         )  # fmt: skip
 
     def add_felt(
         self, p_0S: np.ndarray, R_0S: np.ndarray, measured_n: float, setpoint_n: float,
-        stiffness_n_m: float, t_s: float,
+        stiffness_n_m: float, t_s: float, lag_s: float,
     ) -> None:  # fmt: skip
-        """Fuse what the pad feels: the point ``touch_point_0`` gives, the tool axis its normal."""
+        """Fuse what the pad feels: the point ``touch_point_0`` gives, the tool axis its normal,
+        and the lag (``planning.pace.felt_lag_s``)."""
         _fuse_felt(
-            self.count, self._depth_sum, self._normal_sum, self.last_seen_s,
+            self.count, self._depth_sum, self._normal_sum, self.last_seen_s, self.lag_s,
             self.plane.origin_m, self.plane.R_0P, self.u0_m, self.v0_m, self.cell_m,
-            p_0S, R_0S, measured_n, setpoint_n, stiffness_n_m, t_s,
+            p_0S, R_0S, measured_n, setpoint_n, stiffness_n_m, t_s, lag_s,
         )  # fmt: skip
 
     @property
@@ -119,8 +129,8 @@ class TouchMap:
         """``touch_map.npz`` (see the module docstring)."""
         np.savez_compressed(
             path, depth_m=self.depth_m, normal_0=self.normal_0, count=self.count,
-            last_seen_s=self.last_seen_s, u0_m=self.u0_m, v0_m=self.v0_m, cell_m=self.cell_m,
-            origin_m=self.plane.origin_m, R_0P=self.plane.R_0P,
+            last_seen_s=self.last_seen_s, lag_s=self.lag_s, u0_m=self.u0_m, v0_m=self.v0_m,
+            cell_m=self.cell_m, origin_m=self.plane.origin_m, R_0P=self.plane.R_0P,
         )  # fmt: skip
         return Path(path)
 
@@ -178,14 +188,14 @@ def fill_unfelt(values: np.ndarray) -> np.ndarray:
 
 @kernel(
     args(
-        "int64[:, ::1]", MAT, "float64[:, :, ::1]", MAT, VEC, MAT, "float64", "float64",
-        "float64", VEC, VEC, "float64",
+        "int64[:, ::1]", MAT, "float64[:, :, ::1]", MAT, MAT, VEC, MAT, "float64", "float64",
+        "float64", VEC, VEC, "float64", "float64",
     )
 )  # fmt: skip
 def _fuse(
     count: np.ndarray, depth_sum: np.ndarray, normal_sum: np.ndarray, last_seen_s: np.ndarray,
-    origin_0: np.ndarray, R_0P: np.ndarray, u0_m: float, v0_m: float, cell_m: float,
-    point_0: np.ndarray, normal_0: np.ndarray, t_s: float,
+    lag_max_s: np.ndarray, origin_0: np.ndarray, R_0P: np.ndarray, u0_m: float, v0_m: float,
+    cell_m: float, point_0: np.ndarray, normal_0: np.ndarray, t_s: float, lag_s: float,
 ) -> None:  # fmt: skip
     """``TouchMap.add`` on its grids, in place: the point's plane coordinates pick the cell."""
     u, v, depth = (point_0 - origin_0) @ R_0P
@@ -197,22 +207,23 @@ def _fuse(
     depth_sum[row, col] += depth
     normal_sum[row, col] += normal_0
     last_seen_s[row, col] = t_s
+    lag_max_s[row, col] = max(lag_max_s[row, col], lag_s)
 
 
 @kernel(
     args(
-        "int64[:, ::1]", MAT, "float64[:, :, ::1]", MAT, VEC, MAT, "float64", "float64",
-        "float64", VEC, MAT, "float64", "float64", "float64", "float64",
+        "int64[:, ::1]", MAT, "float64[:, :, ::1]", MAT, MAT, VEC, MAT, "float64", "float64",
+        "float64", VEC, MAT, "float64", "float64", "float64", "float64", "float64",
     )
 )  # fmt: skip
 def _fuse_felt(
     count: np.ndarray, depth_sum: np.ndarray, normal_sum: np.ndarray, last_seen_s: np.ndarray,
-    origin_0: np.ndarray, R_0P: np.ndarray, u0_m: float, v0_m: float, cell_m: float,
-    p_0S: np.ndarray, R_0S: np.ndarray, measured_n: float, setpoint_n: float,
-    stiffness_n_m: float, t_s: float,
+    lag_max_s: np.ndarray, origin_0: np.ndarray, R_0P: np.ndarray, u0_m: float, v0_m: float,
+    cell_m: float, p_0S: np.ndarray, R_0S: np.ndarray, measured_n: float, setpoint_n: float,
+    stiffness_n_m: float, t_s: float, lag_s: float,
 ) -> None:  # fmt: skip
     """``TouchMap.add_felt`` on its grids, in place."""
     z_0 = np.ascontiguousarray(R_0S[:, 2])
     point_0 = touch_point_0(p_0S, z_0, measured_n, setpoint_n, stiffness_n_m)
-    _fuse(count, depth_sum, normal_sum, last_seen_s, origin_0, R_0P, u0_m, v0_m, cell_m,
-          point_0, z_0, t_s)  # fmt: skip
+    _fuse(count, depth_sum, normal_sum, last_seen_s, lag_max_s, origin_0, R_0P, u0_m, v0_m,
+          cell_m, point_0, z_0, t_s, lag_s)  # fmt: skip

@@ -241,6 +241,7 @@ class TrialOutcome(NamedTuple):
     abort_reason: str | None
     wall_s: float
     contact_loss: dict[str, Any]  # search events and seconds searched (Sec. 3.3)
+    pace: dict[str, Any]  # sweep seconds slowed for felt edges (planning.pace)
 
 
 FrameSink = Callable[[np.ndarray], None]  # takes one frame (H, W, 3) of the video
@@ -316,12 +317,13 @@ class TrialRun:
         status = "completed" if reason is None and stack.completed else "aborted"
         if status == "aborted" and reason is None:
             reason = "stopped before the trial finished"
-        events, searched_s = stack.contact_loss_events, stack.contact_lost_s
-        if not stack.completed:  # the patch it stopped at has not been counted yet
-            events += stack.supervisor.contact_loss_events
-            searched_s += stack.supervisor.contact_lost_s
-        contact_loss = {"events": events, "searched_s": round(searched_s, 4)}
-        return TrialOutcome(status, reason, wall_s, contact_loss)
+        counts = stack.patch_counts
+        contact_loss = {
+            "events": counts.contact_loss_events,
+            "searched_s": round(counts.contact_lost_s, 4),
+        }
+        pace = {"slowed_s": round(counts.slowed_s, 4)}
+        return TrialOutcome(status, reason, wall_s, contact_loss, pace)
 
 
 @contextmanager

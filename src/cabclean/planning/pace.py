@@ -1,0 +1,237 @@
+"""The raster's pace: slowed where the pad nears an edge felt on the passes before (issue 13).
+
+Where the surface turns faster than the moment loops follow, the pad's tilt from it trails the
+turn by the loops' lag times the turn's rate, and that rate is the pad's speed times the
+surface's turn per metre. At the side edge of the default cab's windscreen recess the tilt
+reaches 4.7 deg at 0.2 m/s and 2.9 deg at 0.1 m/s. The pad feels the lag as its centre of
+pressure moving off its centre: ``felt_lag_s``, that offset (|M_xy| / F_z about S) over the
+pad's speed, is near 0.04 s at that edge at either speed, and at most 0.015 s over the
+headlights' bulges and the front's plan curve (the default front at 0.2 m/s). The touch map
+keeps the largest lag felt in each cell.
+
+A pass slows to ``task.edge_speed_m_s`` (``EdgeWatch``) where a cell in reach of its pad holds
+a felt lag above ``task.edge_lag_s``: across, within a pad width of the pass's line (the pass
+above lies ``w (1 - overlap)`` away); along, from half a pad and ``EDGE_MARGIN_M`` behind the
+pad's centre to as far ahead as the pad needs to have slowed by then. The raster keeps its
+path: only its clock slows (``RasterClock``), the rate ramping within the raster's bounds on
+acceleration and jerk. The sweep's time then no longer equals the raster's.
+
+A pass that meets an edge first has nothing to learn from. The station plan therefore starts
+each raster at the end of its first pass nearer the cab's centre line (``planning.stations``),
+so that a first pass over the recess's side edge climbs out of it (2.9 deg at 0.2 m/s) rather
+than drops into it (4.7 deg).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+import numpy as np
+
+from cabclean.config import TaskConfig
+from cabclean.jit import MAT, VEC, args, kernel
+from cabclean.planning.raster import RasterSample, ramp_time_s
+from cabclean.planning.touch_map import TouchMap
+from cabclean.prior import ReferencePlane
+
+EDGE_MARGIN_M = 0.01  # a felt edge slows the pad from this far before its leading edge meets it
+
+
+def felt_lag_s(wrench_S: np.ndarray, speed_m_s: float, least_speed_m_s: float) -> float:
+    """The centre of pressure's offset from S over the pad's speed (no less than
+    ``least_speed_m_s``, so the rests at a pass's ends feel no lag), seconds."""
+    offset_m = math.hypot(float(wrench_S[3]), float(wrench_S[4])) / float(wrench_S[2])
+    return offset_m / max(speed_m_s, least_speed_m_s)
+
+
+class _Ramp(NamedTuple):
+    """A cubic from ``rate_0`` (changing at ``rate_dot_0``) to ``rate_1`` at rest."""
+
+    t0_s: float
+    duration_s: float
+    rate_0: float
+    rate_dot_0: float
+    rate_1: float
+
+    def at(self, t_s: float) -> tuple[float, float, bool]:
+        """Rate, its derivative, and whether the ramp has ended."""
+        x = (t_s - self.t0_s) / self.duration_s
+        if x >= 1.0:
+            return self.rate_1, 0.0, True
+        rise = self.rate_1 - self.rate_0
+        tangent = self.rate_dot_0 * self.duration_s
+        rate = self.rate_0 + rise * (3 * x**2 - 2 * x**3) + tangent * (x - 2 * x**2 + x**3)
+        rate_dot = rise * (6 * x - 6 * x**2) / self.duration_s + self.rate_dot_0 * (
+            1 - 4 * x + 3 * x**2
+        )
+        return rate, rate_dot, False
+
+    def peaks(self) -> tuple[float, float]:
+        """The largest |rate_dot| and |rate_ddot| over the ramp (1/s, 1/s^2)."""
+        duration_s = self.duration_s
+        rise, tangent = self.rate_1 - self.rate_0, self.rate_dot_0 * duration_s
+        ddot_0 = (6 * rise - 4 * tangent) / duration_s**2  # rate_ddot is linear in x
+        ddot_1 = (-6 * rise + 2 * tangent) / duration_s**2
+        xs = [0.0, 1.0]
+        if ddot_0 != ddot_1:
+            x_turn = ddot_0 / (ddot_0 - ddot_1)  # where rate_ddot = 0: rate_dot's extreme
+            if 0.0 < x_turn < 1.0:
+                xs.append(x_turn)
+        dots = [
+            rise * (6 * x - 6 * x**2) / duration_s + self.rate_dot_0 * (1 - 4 * x + 3 * x**2)
+            for x in xs
+        ]
+        return max(abs(d) for d in dots), max(abs(ddot_0), abs(ddot_1))
+
+
+def _ramp_within_bounds(
+    t0_s: float, rate: float, rate_dot: float, target: float, task: TaskConfig
+) -> _Ramp | None:
+    """The shortest ramp (in steps of 5 %) from ``rate`` to ``target`` whose acceleration
+    and jerk at the plan's speed keep the raster's bounds; None if there is nothing to ramp."""
+    change_m_s = abs(target - rate) * task.speed_m_s
+    duration_s = ramp_time_s(change_m_s, task.max_accel_m_s2, task.max_jerk_m_s3)
+    if duration_s <= 0.0 and rate_dot == 0.0:
+        return None
+    duration_s = max(duration_s, 1e-3)
+    accel_limit, jerk_limit = task.max_accel_m_s2 * (1 + 1e-9), task.max_jerk_m_s3 * (1 + 1e-9)
+    while True:
+        ramp = _Ramp(t0_s, duration_s, rate, rate_dot, target)
+        rate_dot_peak, rate_ddot_peak = ramp.peaks()
+        accel_m_s2, jerk_m_s3 = rate_dot_peak * task.speed_m_s, rate_ddot_peak * task.speed_m_s
+        if accel_m_s2 <= accel_limit and jerk_m_s3 <= jerk_limit:
+            return ramp
+        duration_s *= 1.05
+
+
+class RasterClock:
+    """The raster's own time, running at ``rate`` (1: the plan's speed) of the sweep's.
+
+    While nothing has slowed it, it is the sweep's time since ``t0_s`` exactly.
+    """
+
+    def __init__(self, t0_s: float, task: TaskConfig) -> None:
+        self.t0_s = t0_s
+        self.task = task
+        self.rate = 1.0
+        self.rate_dot = 0.0  # 1/s
+        self.plan_t_s = 0.0
+        self._behind_s = 0.0  # what slowing has cost so far
+        self._last_t_s = t0_s
+        self._target = 1.0
+        self._ramp: _Ramp | None = None
+
+    def advance(self, t_s: float, target_rate: float) -> float:
+        """The plan time at ``t_s``, the rate ramping towards ``target_rate`` within the
+        raster's acceleration and jerk bounds (at the plan's speed)."""
+        if target_rate != self._target:
+            self._target = target_rate
+            self._ramp = _ramp_within_bounds(
+                self._last_t_s, self.rate, self.rate_dot, target_rate, self.task
+            )
+        dt_s = t_s - self._last_t_s
+        self._last_t_s = t_s
+        rate_before = self.rate
+        if self._ramp is not None:
+            self.rate, self.rate_dot, ended = self._ramp.at(t_s)
+            if ended:
+                self._ramp = None
+        if self.rate == 1.0 and self._ramp is None:
+            self.plan_t_s = t_s - self.t0_s - self._behind_s
+        else:
+            self.plan_t_s += 0.5 * (rate_before + self.rate) * dt_s
+            self._behind_s = t_s - self.t0_s - self.plan_t_s
+        return self.plan_t_s
+
+    def paced(self, sample: RasterSample) -> RasterSample:
+        """The plan's sample at the clock's plan time, its rates in the sweep's time."""
+        uv_dot_m_s = sample.uv_dot_m_s * self.rate
+        uv_ddot_m_s2 = sample.uv_ddot_m_s2 * self.rate**2 + sample.uv_dot_m_s * self.rate_dot
+        return sample._replace(uv_dot_m_s=uv_dot_m_s, uv_ddot_m_s2=uv_ddot_m_s2)
+
+
+class EdgeWatch:
+    """Whether a patch's pad nears a cell of the touch map where an edge was felt."""
+
+    def __init__(
+        self, touch_map: TouchMap, plane: ReferencePlane, task: TaskConfig, pad_width_m: float
+    ) -> None:
+        """``plane``: the patch's, which its raster lies on."""
+        self.touch_map = touch_map
+        self.plane = plane
+        self.slow_rate = min(task.edge_speed_m_s / task.speed_m_s, 1.0)
+        self.lag_limit_s = task.edge_lag_s
+        self.behind_m = 0.5 * pad_width_m + EDGE_MARGIN_M
+        change_m_s = task.speed_m_s * (1.0 - self.slow_rate)
+        braking_s = ramp_time_s(change_m_s, task.max_accel_m_s2, task.max_jerk_m_s3)
+        braking_m = braking_s * 0.5 * task.speed_m_s * (1.0 + self.slow_rate)
+        self.ahead_m = self.behind_m + braking_m
+        self.across_m = pad_width_m
+        self.own_pass_s = (self.behind_m + self.ahead_m) / task.edge_speed_m_s
+
+    @property
+    def active(self) -> bool:
+        """Whether it can slow a pass at all (the edge speed is below the cleaning speed)."""
+        return self.slow_rate < 1.0
+
+    def rate(self, sample: RasterSample, current_rate: float, t_s: float) -> float:
+        """The raster's rate to head for at ``t_s``: slow near an edge felt before, else 1;
+        where the reference rests (a pass's end) the current one. What the pass itself felt
+        (cells seen within ``own_pass_s``, the time the box takes to pass at the edge speed)
+        is behind it and left out."""
+        if not self.active:
+            return 1.0
+        touch = self.touch_map
+        near = _edge_near(
+            touch.lag_s, touch.last_seen_s, touch.u0_m, touch.v0_m, touch.cell_m,
+            touch.plane.origin_m, touch.plane.R_0P, self.plane.origin_m, self.plane.R_0P,
+            sample.uv_m, sample.uv_dot_m_s, self.behind_m, self.ahead_m, self.across_m,
+            self.lag_limit_s, t_s - self.own_pass_s,
+        )  # fmt: skip
+        if near < 0:
+            return current_rate
+        return self.slow_rate if near else 1.0
+
+
+@kernel(
+    args(
+        MAT, MAT, "float64", "float64", "float64", VEC, MAT, VEC, MAT, VEC, VEC, "float64",
+        "float64", "float64", "float64", "float64",
+    )
+)  # fmt: skip
+def _edge_near(
+    lag_s: np.ndarray, last_seen_s: np.ndarray, u0_m: float, v0_m: float, cell_m: float,
+    map_origin_0: np.ndarray, R_0M: np.ndarray, plane_origin_0: np.ndarray, R_0P: np.ndarray,
+    uv_m: np.ndarray, uv_dot_m_s: np.ndarray, behind_m: float, ahead_m: float,
+    across_m: float, lag_limit_s: float, seen_before_s: float,
+) -> int:  # fmt: skip
+    """1 if a map cell above ``lag_limit_s``, last seen before ``seen_before_s``, lies in the
+    box around the reference (on the map's plane): from ``behind_m`` behind to ``ahead_m``
+    ahead along its motion, ``across_m`` to either side; 0 if none; -1 if the reference rests
+    (no way ahead)."""
+    e_uv = np.ascontiguousarray(R_0P[:, :2])
+    e_map = np.ascontiguousarray(R_0M[:, :2])
+    along = (e_uv @ uv_dot_m_s) @ e_map
+    length = math.hypot(along[0], along[1])
+    if length < 1e-6:
+        return -1
+    du, dv = along[0] / length, along[1] / length
+    centre = (plane_origin_0 + e_uv @ uv_m - map_origin_0) @ e_map
+    reach_m = max(behind_m, ahead_m) + across_m
+    rows, cols = lag_s.shape
+    row_0 = max(int((centre[1] - reach_m - v0_m) / cell_m), 0)
+    row_1 = min(int((centre[1] + reach_m - v0_m) / cell_m) + 1, rows)
+    col_0 = max(int((centre[0] - reach_m - u0_m) / cell_m), 0)
+    col_1 = min(int((centre[0] + reach_m - u0_m) / cell_m) + 1, cols)
+    for row in range(row_0, row_1):
+        dy = v0_m + (row + 0.5) * cell_m - centre[1]
+        for col in range(col_0, col_1):
+            if lag_s[row, col] <= lag_limit_s or last_seen_s[row, col] >= seen_before_s:
+                continue
+            dx = u0_m + (col + 0.5) * cell_m - centre[0]
+            ahead = dx * du + dy * dv
+            aside = abs(dy * du - dx * dv)
+            if -behind_m <= ahead <= ahead_m and aside <= across_m:
+                return 1
+    return 0
