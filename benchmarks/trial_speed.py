@@ -3,9 +3,12 @@
 The whole loop is what ``run_trial`` runs each step: physics, faults, the F/T estimate, the
 supervisor, the controller, soil and the log row, written to a log that adds the ground truth
 to each block it flushes; below 1 kHz of control (``control.rate_hz``) its time is given per
-physics step, the stack's cost shared among the steps it holds. Both
-figures are measured in one run on the same model and states (the raw step timed again from
-every state the loop went through), and the real-time factor comes from the same run.
+physics step, the stack's cost shared among the steps it holds. It is timed twice on the same
+sweep: compiled (``sim.compiled_sweep``, what a run does: the steady sweep's steps in one
+kernel, ``sim/fast_sweep.py``) and in Python (every step, the reference). Two loops built
+alike step the same way to the sweep; one then runs the compiled sweep, the other the Python
+loop, whose states, the same to the last digit as the compiled one's, the raw physics step is
+timed again from. All the figures come from one run on the same states.
 ``--job`` also runs a whole-front job and gives its simulated time, wall time and real-time
 factor (``reduced``: the prior cut to two stations of one patch, as in tests/test_job.py;
 ``full``: the default job, about 2-3 minutes).
@@ -62,24 +65,28 @@ def main() -> None:
     if args.cold:
         print(f"kernels' warm-up on an empty cache, in a fresh process: {cold_warm_up_s():.2f} s")
     print(f"kernels' warm-up (compile, or load from the disk cache): {warm_up():.2f} s")
-    loop = TrialLoop(config, build_cell(config))
-    while loop.phase != Phase.SWEEP:
-        loop.step(interrupt=False)
+    loop, twin = (TrialLoop(config, build_cell(config)) for _ in range(2))
+    for each in (loop, twin):
+        while each.phase != Phase.SWEEP:
+            each.step(interrupt=False)
+    print(f"the compiled sweep's kernel's warm-up: {twin.fast.warm_up():.2f} s")
     with tempfile.TemporaryDirectory() as folder:
         writer = logged(loop, config, Path(folder))
         control_us, states = record_and_time(
             loop.model, loop.data, lambda: writer.append(loop.step(interrupt=False)), args.steps
         )
         writer.close()
+        compiled_us = compiled_sweep_us(twin, config, Path(folder), args.steps)
     loop_us = control_us / loop.physics_per_control  # below 1 kHz a control step holds several
     raw_us = raw_physics_us(loop.model, states)
-    real_time_factor = 1e6 * config.sim.timestep_s / loop_us
     given = f" ({', '.join(args.overrides)})" if args.overrides else ""
-    print(
-        f"sweep on {args.surface}{given}: trial loop {loop_us:.1f} us/step, physics "
-        f"{raw_us:.1f} us/step, ratio {loop_us / raw_us:.2f}, real-time factor "
-        f"{real_time_factor:.2f}"
-    )
+    print(f"sweep on {args.surface}{given}: physics {raw_us:.1f} us/step")
+    for name, us in (("compiled sweep", compiled_us), ("trial loop in Python", loop_us)):
+        real_time_factor = 1e6 * config.sim.timestep_s / us
+        print(
+            f"  {name}: {us:.1f} us/step, ratio {us / raw_us:.2f}, real-time factor "
+            f"{real_time_factor:.2f}"
+        )
     if loop.cell.cell_planes is not None:
         print(f"  of the loop, placing the cells' planes: {placing_us(loop):.1f} us/step")
     if args.job is not None:
@@ -94,6 +101,22 @@ def logged(loop: TrialLoop, config: TrialConfig, folder: Path) -> LogWriter:
         folder / LOG_FILE, log_columns(cell.arm.qpos_adr.size),
         log_meta(config, cell.job, cell.arm.joint_names), before_flush=loop.ground_truth,
     )  # fmt: skip
+
+
+def compiled_sweep_us(loop: TrialLoop, config: TrialConfig, folder: Path, steps: int) -> float:
+    """Microseconds per control step of ``steps`` steps as a run takes them: the compiled
+    sweep's chunks, and in Python the steps it hands back."""
+    (folder / "compiled").mkdir()
+    writer = logged(loop, config, folder / "compiled")
+    start_steps = loop.steps
+    began = time.perf_counter()
+    while loop.steps - start_steps < steps:
+        ran, begun = loop.fast.run(writer, steps - (loop.steps - start_steps))
+        if ran == 0 or begun:
+            writer.append(loop.step(interrupt=False, begun=begun))
+    elapsed_s = time.perf_counter() - began
+    writer.close()
+    return elapsed_s / (loop.steps - start_steps) * 1e6
 
 
 def placing_us(loop: TrialLoop, repeats: int = 2000) -> float:

@@ -46,6 +46,8 @@ REGION = [  # the small region of tests/test_trial.py: three passes, ~11 s simul
     "task.region.v_max_m=1.23",
 ]
 QUIET = ["output.report=false", "output.images=false"]
+# Every step in Python: the recorder reads MuJoCo after each one (``TrialLoop.step``).
+PYTHON_STEPS = ["sim.compiled_sweep=false"]
 CONTACT_EVERY = 25  # logged rows between two sums over MuJoCo's contact list (the slow part)
 
 TILT_DY, TILT_DZ = 0.10, -0.06  # the tilted plane's slopes d_u, d_v: 6.7 deg off the reference
@@ -171,8 +173,8 @@ class _Recorder:
     def install(self, monkeypatch: pytest.MonkeyPatch) -> None:
         step = TrialLoop.step
 
-        def recorded_step(loop: TrialLoop, interrupt: bool) -> np.ndarray:
-            row = step(loop, interrupt)
+        def recorded_step(loop: TrialLoop, interrupt: bool, begun: bool = False) -> np.ndarray:
+            row = step(loop, interrupt, begun)
             if loop.steps % loop.config.sim.log_every == 0:
                 self._sample(loop.model, loop.data, len(loop.cell.pad.centres_xy_m))
             return row
@@ -283,7 +285,7 @@ def run_recorded(geometry: Geometry, out_dir: Path, monkeypatch: pytest.MonkeyPa
     """One short trial on ``geometry``, recorded; fakes may already be patched in."""
     recorder = _Recorder()
     recorder.install(monkeypatch)
-    config: TrialConfig = load_config(None, [*geometry.overrides, *REGION, *QUIET])
+    config: TrialConfig = load_config(None, [*geometry.overrides, *REGION, *QUIET, *PYTHON_STEPS])
     result = run_trial(config, out_dir, progress=False)
     assert result.status == "completed", result.abort_reason
     return recorder.record(geometry, read_log(out_dir / "trial.parquet"), result.metrics)

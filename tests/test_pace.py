@@ -31,12 +31,12 @@ def test_the_felt_lag_is_the_centre_of_pressure_offset_over_the_speed() -> None:
     forces_n, y_m = np.array([12.0, 8.0]), np.array([0.0, 0.010])
     offset_m = (forces_n * y_m).sum() / forces_n.sum()
     wrench_S = np.array([0.0, 0.0, forces_n.sum(), (forces_n * y_m).sum(), 0.0, 0.0])
-    assert felt_lag_s(wrench_S, 0.2, 0.1) == pytest.approx(offset_m / 0.2)
+    assert felt_lag_s(wrench_S, np.array([0.0, 0.12, 0.16]), 0.1) == pytest.approx(offset_m / 0.2)
 
 
 def test_the_felt_lag_at_a_rest_is_taken_at_the_least_speed() -> None:
     wrench_S = np.array([0.0, 0.0, 20.0, 0.04, -0.03, 0.0])  # 2.5 mm off the centre
-    assert felt_lag_s(wrench_S, 0.0, 0.1) == pytest.approx(0.0025 / 0.1)
+    assert felt_lag_s(wrench_S, np.zeros(3), 0.1) == pytest.approx(0.0025 / 0.1)
 
 
 def _clock_run(clock: RasterClock, targets: list[tuple[float, float]], end_s: float) -> np.ndarray:

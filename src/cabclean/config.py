@@ -337,6 +337,11 @@ class SimConfig(_Section):
         description="each pad cell meets the heightfield's plane at its nearest point (one "
         "contact), or the heightfield's prisms themselves (MuJoCo's, several contacts)",
     )
+    compiled_sweep: bool = Field(
+        True,
+        description="run the steady sweep's control steps in one compiled kernel (the same "
+        "figures); false: every step in Python, the reference",
+    )
 
 
 class SoilConfig(_Section):

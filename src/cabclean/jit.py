@@ -26,7 +26,11 @@ from pathlib import Path
 from typing import Any, TypeVar, cast
 
 import numba
+from llvmlite import ir
+from numba import types
+from numba.core import cgutils
 from numba.core import config as numba_config
+from numba.extending import intrinsic
 
 PACKAGE = Path(__file__).resolve().parent
 KERNEL_MODULE_MARK = b"from cabclean.jit import"  # the import of every module with kernels
@@ -103,3 +107,28 @@ def warm_up() -> float:
     for dispatcher, signature in _LOOP_SIGNATURES:
         dispatcher.compile(signature)
     return time.perf_counter() - started_s
+
+
+def _void_call(typingctx: Any, address: Any, arguments: Any) -> Any:
+    """In a kernel, call the C function at ``address`` (an integer) with the integers of the
+    tuple ``arguments`` (pointers as 64-bit integers, ``np.int32`` for a C ``int``); it returns
+    nothing. The address is an argument, not a global, so the kernel stays cacheable (Numba
+    does not cache a kernel that holds a ctypes function)."""
+    if not isinstance(address, types.Integer) or not isinstance(arguments, types.BaseTuple):
+        return None
+    argument_types = list(cast(Any, arguments))
+
+    def codegen(context: Any, builder: Any, signature: Any, values: Any) -> Any:
+        address_value, tuple_value = values
+        argument_values = cgutils.unpack_tuple(builder, tuple_value, len(argument_types))
+        function_type = ir.FunctionType(
+            ir.VoidType(), [context.get_value_type(t) for t in argument_types]
+        )
+        function = builder.inttoptr(address_value, function_type.as_pointer())
+        builder.call(function, argument_values)
+        return context.get_dummy_value()
+
+    return types.void(address, arguments), codegen
+
+
+void_call: Any = intrinsic(_void_call)  # typed by Numba in a kernel, not by mypy

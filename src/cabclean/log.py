@@ -91,6 +91,16 @@ class LogWriter:
         if self._filled == len(self._buffer):
             self.flush()
 
+    def free_rows(self) -> np.ndarray:
+        """The buffer's rows not yet filled, to be filled in place and then ``commit``-ted."""
+        return self._buffer[self._filled :]
+
+    def commit(self, rows: int) -> None:
+        """Count ``rows`` more rows of ``free_rows()`` as filled; flush when the buffer is full."""
+        self._filled += rows
+        if self._filled == len(self._buffer):
+            self.flush()
+
     def flush(self) -> None:
         if self._writer is None or self._filled == 0:
             return

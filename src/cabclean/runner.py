@@ -42,6 +42,7 @@ def run_trial(
     with _warming_up(progress):  # before the cell is built: a touch map's planning uses kernels
         jit_warmup_s = warm_up()
     trial = TrialRun(config, out_dir)
+    jit_warmup_s += trial.warmup_s  # the compiled sweep's kernel, compiled or loaded
     error: str | None = None
     try:
         with _video(config, out_dir) as on_frame:

@@ -231,7 +231,7 @@ class CleaningStack:
             self.estimator.tare()
         force_n = command.force_n
         if command.phase == Phase.SWEEP and force_n is not None:
-            self._feel(obs, kin.p_0, float(np.linalg.norm(command.target.v_0)))
+            self._feel(obs, kin.p_0, command.target.v_0)
 
         if (force_n is None) != (self._last_force_n is None):
             self.controller.reset_integrators()  # a change of law starts its loops afresh
@@ -246,13 +246,13 @@ class CleaningStack:
         rail_target_m = transfer.rail_to_m if transfer is not None and on_rail else None
         return StackStep(command, wrench_S, kin.p_0, kin.R_0, output, patch_index, rail_target_m)
 
-    def _feel(self, obs: Observation, p_0S: np.ndarray, speed_m_s: float) -> None:
+    def _feel(self, obs: Observation, p_0S: np.ndarray, v_0: np.ndarray) -> None:
         """Add the point the pad touches, its normal (the tool axis) and the lag felt there
-        (``pace.felt_lag_s``, at ``speed_m_s``) to the touch map."""
+        (``pace.felt_lag_s``, moving at ``v_0``) to the touch map."""
         measured_n = float(obs.wrench_S[2])
         if measured_n < self.task.contact_threshold_n:
             return
-        lag_s = felt_lag_s(obs.wrench_S, speed_m_s, self.task.edge_speed_m_s)
+        lag_s = felt_lag_s(obs.wrench_S, v_0, self.task.edge_speed_m_s)
         self.touch_map.add_felt(
             p_0S, obs.R_0S, measured_n, self.force_n, self.tool.pad_stiffness_n_m, obs.t_s,
             lag_s,

@@ -38,11 +38,12 @@ from cabclean.prior import ReferencePlane
 EDGE_MARGIN_M = 0.01  # a felt edge slows the pad from this far before its leading edge meets it
 
 
-def felt_lag_s(wrench_S: np.ndarray, speed_m_s: float, least_speed_m_s: float) -> float:
-    """The centre of pressure's offset from S over the pad's speed (no less than
+@kernel(args(VEC, VEC, "float64"))
+def felt_lag_s(wrench_S: np.ndarray, v_0: np.ndarray, least_speed_m_s: float) -> float:
+    """The centre of pressure's offset from S over the pad's speed ``|v_0|`` (no less than
     ``least_speed_m_s``, so the rests at a pass's ends feel no lag), seconds."""
-    offset_m = math.hypot(float(wrench_S[3]), float(wrench_S[4])) / float(wrench_S[2])
-    return offset_m / max(speed_m_s, least_speed_m_s)
+    offset_m = math.sqrt(wrench_S[3] ** 2 + wrench_S[4] ** 2) / wrench_S[2]
+    return offset_m / max(math.sqrt(v_0 @ v_0), least_speed_m_s)
 
 
 class _Ramp(NamedTuple):
@@ -146,6 +147,8 @@ class RasterClock:
 
     def paced(self, sample: RasterSample) -> RasterSample:
         """The plan's sample at the clock's plan time, its rates in the sweep's time."""
+        if self.rate == 1.0 and self.rate_dot == 0.0:
+            return sample  # the plan's own timing
         uv_dot_m_s = sample.uv_dot_m_s * self.rate
         uv_ddot_m_s2 = sample.uv_ddot_m_s2 * self.rate**2 + sample.uv_dot_m_s * self.rate_dot
         return sample._replace(uv_dot_m_s=uv_dot_m_s, uv_ddot_m_s2=uv_ddot_m_s2)

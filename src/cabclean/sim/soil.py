@@ -252,3 +252,24 @@ def _wipe(
                 col = min(max(j, 0), last_col)
                 removed[row, col] += removal
                 pressed[row, col] = 1.0
+
+
+@kernel(args(MAT, "int64[::1]", VEC, MAT))
+def sites_on_plane_uv(
+    site_xpos: np.ndarray, sites: np.ndarray, origin_0: np.ndarray, R_0P: np.ndarray
+) -> np.ndarray:
+    """Plane coordinates (k, 2) of the sites ``sites`` (``MjData.site_xpos`` rows)."""
+    uv_m = np.empty((sites.size, 2))
+    for k in range(sites.size):
+        uvw_m = (site_xpos[sites[k]] - origin_0) @ R_0P
+        uv_m[k, 0], uv_m[k, 1] = uvw_m[0], uvw_m[1]
+    return uv_m
+
+
+@kernel(args(MAT, MAT))
+def distances_m(a_m: np.ndarray, b_m: np.ndarray) -> np.ndarray:
+    """Row by row, the distance between two sets of points (k, 2)."""
+    out = np.empty(a_m.shape[0])
+    for k in range(a_m.shape[0]):
+        out[k] = math.sqrt((a_m[k, 0] - b_m[k, 0]) ** 2 + (a_m[k, 1] - b_m[k, 1]) ** 2)
+    return out

@@ -9,7 +9,6 @@ Ctrl-C/SIGTERM or an error. Scoring and the report are the runner's (``cabclean.
 
 from __future__ import annotations
 
-import math
 import time
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
@@ -20,18 +19,18 @@ import mujoco
 import numpy as np
 
 from cabclean.config import TrialConfig
-from cabclean.jit import MAT, VEC, args, kernel
 from cabclean.log import LogWriter, log_columns
 from cabclean.planning.supervisor import ArmLimits, Phase
 from cabclean.robot import RobotState
 from cabclean.run_files import LOG_FILE, SOIL_FILE, TOUCH_MAP_FILE
 from cabclean.signals import StopRequests, signals_as_stop_requests
 from cabclean.sim.arm import ARM_PREFIX, MujocoArm, mujoco_reading
+from cabclean.sim.fast_sweep import FastSweep
 from cabclean.sim.faults import Delay, SensorFaults
 from cabclean.sim.rail import RailServo, rail_position_m
 from cabclean.sim.render import ImageRecorder, follow_view, set_free_camera
 from cabclean.sim.scene import Cell, build_cell
-from cabclean.sim.soil import SoilMap
+from cabclean.sim.soil import SoilMap, distances_m, sites_on_plane_uv
 from cabclean.stack import CleaningStack, LogRows, StackStep, control_period_s, log_meta
 
 SOIL_EVERY = 5  # steps between soil updates
@@ -90,21 +89,25 @@ class TrialLoop:
         self._col = self._rows.col
         self._cell_area_m2 = cell.pad.cell_side_m**2
         self._warning_counts = self.data.warning.number  # a view: MuJoCo counts as it warns
+        self.fast = FastSweep(self, tuple(int(w) for w in _BAD_STATE.values()))
 
     def _cells_uv(self) -> np.ndarray:
         """The pad cells' centres on the cab's reference plane, where the soil lies."""
         plane = self.cell.surface.plane
-        return _on_plane_uv(self.data.site_xpos, self._touch_sites, plane.origin_m, plane.R_0P)
+        return sites_on_plane_uv(self.data.site_xpos, self._touch_sites, plane.origin_m, plane.R_0P)
 
-    def step(self, interrupt: bool) -> np.ndarray:
+    def step(self, interrupt: bool, begun: bool = False) -> np.ndarray:
         """Advance one control step; returns the log row (valid until the next call).
 
         The stack runs once, then the physics steps ``physics_per_control`` times with its
         torque held (a zero-order hold, as a robot's controller holds a command between cycles).
+        ``begun``: the cells' planes are placed and MuJoCo's first half step is taken (by
+        ``FastSweep``, which handed the step back).
         """
         m, d, cell = self.model, self.data, self.cell
-        cell.place_cell_planes(d)
-        mujoco.mj_step1(m, d)
+        if not begun:
+            cell.place_cell_planes(d)
+            mujoco.mj_step1(m, d)
         raw = mujoco_reading(d.sensordata, cell.force_adr, cell.torque_adr)
         reading = self.sensor_delay(self.sensor_faults(d.time, raw))
         self.robot.set_reading(reading)
@@ -162,7 +165,7 @@ class TrialLoop:
         if self.physics_steps % SOIL_EVERY != 0:
             return
         cells_uv = self._cells_uv()
-        slide_m = _distances_m(cells_uv, self._cells_uv_prev)
+        slide_m = distances_m(cells_uv, self._cells_uv_prev)
         self._cells_uv_prev = cells_uv
         pressure_pa = self.data.sensordata[self.cell.touch_adr] / self._cell_area_m2
         self.soil.apply_pad(cells_uv, pressure_pa, slide_m, self.cell.pad.cell_side_m)
@@ -213,27 +216,6 @@ class TrialLoop:
         return self.cell.surface.plane.to_plane(cells_0)[..., :2]
 
 
-@kernel(args(MAT, "int64[::1]", VEC, MAT))
-def _on_plane_uv(
-    site_xpos: np.ndarray, sites: np.ndarray, origin_0: np.ndarray, R_0P: np.ndarray
-) -> np.ndarray:
-    """Plane coordinates (k, 2) of the sites ``sites`` (``MjData.site_xpos`` rows)."""
-    uv_m = np.empty((sites.size, 2))
-    for k in range(sites.size):
-        uvw_m = (site_xpos[sites[k]] - origin_0) @ R_0P
-        uv_m[k, 0], uv_m[k, 1] = uvw_m[0], uvw_m[1]
-    return uv_m
-
-
-@kernel(args(MAT, MAT))
-def _distances_m(a_m: np.ndarray, b_m: np.ndarray) -> np.ndarray:
-    """Row by row, the distance between two sets of points (k, 2)."""
-    out = np.empty(a_m.shape[0])
-    for k in range(a_m.shape[0]):
-        out[k] = math.sqrt((a_m[k, 0] - b_m[k, 0]) ** 2 + (a_m[k, 1] - b_m[k, 1]) ** 2)
-    return out
-
-
 class TrialOutcome(NamedTuple):
     """How a simulated trial ended: what the judge adds to the log's figures."""
 
@@ -267,6 +249,8 @@ class TrialRun:
         self._images = ImageRecorder(cell, cell.soil_texture) if renders else None
         if self._images is not None and config.output.images:
             self._images.save_before(out_dir, self.loop.data, self.loop.soil)
+        self.compiled_sweep = config.sim.compiled_sweep and not config.output.video
+        self.warmup_s = self.loop.fast.warm_up() if self.compiled_sweep else 0.0
         self._wall_start_s = time.perf_counter()
 
     def run(self, progress: bool, viewer: bool, on_frame: FrameSink | None) -> None:
@@ -284,7 +268,8 @@ class TrialRun:
                 sync()
                 film()
 
-            _run(loop, self._writer, self.config, after_step, requests)
+            fast = self.compiled_sweep and not viewer
+            _run(loop, self._writer, self.config, after_step, requests, fast)
 
     def _filming(self, on_frame: FrameSink | None) -> Callable[[], None]:
         """Hands ``on_frame`` the follow camera's view at ``output.video_fps`` (sim time): the
@@ -392,10 +377,20 @@ def _run(
     config: TrialConfig,
     after_step: Callable[[], None],
     requests: StopRequests,
+    fast: bool,
 ) -> None:
+    """Step ``loop`` until its stack finishes; with ``fast``, the steady sweep's steps in
+    chunks (``FastSweep``), ``after_step`` once a chunk."""
     log_every = config.sim.log_every
     while not loop.stack.finished:
-        row = loop.step(interrupt=requests.count > 0)
+        begun = False
+        if fast and requests.count == 0 and loop.fast.ready():
+            steps, begun = loop.fast.run(writer)
+            if steps > 0:
+                after_step()
+                if not begun:
+                    continue
+        row = loop.step(interrupt=requests.count > 0, begun=begun)
         if loop.steps % log_every == 0:
             writer.append(row)
         after_step()

@@ -1,0 +1,111 @@
+"""The compiled steady sweep (issue 14) against the Python loop it stands in for.
+
+``sim.compiled_sweep`` runs the steady sweep's control steps in one compiled kernel; every
+other step, and every step it hands back, runs in Python. The two must give the same trial to
+the last digit: the same log, soil and touch map. Each case runs the trial both ways.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pyarrow.parquet as pq
+import pytest
+
+from cabclean.config import load_config
+from cabclean.runner import TrialResult, run_trial
+from cabclean.sim.scene import build_cell
+from cabclean.sim.trial import TrialLoop
+
+QUIET = ["output.report=false", "output.images=false"]
+SHORT_PATCH = [  # two passes of 0.35 m on the cab front
+    "task.scope=patch",
+    "task.region.u_min_m=0.45",
+    "task.region.u_max_m=0.80",
+    "task.region.v_min_m=1.05",
+    "task.region.v_max_m=1.23",
+]
+STEP_PATCH = [  # three passes over a plate stepping 12 mm deeper: the pace slows the last two
+    "task.scope=patch",
+    "surface.kind=plane",
+    "surface.step_m=0.012",
+    "task.speed_m_s=0.2",
+    "task.region.u_min_m=0.45",
+    "task.region.u_max_m=0.80",
+    "task.region.v_min_m=1.03",
+    "task.region.v_max_m=1.27",
+]
+REDUCED_FRONT = [  # two stations of one patch: transfers, a rail move
+    "prior.width_m=1.0",
+    "prior.bottom_m=0.9",
+    "surface.wash_line_m=1.3",
+    "task.speed_m_s=0.2",
+]
+GAP_PATCH = [*SHORT_PATCH, "surface.gap_width_m=0.03", "surface.gap_u_m=0.6"]  # a snag stops it
+
+
+def _both_ways(
+    tmp_path_factory: pytest.TempPathFactory, name: str, overrides: list[str]
+) -> tuple[TrialResult, TrialResult]:
+    results = []
+    for compiled in (True, False):
+        config = load_config(None, [*QUIET, *overrides, f"sim.compiled_sweep={compiled}"])
+        folder = tmp_path_factory.mktemp(f"{name}_{'compiled' if compiled else 'python'}")
+        results.append(run_trial(config, folder, progress=False))
+    return results[0], results[1]
+
+
+def _same_trial(compiled: TrialResult, python: TrialResult) -> None:
+    """The same log column by column, soil and touch map, to the last digit."""
+    a = pq.read_table(compiled.out_dir / "trial.parquet").to_pydict()
+    b = pq.read_table(python.out_dir / "trial.parquet").to_pydict()
+    assert a.keys() == b.keys() and len(a["t_s"]) == len(b["t_s"])
+    differing = [k for k in a if not np.array_equal(a[k], b[k], equal_nan=True)]
+    assert differing == []
+    for name in ("soil.npz", "touch_map.npz"):
+        with np.load(compiled.out_dir / name) as x, np.load(python.out_dir / name) as y:
+            assert [k for k in x.files if not np.array_equal(x[k], y[k], equal_nan=True)] == []
+    assert compiled.status == python.status and compiled.abort_reason == python.abort_reason
+
+
+@pytest.mark.parametrize(
+    ("name", "overrides"),
+    [
+        ("cab_patch", SHORT_PATCH),
+        ("paced_step", STEP_PATCH),
+        ("reduced_front", REDUCED_FRONT),
+        ("snag", GAP_PATCH),
+    ],
+)
+def test_the_compiled_sweep_gives_the_python_loops_trial_to_the_last_digit(
+    tmp_path_factory: pytest.TempPathFactory, name: str, overrides: list[str]
+) -> None:
+    compiled, python = _both_ways(tmp_path_factory, name, overrides)
+    _same_trial(compiled, python)
+
+
+def test_the_kernel_runs_nearly_every_step_of_a_steady_sweep() -> None:
+    config = load_config(None, [*QUIET, *SHORT_PATCH])
+    loop = TrialLoop(config, build_cell(config))
+    python_sweep_steps = 0
+    while not loop.stack.finished:  # as TrialRun runs it, counting whose each step is
+        begun = False
+        if loop.fast.ready():
+            steps, begun = loop.fast.run(_Sink(len(loop._rows.row)))
+            if steps and not begun:
+                continue
+        python_sweep_steps += loop.stack.supervisor.phase.name == "SWEEP"
+        loop.step(interrupt=False, begun=begun)
+    assert loop.fast.steps_run > 0.98 * (loop.fast.steps_run + python_sweep_steps)
+
+
+class _Sink:
+    """A log writer that keeps nothing (``FastSweep.run`` writes rows into it)."""
+
+    def __init__(self, columns: int) -> None:
+        self._rows = np.zeros((2000, columns))
+
+    def free_rows(self) -> np.ndarray:
+        return self._rows
+
+    def commit(self, rows: int) -> None:
+        pass
