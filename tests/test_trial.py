@@ -234,6 +234,9 @@ def test_region_out_of_reach_names_the_placement() -> None:
 
 
 PLANE_PATCH = (*PATCH, "surface.kind=plane", "output.report=false")
+# A patch swept slowly enough (about 5 minutes simulated) that a signal 3 s into the loop lands
+# mid-trial even at 20x real time.
+SLOW_PLANE_PATCH = (*PLANE_PATCH, "task.speed_m_s=0.01", "output.images=false")
 
 
 @pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
@@ -243,7 +246,7 @@ def test_a_signal_during_a_trial_still_writes_log_and_aborted_metrics(
     env = dict(os.environ, PYTHONUNBUFFERED="1")
     command = [sys.executable, "-m", "cabclean.cli", "run", "--out", str(tmp_path)]
     process = subprocess.Popen(
-        [*command, *(arg for key in PLANE_PATCH for arg in ("--set", key))],
+        [*command, *(arg for key in SLOW_PLANE_PATCH for arg in ("--set", key))],
         env=env,
         stdout=subprocess.DEVNULL,
         stderr=subprocess.DEVNULL,

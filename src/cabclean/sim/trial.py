@@ -241,6 +241,8 @@ class TrialRun:
         self.config = config
         self.out_dir = out_dir
         self.loop = TrialLoop(config, cell)
+        self.compiled_sweep = config.sim.compiled_sweep and not config.output.video
+        self.warmup_s = self.loop.fast.warm_up() if self.compiled_sweep else 0.0  # before the log
         self._writer = LogWriter(
             out_dir / LOG_FILE, log_columns(cell.arm.qpos_adr.size),
             log_meta(config, cell.job, cell.arm.joint_names), before_flush=self.loop.ground_truth,
@@ -249,8 +251,6 @@ class TrialRun:
         self._images = ImageRecorder(cell, cell.soil_texture) if renders else None
         if self._images is not None and config.output.images:
             self._images.save_before(out_dir, self.loop.data, self.loop.soil)
-        self.compiled_sweep = config.sim.compiled_sweep and not config.output.video
-        self.warmup_s = self.loop.fast.warm_up() if self.compiled_sweep else 0.0
         self._wall_start_s = time.perf_counter()
 
     def run(self, progress: bool, viewer: bool, on_frame: FrameSink | None) -> None:
