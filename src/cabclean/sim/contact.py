@@ -254,6 +254,12 @@ def tangent_planes(
                 x0, x1 = c * dx_m - size_x, (c + 1) * dx_m - size_x
                 z00, z10 = heights_m[r, c], heights_m[r + 1, c]
                 z01, z11 = heights_m[r, c + 1], heights_m[r + 1, c + 1]
+                # the square's box: no point of its triangles is nearer than the box is
+                gx = max(x0 - px, 0.0, px - x1)
+                gy = max(y0 - py, 0.0, py - y1)
+                gz = max(min(z00, z10, z01, z11) - pz, 0.0, pz - max(z00, z10, z01, z11))
+                if gx * gx + gy * gy + gz * gz >= best_d2:
+                    continue  # nothing in it beats the nearest point found so far
                 for half in range(2):
                     if half == 0:
                         ax, ay, az, bx, by, bz = x0, y0, z00, x0, y1, z10
