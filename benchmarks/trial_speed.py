@@ -8,7 +8,9 @@ sweep: compiled (``sim.compiled_sweep``, what a run does: the steady sweep's ste
 kernel, ``sim/fast_sweep.py``) and in Python (every step, the reference). Two loops built
 alike step the same way to the sweep; one then runs the compiled sweep, the other the Python
 loop, whose states, the same to the last digit as the compiled one's, the raw physics step is
-timed again from. All the figures come from one run on the same states.
+timed again from. All the figures come from one run on the same states, timed side by side
+in blocks of 500 steps (the compiled loop's, the Python loop's, the physics on them), so that a
+change of the machine's load falls on all three; the blocks' median ratio is printed too.
 ``--job`` also runs a whole-front job and gives its simulated time, wall time and real-time
 factor (``reduced``: the prior cut to two stations of one patch, as in tests/test_job.py;
 ``full``: the default job, about 2-3 minutes).
@@ -39,6 +41,7 @@ import tempfile
 import time
 from pathlib import Path
 
+import numpy as np
 from replay import raw_physics_us, record_and_time
 
 from cabclean.config import TrialConfig, load_config
@@ -70,22 +73,33 @@ def main() -> None:
         while each.phase != Phase.SWEEP:
             each.step(interrupt=False)
     print(f"the compiled sweep's kernel's warm-up: {twin.fast.warm_up():.2f} s")
+    blocks = max(args.steps // BLOCK_STEPS, 1)
+    timed = np.empty((blocks, 3))  # per block: compiled, Python, physics (us per step)
     with tempfile.TemporaryDirectory() as folder:
         writer = logged(loop, config, Path(folder))
-        control_us, states = record_and_time(
-            loop.model, loop.data, lambda: writer.append(loop.step(interrupt=False)), args.steps
-        )
+        (Path(folder) / "compiled").mkdir()
+        twin_writer = logged(twin, config, Path(folder) / "compiled")
+        for k in range(blocks):  # the three timed side by side, block by block
+            timed[k, 0] = compiled_sweep_us(twin, twin_writer, BLOCK_STEPS)
+            control_us, states = record_and_time(
+                loop.model, loop.data, lambda: writer.append(loop.step(interrupt=False)),
+                BLOCK_STEPS,
+            )  # fmt: skip
+            timed[k, 1] = control_us / loop.physics_per_control  # below 1 kHz: per physics step
+            timed[k, 2] = raw_physics_us(loop.model, states)
         writer.close()
-        compiled_us = compiled_sweep_us(twin, config, Path(folder), args.steps)
-    loop_us = control_us / loop.physics_per_control  # below 1 kHz a control step holds several
-    raw_us = raw_physics_us(loop.model, states)
+        twin_writer.close()
+    compiled_us, loop_us, raw_us = timed.sum(axis=0) / blocks
     given = f" ({', '.join(args.overrides)})" if args.overrides else ""
     print(f"sweep on {args.surface}{given}: physics {raw_us:.1f} us/step")
-    for name, us in (("compiled sweep", compiled_us), ("trial loop in Python", loop_us)):
+    for name, us, column in (
+        ("compiled sweep", compiled_us, 0), ("trial loop in Python", loop_us, 1)
+    ):  # fmt: skip
         real_time_factor = 1e6 * config.sim.timestep_s / us
+        block_ratios = timed[:, column] / timed[:, 2]
         print(
-            f"  {name}: {us:.1f} us/step, ratio {us / raw_us:.2f}, real-time factor "
-            f"{real_time_factor:.2f}"
+            f"  {name}: {us:.1f} us/step, ratio {us / raw_us:.2f} (median of the blocks' "
+            f"{np.median(block_ratios):.2f}), real-time factor {real_time_factor:.2f}"
         )
     if loop.cell.cell_planes is not None:
         print(f"  of the loop, placing the cells' planes: {placing_us(loop):.1f} us/step")
@@ -103,20 +117,16 @@ def logged(loop: TrialLoop, config: TrialConfig, folder: Path) -> LogWriter:
     )  # fmt: skip
 
 
-def compiled_sweep_us(loop: TrialLoop, config: TrialConfig, folder: Path, steps: int) -> float:
+def compiled_sweep_us(loop: TrialLoop, writer: LogWriter, steps: int) -> float:
     """Microseconds per control step of ``steps`` steps as a run takes them: the compiled
     sweep's chunks, and in Python the steps it hands back."""
-    (folder / "compiled").mkdir()
-    writer = logged(loop, config, folder / "compiled")
     start_steps = loop.steps
     began = time.perf_counter()
     while loop.steps - start_steps < steps:
         ran, begun = loop.fast.run(writer, steps - (loop.steps - start_steps))
         if ran == 0 or begun:
             writer.append(loop.step(interrupt=False, begun=begun))
-    elapsed_s = time.perf_counter() - began
-    writer.close()
-    return elapsed_s / (loop.steps - start_steps) * 1e6
+    return (time.perf_counter() - began) / (loop.steps - start_steps) * 1e6
 
 
 def placing_us(loop: TrialLoop, repeats: int = 2000) -> float:
@@ -142,6 +152,8 @@ def cold_warm_up_s() -> float:
         )  # fmt: skip
     return float(done.stdout.split()[-1])
 
+
+BLOCK_STEPS = 500  # the three loops are timed side by side in blocks of this many steps
 
 REDUCED_FRONT = ["prior.width_m=1.0", "prior.bottom_m=0.9", "surface.wash_line_m=1.3"]
 
