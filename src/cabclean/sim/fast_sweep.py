@@ -123,14 +123,15 @@ class FastSweep:
             return False
         task = loop.config.task
         ramp_done = loop.data.time - supervisor._ramp_t0_s >= 0.5 * task.force_ramp_s
+        ramped_n = supervisor._ramp_from_n + (task.force_n - supervisor._ramp_from_n) * 1.0
         estimator, controller = stack.estimator, stack.controller
         return (
             ramp_done
+            and stack.force_n == ramped_n  # the set point the sweep holds from now on
             and stack._last_force_n == stack.force_n
             and estimator._filter.primed
             and estimator._frames.force_n == stack.force_n
             and controller._p_NS_at[0] == stack.force_n
-            and stack.force_n == task.force_n
         )
 
     def run(self, writer: LogWriter, max_steps: int = CHUNK_STEPS) -> tuple[int, bool]:
