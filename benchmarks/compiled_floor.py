@@ -1,12 +1,12 @@
 """What a loop compiled end to end would cost: the floor issue 14's ratio target needs.
 
 A prototype, not the trial loop. One Numba kernel runs, per step: the cells' planes, MuJoCo's
-``mj_step1``, ``mj_fullM``, ``mj_jacSite`` and ``mj_jacDot`` (called through ctypes with the
-model's and data's addresses), the F/T reading, the estimator, S's kinematics, the hybrid law of
-Eq. 7 and ``mj_step2``: the same kernels the trial loop calls, with no Python between them. The
-supervisor is left out: the target holds the pose the sweep had reached, at the 20 N set point,
-and there is no raster, safety check, soil or log. The raw physics step is timed on the states
-the compiled loop went through, as ``trial_speed.py`` does.
+``mj_step1``, ``mj_fullM``, ``mj_jacSite`` and ``mj_jacDot`` (called through ``jit.void_call``
+with the model's and data's addresses), the F/T reading, the estimator, S's kinematics, the
+hybrid law of Eq. 7 and ``mj_step2``: the same kernels the trial loop calls, with no Python
+between them. The supervisor is left out: the target holds the pose the sweep had reached, at
+the 20 N set point, and there is no raster, safety check, soil or log. The raw physics step is
+timed on the states the compiled loop went through, as ``trial_speed.py`` does.
 
     python benchmarks/compiled_floor.py [--steps 2000]
 """
@@ -14,9 +14,7 @@ the compiled loop went through, as ``trial_speed.py`` does.
 from __future__ import annotations
 
 import argparse
-import ctypes
 import time
-from pathlib import Path
 
 import mujoco
 import numba
@@ -27,40 +25,19 @@ from cabclean.config import load_config
 from cabclean.control.hybrid import _hybrid_law
 from cabclean.control.opspace import offset_point
 from cabclean.control.sensing import _estimate
-from cabclean.jit import warm_up
+from cabclean.jit import void_call, warm_up
 from cabclean.planning.supervisor import Phase
 from cabclean.sim.arm import _arm_terms, mujoco_reading
 from cabclean.sim.contact import tangent_planes
+from cabclean.sim.fast_sweep import mujoco_calls
 from cabclean.sim.scene import build_cell
 from cabclean.sim.trial import TrialLoop
 
 FORCE_N = 20.0
 
 
-def _mujoco_functions() -> tuple[ctypes._CFuncPtr, ...]:
-    """``mj_step1``, ``mj_step2``, ``mj_fullM``, ``mj_jacSite``, ``mj_jacDot`` from libmujoco."""
-    library = ctypes.CDLL(str(next(Path(mujoco.__file__).parent.glob("libmujoco.so*"))))
-    pointer, index = ctypes.c_void_p, ctypes.c_int
-    signatures = {
-        "mj_step1": [pointer, pointer],
-        "mj_step2": [pointer, pointer],
-        "mj_fullM": [pointer, pointer, pointer],
-        "mj_jacSite": [pointer, pointer, pointer, pointer, index],
-        "mj_jacDot": [pointer, pointer, pointer, pointer, pointer, index],
-    }
-    functions = []
-    for name, argtypes in signatures.items():
-        function = getattr(library, name)
-        function.restype, function.argtypes = None, argtypes
-        functions.append(function)
-    return tuple(functions)
-
-
-mj_step1, mj_step2, mj_fullM, mj_jacSite, mj_jacDot = _mujoco_functions()
-
-
 @numba.njit
-def compiled_steps(steps, model, data, planes, arm, estimator, law):  # type: ignore[no-untyped-def]
+def compiled_steps(steps, calls, model, data, planes, arm, estimator, law):  # type: ignore[no-untyped-def]
     """``steps`` control steps of the prototype loop; the tuples hold each stage's arrays."""
     geom_xpos, spheres, p_0H, R_0H, heights_m, dx_m, dy_m, reach_m, mocap_pos, mocap_quat = planes
     (M_full, jac, jac_dot, site, body, site_xpos, site_xmat, qpos, qvel, qfrc_bias, sensordata,
@@ -75,11 +52,12 @@ def compiled_steps(steps, model, data, planes, arm, estimator, law):  # type: ig
         tangent_planes(
             geom_xpos, spheres, p_0H, R_0H, heights_m, dx_m, dy_m, reach_m, mocap_pos, mocap_quat
         )
-        mj_step1(model, data)
-        mj_fullM(model, data, M_full.ctypes.data)
-        mj_jacSite(model, data, jac.ctypes.data, jac[3:].ctypes.data, site)
-        mj_jacDot(model, data, jac_dot.ctypes.data, jac_dot[3:].ctypes.data,
-                  site_xpos.ctypes.data, body)  # fmt: skip
+        void_call(calls.step1, (model, data))
+        void_call(calls.fullM, (model, data, M_full.ctypes.data))
+        void_call(calls.jacSite, (model, data, jac.ctypes.data, jac[3:].ctypes.data,
+                                  np.int32(site)))  # fmt: skip
+        void_call(calls.jacDot, (model, data, jac_dot.ctypes.data, jac_dot[3:].ctypes.data,
+                                 site_xpos.ctypes.data, np.int32(body)))  # fmt: skip
         reading_F = mujoco_reading(sensordata, force_adr, torque_adr)
         M, bias_q, R_0N, J_0N, Jdot_qdot_0N = _arm_terms(
             M_full, jac, jac_dot, qvel, qfrc_bias, site_xmat, dofs
@@ -100,7 +78,7 @@ def compiled_steps(steps, model, data, planes, arm, estimator, law):  # type: ig
         )  # fmt: skip
         for a in range(actuators.size):
             ctrl[actuators[a]] = tau[a]
-        mj_step2(model, data)
+        void_call(calls.step2, (model, data))
 
 
 def main() -> None:
@@ -136,14 +114,15 @@ def main() -> None:
          gains.singular_damping, controller.posture_q_rad, gains.posture_kp, gains.posture_kd,
          controller.torque_limit_nm),
     )  # fmt: skip
+    calls = mujoco_calls()
     start = np.empty(mujoco.mj_stateSize(m, STATE))
     mujoco.mj_getState(m, d, start, STATE)
-    compiled_steps(1, m._address, d._address, *stages)  # compiles it
+    compiled_steps(1, calls, m._address, d._address, *stages)  # compiles it
     loops_us = []
     for _ in range(3):
         mujoco.mj_setState(m, d, start, STATE)
         began = time.perf_counter()
-        compiled_steps(args.steps, m._address, d._address, *stages)
+        compiled_steps(args.steps, calls, m._address, d._address, *stages)
         loop_us = (time.perf_counter() - began) / args.steps * 1e6
         loops_us.append(loop_us)
         force_n = float(estimator.unfiltered_S[2])  # the last estimate, before its filter
@@ -153,7 +132,7 @@ def main() -> None:
     states = np.empty((args.steps, start.size))
     for k in range(args.steps):
         mujoco.mj_getState(m, d, states[k], STATE)
-        compiled_steps(1, m._address, d._address, *stages)
+        compiled_steps(1, calls, m._address, d._address, *stages)
     physics_us = raw_physics_us(m, states)
     print(f"physics alone on the states the compiled loop went through: {physics_us:.1f} us/step; "
           f"ratio {min(loops_us) / physics_us:.2f}-{max(loops_us) / physics_us:.2f}")  # fmt: skip

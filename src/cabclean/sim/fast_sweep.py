@@ -44,7 +44,7 @@ from cabclean.planning.supervisor import Breach, Phase, _first_breach, _projecte
 from cabclean.planning.touch_map import _fuse_felt
 from cabclean.sim.arm import _arm_terms, mujoco_reading
 from cabclean.sim.contact import tangent_planes
-from cabclean.sim.soil import _wipe, distances_m, sites_on_plane_uv
+from cabclean.sim.soil import SOIL_EVERY, _wipe, distances_m, sites_on_plane_uv
 from cabclean.stack import _fill_row
 
 if TYPE_CHECKING:
@@ -246,9 +246,6 @@ class FastSweep:
         clock.plan_t_s = float(scalars[_PLAN_T_S])
         clock._last_t_s = supervisor._last_t_s
         estimator._stale_steps = 0
-
-
-SOIL_EVERY = 5  # steps between soil updates (``TrialLoop._update_soil``)
 
 
 @kernel()

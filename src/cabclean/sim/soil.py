@@ -36,6 +36,8 @@ from cabclean.config import RegionConfig, SoilConfig
 from cabclean.jit import MAT, VEC, args, kernel
 from cabclean.sim.surfaces import Extent, FloatArray, Surface
 
+SOIL_EVERY = 5  # physics steps between two wipes of the pad (the loop's, compiled or not)
+
 INK_RGB = (20, 30, 120)  # dark blue ink
 PAINT_RGB = (215, 215, 210)  # the clean, light grey paint
 SOIL_TEXTURE = "soil"  # name of the texture in the MuJoCo model

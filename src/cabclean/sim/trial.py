@@ -30,10 +30,9 @@ from cabclean.sim.faults import Delay, SensorFaults
 from cabclean.sim.rail import RailServo, rail_position_m
 from cabclean.sim.render import ImageRecorder, follow_view, set_free_camera
 from cabclean.sim.scene import Cell, build_cell
-from cabclean.sim.soil import SoilMap, distances_m, sites_on_plane_uv
+from cabclean.sim.soil import SOIL_EVERY, SoilMap, distances_m, sites_on_plane_uv
 from cabclean.stack import CleaningStack, LogRows, StackStep, control_period_s, log_meta
 
-SOIL_EVERY = 5  # steps between soil updates
 _BAD_STATE = {  # MuJoCo's warnings of a state that is not a number or huge, which it resets
     "qpos": mujoco.mjtWarning.mjWARN_BADQPOS,
     "qvel": mujoco.mjtWarning.mjWARN_BADQVEL,
