@@ -52,6 +52,13 @@ BASE_COLUMNS: tuple[str, ...] = (
 )  # fmt: skip
 
 
+# Columns of few distinct values: only these are dictionary-encoded. Parquet's default tries a
+# dictionary on every column, and for the measured floats it only costs: a block took 1.9-2.9
+# us a row to write, against 0.7-1.2 us now, and the file was larger (402 against 341 bytes a
+# row; a patch's log, 2026-12-20). Nothing reads the columns' statistics; they are not written.
+DISCRETE_COLUMNS: tuple[str, ...] = ("phase", "patch_index", "pass_index", "setpoint_n")
+
+
 def log_columns(n_joints: int) -> tuple[str, ...]:
     """All column names of a log for an arm with ``n_joints`` joints."""
     joints = tuple(f"q{i}_rad" for i in range(n_joints)) + tuple(
@@ -78,7 +85,10 @@ class LogWriter:
         self.index = {name: i for i, name in enumerate(self.columns)}
         schema = pa.schema([(name, pa.float64()) for name in self.columns])
         schema = schema.with_metadata({"cabclean": json.dumps(meta)})
-        self._writer: pq.ParquetWriter | None = pq.ParquetWriter(self.path, schema)
+        self._writer: pq.ParquetWriter | None = pq.ParquetWriter(
+            self.path, schema, use_dictionary=[c for c in DISCRETE_COLUMNS if c in self.index],
+            write_statistics=False,
+        )  # fmt: skip
         self._schema = schema
         self._buffer = np.zeros((rows_per_group, len(self.columns)))
         self._filled = 0
@@ -107,9 +117,8 @@ class LogWriter:
         block = self._buffer[: self._filled]
         if self._before_flush is not None:
             self._before_flush(block)
-        table = pa.Table.from_arrays(
-            [pa.array(block[:, i]) for i in range(block.shape[1])], schema=self._schema
-        )
+        columns = np.ascontiguousarray(block.T)  # one contiguous array per column
+        table = pa.Table.from_arrays([pa.array(column) for column in columns], schema=self._schema)
         self._writer.write_table(table)
         self.rows_written += self._filled
         self._filled = 0
