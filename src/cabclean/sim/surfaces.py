@@ -113,16 +113,19 @@ class Surface:
         d_u, d_v = self.field.gradient(u_m, v_m)
         return self._normal_from_slopes(d_u, d_v)
 
-    def fitted_normal_0(self, u: FloatArray, v: FloatArray) -> FloatArray:
+    def fitted_normal_0(
+        self, u: FloatArray, v: FloatArray, depth_m: FloatArray | None = None
+    ) -> FloatArray:
         """Unit normal of the least-squares plane through the surface over each row's points.
 
         ``u``, ``v`` are (rows, points) plane coordinates (a flat pad's footprint, say); the
-        plane ``d = c0 + c_u u + c_v v`` fits the depths there. Shape (rows, 3), into the
-        surface; NaN for a row whose points lie on a line (no plane to fit).
+        plane ``d = c0 + c_u u + c_v v`` fits the depths there (``depth_m``, if the caller has
+        them already). Shape (rows, 3), into the surface; NaN for a row whose points lie on a
+        line (no plane to fit).
         """
         du = u - u.mean(axis=1, keepdims=True)  # centred: the slopes decouple from c0
         dv = v - v.mean(axis=1, keepdims=True)
-        depth = self.field.depth(u, v)
+        depth = self.field.depth(u, v) if depth_m is None else depth_m
         s_uu, s_vv, s_uv = (du * du).sum(1), (dv * dv).sum(1), (du * dv).sum(1)
         s_ud, s_vd = (du * depth).sum(1), (dv * depth).sum(1)
         det = s_uu * s_vv - s_uv * s_uv

@@ -193,26 +193,27 @@ class TrialLoop:
         block[:, c["true_nx"] : c["true_nx"] + 3] = normals
         net_force = block[:, c["true_fx_n"] : c["true_fx_n"] + 3]
         block[:, c["true_force_n"]] = np.einsum("ij,ij->i", net_force, normals)
-        footprint_uv = self._pad_footprint_uv(block)
+        footprint_u, footprint_v = self._pad_footprint_uv(block, uv_m)
+        footprint_depth_m = surface.depth(footprint_u, footprint_v)
         block[:, c["true_pad_nx"] : c["true_pad_nx"] + 3] = surface.fitted_normal_0(
-            footprint_uv[..., 0], footprint_uv[..., 1]
+            footprint_u, footprint_v, footprint_depth_m
         )
-        footprint_depth_m = surface.depth(footprint_uv[..., 0], footprint_uv[..., 1])
         block[:, c["true_pad_depth_m"]] = footprint_depth_m.mean(axis=1)
 
-    def _pad_footprint_uv(self, block: np.ndarray) -> np.ndarray:
-        """Plane coordinates (rows, cells, 2) of the pad's cell centres in each logged pose."""
+    def _pad_footprint_uv(
+        self, block: np.ndarray, uv_m: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Plane coordinates u and v (rows, cells) of the pad's cell centres in each logged pose;
+        ``uv_m``: S's on the cab's plane (rows, 3)."""
         c = self._col
-        p_0S = block[:, c["px_m"] : c["px_m"] + 3]
-        z_0 = block[:, c["zx"] : c["zx"] + 3]
-        x_0 = block[:, c["xx"] : c["xx"] + 3]
-        y_0 = np.cross(z_0, x_0)
-        offsets = self.cell.pad.centres_xy_m  # (cells, 2) in tool x, y
-        cells_0 = (
-            p_0S[:, None, :] + offsets[None, :, :1] * x_0[:, None, :]
-            + offsets[None, :, 1:] * y_0[:, None, :]
-        )  # fmt: skip
-        return self.cell.surface.plane.to_plane(cells_0)[..., :2]
+        R_0P = self.cell.surface.plane.R_0P
+        z_P = block[:, c["zx"] : c["zx"] + 3] @ R_0P  # the tool's axes in the plane's
+        x_P = block[:, c["xx"] : c["xx"] + 3] @ R_0P
+        y_P = np.cross(z_P, x_P)
+        x_m, y_m = self.cell.pad.centres_xy_m.T  # (cells,) each, in tool x, y
+        u = uv_m[:, :1] + x_P[:, :1] * x_m + y_P[:, :1] * y_m
+        v = uv_m[:, 1:2] + x_P[:, 1:2] * x_m + y_P[:, 1:2] * y_m
+        return u, v
 
 
 class TrialOutcome(NamedTuple):
