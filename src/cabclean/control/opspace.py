@@ -16,6 +16,7 @@ import numpy as np
 
 from cabclean.control.frames import cross
 from cabclean.jit import MAT, VEC, args, kernel
+from cabclean.linalg import mat_mat, mat_t_mat, mat_t_vec, mat_vec
 
 
 class PointKinematics(NamedTuple):
@@ -53,20 +54,19 @@ def offset_point(
     rigid-body transport by ``p_N``: ``v = v_N + w x p_N`` and
     ``a_bias = a_N + alpha_bias x p_N + w x (w x p_N)``.
     """
-    R_N0 = np.ascontiguousarray(R_0N.T)
     n = J_0N.shape[1]
     J_tool = np.empty((6, n))
-    J_tool[:3] = R_N0 @ np.ascontiguousarray(J_0N[:3])
-    J_tool[3:] = R_N0 @ np.ascontiguousarray(J_0N[3:])
+    J_tool[:3] = mat_t_mat(R_0N, J_0N[:3])
+    J_tool[3:] = mat_t_mat(R_0N, J_0N[3:])
     for j in range(n):  # v_N + w x p_N, column by column
         J_tool[:3, j] += cross(J_tool[3:, j], p_N)
-    twist_tool = J_tool @ qdot
+    twist_tool = mat_vec(J_tool, qdot)
     Jdot_qdot_tool = np.empty(6)
-    Jdot_qdot_tool[:3] = R_N0 @ Jdot_qdot_0N[:3]
-    Jdot_qdot_tool[3:] = R_N0 @ Jdot_qdot_0N[3:]
+    Jdot_qdot_tool[:3] = mat_t_vec(R_0N, Jdot_qdot_0N[:3])
+    Jdot_qdot_tool[3:] = mat_t_vec(R_0N, Jdot_qdot_0N[3:])
     w = twist_tool[3:]
     Jdot_qdot_tool[:3] += cross(Jdot_qdot_tool[3:], p_N) + cross(w, cross(w, p_N))
-    return PointKinematics(p_0N + R_0N @ p_N, R_0N, J_tool, Jdot_qdot_tool, twist_tool)
+    return PointKinematics(p_0N + mat_vec(R_0N, p_N), R_0N, J_tool, Jdot_qdot_tool, twist_tool)
 
 
 @kernel()
@@ -78,19 +78,17 @@ def task_dynamics(M: np.ndarray, J: np.ndarray, damping: float) -> TaskDynamics:
     which equals the exact inverse wherever ``s^2 >> damping``. As a matrix function that is
     ``(A^2 + damping I)^-1 A``: two Cholesky solves and no eigendecomposition.
     """
-    Minv_JT = cholesky_solve(
-        M, np.ascontiguousarray(J.T), "the joint-space inertia is not positive definite"
-    )
-    Lambda_inv = J @ Minv_JT
+    Minv_JT = cholesky_solve(M, J.T, "the joint-space inertia is not positive definite")
+    Lambda_inv = mat_mat(J, Minv_JT)
     Lambda = cholesky_solve(
-        Lambda_inv @ Lambda_inv + damping * np.eye(6), Lambda_inv,
+        mat_mat(Lambda_inv, Lambda_inv) + damping * np.eye(6), Lambda_inv,
         "J M^-1 J^T is not a valid mobility",
     )  # fmt: skip
-    Jbar = Minv_JT @ Lambda
+    Jbar = mat_mat(Minv_JT, Lambda)
     n = M.shape[0]
     if n <= 6:  # no null space: nothing to project, and no n x n products every control step
         return TaskDynamics(Lambda, Jbar, np.zeros((0, 0)))
-    null_T = np.eye(n) - np.ascontiguousarray(J.T) @ np.ascontiguousarray(Jbar.T)
+    null_T = np.eye(n) - mat_t_mat(J, Jbar.T)
     return TaskDynamics(Lambda, Jbar, null_T)
 
 

@@ -11,6 +11,7 @@ from scipy.signal import butter
 from cabclean.control.frames import applied_wrench_from_reading, gravity_map_F, shift_transform
 from cabclean.control.tool import ToolModel
 from cabclean.jit import MAT, VEC, args, kernel
+from cabclean.linalg import mat_mat, mat_vec
 
 TARE_AVERAGE_S = 0.1  # zeroing takes the estimate's running mean over about this long
 
@@ -53,7 +54,7 @@ class LowPass:
 def _filter_step(step: np.ndarray, stack: np.ndarray, x: np.ndarray) -> np.ndarray:
     """One sample through the filter: ``[y; s1'; s2'] = step @ [x; s1; s2]``, states in place."""
     stack[0] = x
-    out = step @ stack
+    out = mat_mat(step, stack)
     stack[1:] = out[1:]
     return out[0]
 
@@ -152,4 +153,6 @@ def _applied_at_S(
 ) -> np.ndarray:  # fmt: skip
     """The wrench the tool applies on the surface, about S (Eq. 10), from the reading in F and
     the tool's weight there (``gravity_map_F`` of the world's vertical in F)."""
-    return shift_SF @ applied_wrench_from_reading(reading_F, gravity_map_F @ vertical_F)
+    return mat_vec(
+        shift_SF, applied_wrench_from_reading(reading_F, mat_vec(gravity_map_F, vertical_F))
+    )

@@ -31,6 +31,7 @@ import numpy as np
 
 from cabclean.config import TaskConfig
 from cabclean.jit import MAT, VEC, args, kernel
+from cabclean.linalg import dot, mat_t_vec, mat_vec
 from cabclean.planning.raster import RasterSample, ramp_time_s
 from cabclean.planning.touch_map import TouchMap
 from cabclean.prior import ReferencePlane
@@ -43,7 +44,7 @@ def felt_lag_s(wrench_S: np.ndarray, v_0: np.ndarray, least_speed_m_s: float) ->
     """The centre of pressure's offset from S over the pad's speed ``|v_0|`` (no less than
     ``least_speed_m_s``, so the rests at a pass's ends feel no lag), seconds."""
     offset_m = math.sqrt(wrench_S[3] ** 2 + wrench_S[4] ** 2) / wrench_S[2]
-    return offset_m / max(math.sqrt(v_0 @ v_0), least_speed_m_s)
+    return offset_m / max(math.sqrt(dot(v_0, v_0)), least_speed_m_s)
 
 
 class _Ramp(NamedTuple):
@@ -213,14 +214,14 @@ def _edge_near(
     box around the reference (on the map's plane): from ``behind_m`` behind to ``ahead_m``
     ahead along its motion, ``across_m`` to either side; 0 if none; -1 if the reference rests
     (no way ahead)."""
-    e_uv = np.ascontiguousarray(R_0P[:, :2])
-    e_map = np.ascontiguousarray(R_0M[:, :2])
-    along = (e_uv @ uv_dot_m_s) @ e_map
+    e_uv = R_0P[:, :2]
+    e_map = R_0M[:, :2]
+    along = mat_t_vec(e_map, mat_vec(e_uv, uv_dot_m_s))
     length = math.hypot(along[0], along[1])
     if length < 1e-6:
         return -1
     du, dv = along[0] / length, along[1] / length
-    centre = (plane_origin_0 + e_uv @ uv_m - map_origin_0) @ e_map
+    centre = mat_t_vec(e_map, plane_origin_0 + mat_vec(e_uv, uv_m) - map_origin_0)
     reach_m = max(behind_m, ahead_m) + across_m
     rows, cols = lag_s.shape
     row_0 = max(int((centre[1] - reach_m - v0_m) / cell_m), 0)

@@ -13,6 +13,7 @@ from typing import NamedTuple
 import numpy as np
 
 from cabclean.jit import kernel
+from cabclean.linalg import dot
 
 MIN_NORMAL_ALIGNMENT = 0.25  # n . z below this (tool tilted over 75 deg) makes s ill-defined
 
@@ -33,10 +34,10 @@ def project_reference(
     z_0: np.ndarray,
 ) -> ProjectedTarget:
     """Target position, velocity and acceleration on the tangent plane (p and z held fixed)."""
-    alignment = max(n_0 @ z_0, MIN_NORMAL_ALIGNMENT)
-    depth_m = ((p_0 - r_0) @ z_0) / alignment
-    depth_rate = -(r_dot_0 @ z_0) / alignment
-    depth_accel = -(r_ddot_0 @ z_0) / alignment
+    alignment = max(dot(n_0, z_0), MIN_NORMAL_ALIGNMENT)
+    depth_m = dot(p_0 - r_0, z_0) / alignment
+    depth_rate = -dot(r_dot_0, z_0) / alignment
+    depth_accel = -dot(r_ddot_0, z_0) / alignment
     return ProjectedTarget(
         r_0 + depth_m * n_0, r_dot_0 + depth_rate * n_0, r_ddot_0 + depth_accel * n_0
     )

@@ -19,6 +19,7 @@ from cabclean.config import SafetyConfig, TaskConfig
 from cabclean.control.frames import cross
 from cabclean.control.hybrid import MotionTarget, SurfaceMotion
 from cabclean.jit import MAT, VEC, args, kernel
+from cabclean.linalg import dot, mat_t_vec, mat_vec
 from cabclean.planning.learned_surface import SurfaceAhead
 from cabclean.planning.pace import EdgeWatch, RasterClock
 from cabclean.planning.projection import project_reference
@@ -492,7 +493,7 @@ def _first_breach(
         return Breach.CONTACT_LOST, -1, searching_s, 0.0
     if p_0S[2] > limits[_WASH_LINE_M]:  # world z: up from the rail, on any patch's plane
         return Breach.WASH_LINE, -1, p_0S[2], 0.0
-    uvw_m = (p_0S - plane_origin_0) @ R_0P
+    uvw_m = mat_t_vec(R_0P, p_0S - plane_origin_0)
     u, v = uvw_m[0], uvw_m[1]
     if not (
         limits[_U_MIN_M] <= u <= limits[_U_MAX_M] and limits[_V_MIN_M] <= v <= limits[_V_MAX_M]
@@ -509,15 +510,15 @@ def _projected_target(
     """The raster's sample on the plane, projected onto the tool's tangent plane (Sec. 3.2),
     and the working orientation turned so its z is the tool's: only the yaw about z is imposed.
     """
-    e_uv = np.ascontiguousarray(R_0P[:, :2])
-    z_0 = np.ascontiguousarray(R_0S[:, 2])
+    e_uv = R_0P[:, :2]
+    z_0 = R_0S[:, 2]
     target = project_reference(
-        origin_0 + e_uv @ uv_m, e_uv @ uv_dot_m_s, e_uv @ uv_ddot_m_s2,
-        np.ascontiguousarray(R_0P[:, 2]), p_0S, z_0,
+        origin_0 + mat_vec(e_uv, uv_m), mat_vec(e_uv, uv_dot_m_s), mat_vec(e_uv, uv_ddot_m_s2),
+        R_0P[:, 2], p_0S, z_0,
     )  # fmt: skip
-    x_work_0 = np.ascontiguousarray(R_work[:, 0])
-    x_0 = x_work_0 - (x_work_0 @ z_0) * z_0
-    x_0 /= math.sqrt(x_0 @ x_0)
+    x_work_0 = R_work[:, 0]
+    x_0 = x_work_0 - dot(x_work_0, z_0) * z_0
+    x_0 /= math.sqrt(dot(x_0, x_0))
     R = np.empty((3, 3))
     R[:, 0] = x_0
     R[:, 1] = cross(z_0, x_0)

@@ -27,6 +27,7 @@ import numpy as np
 
 from cabclean.config import RegionConfig
 from cabclean.jit import MAT, VEC, args, kernel
+from cabclean.linalg import mat_t_vec
 from cabclean.prior import ReferencePlane
 
 TOUCH_CELL_M = 0.01  # grid step of the map
@@ -198,7 +199,7 @@ def _fuse(
     cell_m: float, point_0: np.ndarray, normal_0: np.ndarray, t_s: float, lag_s: float,
 ) -> None:  # fmt: skip
     """``TouchMap.add`` on its grids, in place: the point's plane coordinates pick the cell."""
-    u, v, depth = (point_0 - origin_0) @ R_0P
+    u, v, depth = mat_t_vec(R_0P, point_0 - origin_0)
     row = int((v - v0_m) // cell_m)
     col = int((u - u0_m) // cell_m)
     if not (0 <= row < count.shape[0] and 0 <= col < count.shape[1]):
@@ -223,7 +224,7 @@ def _fuse_felt(
     stiffness_n_m: float, t_s: float, lag_s: float,
 ) -> None:  # fmt: skip
     """``TouchMap.add_felt`` on its grids, in place."""
-    z_0 = np.ascontiguousarray(R_0S[:, 2])
+    z_0 = R_0S[:, 2]
     point_0 = touch_point_0(p_0S, z_0, measured_n, setpoint_n, stiffness_n_m)
     _fuse(count, depth_sum, normal_sum, last_seen_s, lag_max_s, origin_0, R_0P, u0_m, v0_m,
           cell_m, point_0, z_0, t_s, lag_s)  # fmt: skip

@@ -34,6 +34,7 @@ import numpy.typing as npt
 
 from cabclean.config import RegionConfig, SoilConfig
 from cabclean.jit import MAT, VEC, args, kernel
+from cabclean.linalg import mat_t_vec
 from cabclean.sim.surfaces import Extent, FloatArray, Surface
 
 SOIL_EVERY = 5  # physics steps between two wipes of the pad (the loop's, compiled or not)
@@ -263,7 +264,7 @@ def sites_on_plane_uv(
     """Plane coordinates (k, 2) of the sites ``sites`` (``MjData.site_xpos`` rows)."""
     uv_m = np.empty((sites.size, 2))
     for k in range(sites.size):
-        uvw_m = (site_xpos[sites[k]] - origin_0) @ R_0P
+        uvw_m = mat_t_vec(R_0P, site_xpos[sites[k]] - origin_0)
         uv_m[k, 0], uv_m[k, 1] = uvw_m[0], uvw_m[1]
     return uv_m
 
