@@ -295,10 +295,12 @@ def _hybrid_law(
         error[3:5] = -wrench_S[3:5]  # the moment axes
         accel *= SIGMA_MOTION  # the reference drives the motion axes only
         accel[3:5] += moment_feedforward
-    if integrate:  # anti-windup: no integration while a torque is saturated
-        integral[:] = np.minimum(np.maximum(integral + ki_dt * error, -integral_limit),
-                                 integral_limit)  # fmt: skip
-    accel += kp * error - kd * twist_tool + integral
+    for axis in range(6):  # the PID loops of Fig. 2
+        if integrate:  # anti-windup: no integration while a torque is saturated
+            grown = integral[axis] + ki_dt[axis] * error[axis]
+            limit = integral_limit[axis]
+            integral[axis] = np.minimum(np.maximum(grown, -limit), limit)
+        accel[axis] += kp[axis] * error[axis] - kd[axis] * twist_tool[axis] + integral[axis]
 
     task = task_dynamics(M, J_tool, singular_damping)
     tau = mat_t_vec(J_tool, mat_vec(task.Lambda, accel - Jdot_qdot_tool)) + bias_q
@@ -307,5 +309,9 @@ def _hybrid_law(
     if task.null_T.size > 0:  # a redundant arm holds its posture in the null space
         posture_accel = posture_kp * (posture_q_rad - q_rad) - posture_kd * qdot_rad_s
         tau += mat_vec(task.null_T, mat_vec(M, posture_accel))
-    tau_limited = np.minimum(np.maximum(tau, -torque_limit_nm), torque_limit_nm)
-    return tau_limited, bool(np.any(tau_limited != tau))
+    saturated = False
+    for j in range(tau.size):
+        limited = np.minimum(np.maximum(tau[j], -torque_limit_nm[j]), torque_limit_nm[j])
+        saturated = saturated or limited != tau[j]
+        tau[j] = limited
+    return tau, saturated

@@ -58,8 +58,12 @@ def offset_point(
     J_tool = np.empty((6, n))
     J_tool[:3] = mat_t_mat(R_0N, J_0N[:3])
     J_tool[3:] = mat_t_mat(R_0N, J_0N[3:])
+    x, y, z = p_N[0], p_N[1], p_N[2]
     for j in range(n):  # v_N + w x p_N, column by column
-        J_tool[:3, j] += cross(J_tool[3:, j], p_N)
+        wx, wy, wz = J_tool[3, j], J_tool[4, j], J_tool[5, j]
+        J_tool[0, j] += wy * z - wz * y
+        J_tool[1, j] += wz * x - wx * z
+        J_tool[2, j] += wx * y - wy * x
     twist_tool = mat_vec(J_tool, qdot)
     Jdot_qdot_tool = np.empty(6)
     Jdot_qdot_tool[:3] = mat_t_vec(R_0N, Jdot_qdot_0N[:3])
@@ -80,10 +84,10 @@ def task_dynamics(M: np.ndarray, J: np.ndarray, damping: float) -> TaskDynamics:
     """
     Minv_JT = cholesky_solve(M, J.T, "the joint-space inertia is not positive definite")
     Lambda_inv = mat_mat(J, Minv_JT)
-    Lambda = cholesky_solve(
-        mat_mat(Lambda_inv, Lambda_inv) + damping * np.eye(6), Lambda_inv,
-        "J M^-1 J^T is not a valid mobility",
-    )  # fmt: skip
+    damped = mat_mat(Lambda_inv, Lambda_inv)
+    for i in range(6):
+        damped[i, i] += damping
+    Lambda = cholesky_solve(damped, Lambda_inv, "J M^-1 J^T is not a valid mobility")
     Jbar = mat_mat(Minv_JT, Lambda)
     n = M.shape[0]
     if n <= 6:  # no null space: nothing to project, and no n x n products every control step
@@ -95,8 +99,9 @@ def task_dynamics(M: np.ndarray, J: np.ndarray, damping: float) -> TaskDynamics:
 @kernel()
 def cholesky_solve(A: np.ndarray, B: np.ndarray, not_definite: str) -> np.ndarray:
     """``A^-1 B`` for a symmetric positive definite ``A`` (n, n) and ``B`` (n, m): ``A = L L^T``,
-    then ``L Y = B`` and ``L^T X = Y``, column by column; LinAlgError(``not_definite``) if ``A``
-    is not positive definite (or not a number)."""
+    then ``L Y = B`` and ``L^T X = Y``, all columns of a row at once (the inner loop runs along
+    a row of ``X``); LinAlgError(``not_definite``) if ``A`` is not positive definite (or not a
+    number)."""
     n, m = B.shape
     L = np.zeros((n, n))
     for i in range(n):
@@ -111,17 +116,18 @@ def cholesky_solve(A: np.ndarray, B: np.ndarray, not_definite: str) -> np.ndarra
             else:
                 raise np.linalg.LinAlgError(not_definite)
     X = B.copy()
-    for c in range(m):
-        for i in range(n):
-            s = X[i, c]
-            for k in range(i):
-                s -= L[i, k] * X[k, c]
-            X[i, c] = s / L[i, i]
-        for i in range(n - 1, -1, -1):
-            s = X[i, c]
-            for k in range(i + 1, n):
-                s -= L[k, i] * X[k, c]
-            X[i, c] = s / L[i, i]
+    for i in range(n):
+        for k in range(i):
+            for c in range(m):
+                X[i, c] -= L[i, k] * X[k, c]
+        for c in range(m):
+            X[i, c] /= L[i, i]
+    for i in range(n - 1, -1, -1):
+        for k in range(i + 1, n):
+            for c in range(m):
+                X[i, c] -= L[k, i] * X[k, c]
+        for c in range(m):
+            X[i, c] /= L[i, i]
     return X
 
 

@@ -34,7 +34,6 @@ import numpy.typing as npt
 
 from cabclean.config import RegionConfig, SoilConfig
 from cabclean.jit import MAT, VEC, args, kernel
-from cabclean.linalg import mat_t_vec
 from cabclean.sim.surfaces import Extent, FloatArray, Surface
 
 SOIL_EVERY = 5  # physics steps between two wipes of the pad (the loop's, compiled or not)
@@ -262,10 +261,12 @@ def sites_on_plane_uv(
     site_xpos: np.ndarray, sites: np.ndarray, origin_0: np.ndarray, R_0P: np.ndarray
 ) -> np.ndarray:
     """Plane coordinates (k, 2) of the sites ``sites`` (``MjData.site_xpos`` rows)."""
-    uv_m = np.empty((sites.size, 2))
+    uv_m = np.zeros((sites.size, 2))
     for k in range(sites.size):
-        uvw_m = mat_t_vec(R_0P, site_xpos[sites[k]] - origin_0)
-        uv_m[k, 0], uv_m[k, 1] = uvw_m[0], uvw_m[1]
+        for j in range(3):  # R_0P^T (p - origin), its u and v rows
+            offset_m = site_xpos[sites[k], j] - origin_0[j]
+            uv_m[k, 0] += R_0P[j, 0] * offset_m
+            uv_m[k, 1] += R_0P[j, 1] * offset_m
     return uv_m
 
 
