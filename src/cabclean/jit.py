@@ -88,12 +88,17 @@ def args(*types: str) -> str:
     return f"({', '.join(types)},)"
 
 
-def kernel(*signatures: str) -> Callable[[F], F]:
+def kernel(*signatures: str, inline: bool = False) -> Callable[[F], F]:
     """Compile the function to machine code, cached on disk; ``signatures`` (``args(...)``)
-    are the argument types the loop calls it with, compiled by ``warm_up``."""
+    are the argument types the loop calls it with, compiled by ``warm_up``. ``inline``: where
+    another kernel calls it, its body goes into the caller's before either is compiled (for a
+    small kernel called in a hot loop: no call, and no spilling of the caller's registers
+    around it); called from Python, it is compiled as any kernel."""
 
     def compiled(function: F) -> F:
-        dispatcher = numba.njit(cache=_CACHE_FOLDER is not None, nogil=True)(function)
+        dispatcher = numba.njit(
+            cache=_CACHE_FOLDER is not None, nogil=True, inline="always" if inline else "never"
+        )(function)
         _LOOP_SIGNATURES.extend((dispatcher, signature) for signature in signatures)
         return cast(F, dispatcher)
 

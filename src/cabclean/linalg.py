@@ -14,7 +14,7 @@ import numpy as np
 from cabclean.jit import kernel
 
 
-@kernel()
+@kernel(inline=True)
 def dot(a: np.ndarray, b: np.ndarray) -> float:
     """``a . b`` of two vectors of one length."""
     total = 0.0
@@ -23,7 +23,7 @@ def dot(a: np.ndarray, b: np.ndarray) -> float:
     return total
 
 
-@kernel()
+@kernel(inline=True)
 def mat_vec(A: np.ndarray, x: np.ndarray) -> np.ndarray:
     """``A x`` for ``A`` (m, n) and ``x`` (n,)."""
     m, n = A.shape
@@ -36,7 +36,7 @@ def mat_vec(A: np.ndarray, x: np.ndarray) -> np.ndarray:
     return y
 
 
-@kernel()
+@kernel(inline=True)
 def mat_t_vec(A: np.ndarray, x: np.ndarray) -> np.ndarray:
     """``A^T x`` for ``A`` (m, n) and ``x`` (m,): a vector given in a frame's axes, ``R_0a^T v``
     in frame a's."""
@@ -48,7 +48,7 @@ def mat_t_vec(A: np.ndarray, x: np.ndarray) -> np.ndarray:
     return y
 
 
-@kernel()
+@kernel(inline=True)
 def mat_mat(A: np.ndarray, B: np.ndarray) -> np.ndarray:
     """``A B`` for ``A`` (m, l) and ``B`` (l, n)."""
     m, l_ = A.shape
@@ -62,7 +62,7 @@ def mat_mat(A: np.ndarray, B: np.ndarray) -> np.ndarray:
     return C
 
 
-@kernel()
+@kernel(inline=True)
 def mat_t_mat(A: np.ndarray, B: np.ndarray) -> np.ndarray:
     """``A^T B`` for ``A`` (l, m) and ``B`` (l, n)."""
     l_, m = A.shape

@@ -57,6 +57,10 @@ BASE_COLUMNS: tuple[str, ...] = (
 # us a row to write, against 0.7-1.2 us now, and the file was larger (402 against 341 bytes a
 # row; a patch's log, 2026-12-20). Nothing reads the columns' statistics; they are not written.
 DISCRETE_COLUMNS: tuple[str, ...] = ("phase", "patch_index", "pass_index", "setpoint_n")
+# Rows buffered before a block is completed (the ground truth) and written: 4 s of a run at
+# 1 kHz. Each block costs a fixed part besides its rows; a sweep's log flushed 3.8-3.9 us a row
+# in blocks of 2000, 3.2-3.4 in blocks of 4000 (2026-12-20).
+ROWS_PER_GROUP = 4000
 
 
 def log_columns(n_joints: int) -> tuple[str, ...]:
@@ -75,7 +79,7 @@ class LogWriter:
         path: Path,
         columns: Sequence[str],
         meta: dict[str, Any],
-        rows_per_group: int = 2000,
+        rows_per_group: int = ROWS_PER_GROUP,
         before_flush: Callable[[np.ndarray], None] | None = None,
     ) -> None:
         """``before_flush`` may fill columns of a block in place (vectorised) before writing."""

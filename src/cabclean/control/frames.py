@@ -17,7 +17,7 @@ def skew(a: np.ndarray) -> np.ndarray:
     return np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])
 
 
-@kernel()
+@kernel(inline=True)
 def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """``a x b`` of two 3-vectors, in the kernels (where ``np.cross`` is not to be had)."""
     return np.array(
@@ -61,7 +61,7 @@ def desired_wrench_to_reference(force_n: float, R_0N: np.ndarray, p_NS: np.ndarr
     return rotation_transform(R_0N) @ shift_transform(p_NS) @ wrench_S
 
 
-@kernel()
+@kernel(inline=True)
 def applied_wrench_from_reading(reading_F: np.ndarray, gravity_F: np.ndarray) -> np.ndarray:
     """The wrench the tool applies on the surface, in frame F, from the sensor's reading.
 

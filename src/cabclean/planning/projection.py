@@ -24,7 +24,7 @@ class ProjectedTarget(NamedTuple):
     a_0: np.ndarray  # (3,)
 
 
-@kernel()
+@kernel(inline=True)
 def project_reference(
     r_0: np.ndarray,
     r_dot_0: np.ndarray,

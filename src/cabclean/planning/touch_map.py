@@ -36,7 +36,7 @@ SURFACE_FILE = "touch_surface.yaml"
 MESH_FILE = "touch_map.ply"
 
 
-@kernel()
+@kernel(inline=True)
 def touch_point_0(
     p_0S: np.ndarray, z_0: np.ndarray, measured_n: float, setpoint_n: float, stiffness_n_m: float
 ) -> np.ndarray:

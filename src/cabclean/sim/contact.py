@@ -150,7 +150,7 @@ class CellPlanes:
         )  # fmt: skip
 
 
-@kernel()
+@kernel(inline=True)
 def _nearest_on_triangle(
     px: float, py: float, pz: float,
     ax: float, ay: float, az: float,
@@ -189,7 +189,7 @@ def _nearest_on_triangle(
     return ax + v * abx + w * acx, ay + v * aby + w * acy, az + v * abz + w * acz
 
 
-@kernel()
+@kernel(inline=True)
 def _surface_under(
     px: float, py: float, heights_m: np.ndarray, dx_m: float, dy_m: float, size_x: float,
     size_y: float,
