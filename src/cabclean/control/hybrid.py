@@ -47,7 +47,7 @@ def motion_selection(R_0N: np.ndarray) -> np.ndarray:
     return Omega
 
 
-@kernel()
+@kernel(inline=True)
 def rotation_error(R_desired: np.ndarray, R_actual: np.ndarray) -> np.ndarray:
     """Rotation vector taking ``R_actual`` to ``R_desired``, in ``R_actual``'s own axes.
 
@@ -272,7 +272,7 @@ _LAW_ARGS = args(
 )  # fmt: skip
 
 
-@kernel(_LAW_ARGS)
+@kernel(_LAW_ARGS, inline=True)
 def _hybrid_law(
     p_0S: np.ndarray, R_0S: np.ndarray, J_tool: np.ndarray, Jdot_qdot_tool: np.ndarray,
     twist_tool: np.ndarray, M: np.ndarray, bias_q: np.ndarray, q_rad: np.ndarray,

@@ -39,7 +39,7 @@ class TaskDynamics(NamedTuple):
     null_T: np.ndarray  # (n, n) I - J^T Jbar^T; (0, 0) for a non-redundant arm, which has none
 
 
-@kernel(args(VEC, MAT, MAT, VEC, VEC, VEC))
+@kernel(args(VEC, MAT, MAT, VEC, VEC, VEC), inline=True)
 def offset_point(
     p_0N: np.ndarray,
     R_0N: np.ndarray,
@@ -73,7 +73,7 @@ def offset_point(
     return PointKinematics(p_0N + mat_vec(R_0N, p_N), R_0N, J_tool, Jdot_qdot_tool, twist_tool)
 
 
-@kernel()
+@kernel(inline=True)
 def task_dynamics(M: np.ndarray, J: np.ndarray, damping: float) -> TaskDynamics:
     """``Lambda``, ``Jbar`` and the null-space projector of Eq. 3.
 
@@ -96,7 +96,7 @@ def task_dynamics(M: np.ndarray, J: np.ndarray, damping: float) -> TaskDynamics:
     return TaskDynamics(Lambda, Jbar, null_T)
 
 
-@kernel()
+@kernel(inline=True)
 def cholesky_solve(A: np.ndarray, B: np.ndarray, not_definite: str) -> np.ndarray:
     """``A^-1 B`` for a symmetric positive definite ``A`` (n, n) and ``B`` (n, m): ``A = L L^T``,
     then ``L Y = B`` and ``L^T X = Y``, all columns of a row at once (the inner loop runs along

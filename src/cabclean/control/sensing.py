@@ -50,7 +50,7 @@ class LowPass:
         return _filter_step(self.step_matrix, self.state, x)
 
 
-@kernel(args(MAT, MAT, VEC))
+@kernel(args(MAT, MAT, VEC), inline=True)
 def _filter_step(step: np.ndarray, stack: np.ndarray, x: np.ndarray) -> np.ndarray:
     """One sample through the filter: ``[y; s1'; s2'] = step @ [x; s1; s2]``, states in place."""
     stack[0] = x
@@ -130,7 +130,7 @@ class ContactWrenchEstimator:
         return self._last
 
 
-@kernel(args(VEC, VEC, MAT, MAT, MAT, MAT, VEC, VEC, "float64", VEC))
+@kernel(args(VEC, VEC, MAT, MAT, MAT, MAT, VEC, VEC, "float64", VEC), inline=True)
 def _estimate(
     reading_F: np.ndarray, vertical_F: np.ndarray, gravity_map_F: np.ndarray,
     shift_SF: np.ndarray, filter_step: np.ndarray, filter_stack: np.ndarray,
@@ -146,7 +146,7 @@ def _estimate(
     return filtered_S
 
 
-@kernel(args(VEC, VEC, MAT, MAT))
+@kernel(args(VEC, VEC, MAT, MAT), inline=True)
 def _applied_at_S(
     reading_F: np.ndarray, vertical_F: np.ndarray, gravity_map_F: np.ndarray,
     shift_SF: np.ndarray,

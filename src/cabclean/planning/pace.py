@@ -39,7 +39,7 @@ from cabclean.prior import ReferencePlane
 EDGE_MARGIN_M = 0.01  # a felt edge slows the pad from this far before its leading edge meets it
 
 
-@kernel(args(VEC, VEC, "float64"))
+@kernel(args(VEC, VEC, "float64"), inline=True)
 def felt_lag_s(wrench_S: np.ndarray, v_0: np.ndarray, least_speed_m_s: float) -> float:
     """The centre of pressure's offset from S over the pad's speed ``|v_0|`` (no less than
     ``least_speed_m_s``, so the rests at a pass's ends feel no lag), seconds."""

@@ -100,7 +100,7 @@ class RasterPlan:
         return RasterSample(uv_m, uv_dot_m_s, uv_ddot_m_s2, int(self.segment_pass[i]), False)
 
 
-@kernel(args(MAT, VEC, VEC, VEC, VEC, "float64"))
+@kernel(args(MAT, VEC, VEC, VEC, VEC, "float64"), inline=True)
 def _segment_sample(
     vertices_uv_m: np.ndarray, start_s: np.ndarray, duration_s: np.ndarray,
     speed_m_s: np.ndarray, ramp_s: np.ndarray, t_s: float,
@@ -115,7 +115,7 @@ def _segment_sample(
     return i, start + s * direction, s_dot * direction, s_ddot * direction
 
 
-@kernel()
+@kernel(inline=True)
 def _rest_to_rest(
     t_s: float, duration_s: float, speed_m_s: float, ramp_s: float
 ) -> tuple[float, float, float]:

@@ -460,7 +460,10 @@ def safety_limits(
     ])  # fmt: skip
 
 
-@kernel(args(VEC, "float64", "float64", VEC, VEC, MAT, "boolean", "float64", VEC, VEC, MAT, VEC))
+@kernel(
+    args(VEC, "float64", "float64", VEC, VEC, MAT, "boolean", "float64", VEC, VEC, MAT, VEC),
+    inline=True,
+)
 def _first_breach(
     force_unfiltered_S: np.ndarray, sensor_stale_s: float, saturated_s: float, q_rad: np.ndarray,
     qdot_rad_s: np.ndarray, joint_range_rad: np.ndarray, sweeping: bool, searching_s: float,
@@ -502,7 +505,7 @@ def _first_breach(
     return Breach.NONE, -1, 0.0, 0.0
 
 
-@kernel(args(VEC, MAT, VEC, VEC, VEC, VEC, MAT, MAT))
+@kernel(args(VEC, MAT, VEC, VEC, VEC, VEC, MAT, MAT), inline=True)
 def _projected_target(
     origin_0: np.ndarray, R_0P: np.ndarray, uv_m: np.ndarray, uv_dot_m_s: np.ndarray,
     uv_ddot_m_s2: np.ndarray, p_0S: np.ndarray, R_0S: np.ndarray, R_work: np.ndarray,

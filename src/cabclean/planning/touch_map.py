@@ -191,7 +191,8 @@ def fill_unfelt(values: np.ndarray) -> np.ndarray:
     args(
         "int64[:, ::1]", MAT, "float64[:, :, ::1]", MAT, MAT, VEC, MAT, "float64", "float64",
         "float64", VEC, VEC, "float64", "float64",
-    )
+    ),
+    inline=True,
 )  # fmt: skip
 def _fuse(
     count: np.ndarray, depth_sum: np.ndarray, normal_sum: np.ndarray, last_seen_s: np.ndarray,
@@ -215,7 +216,8 @@ def _fuse(
     args(
         "int64[:, ::1]", MAT, "float64[:, :, ::1]", MAT, MAT, VEC, MAT, "float64", "float64",
         "float64", VEC, MAT, "float64", "float64", "float64", "float64", "float64",
-    )
+    ),
+    inline=True,
 )  # fmt: skip
 def _fuse_felt(
     count: np.ndarray, depth_sum: np.ndarray, normal_sum: np.ndarray, last_seen_s: np.ndarray,

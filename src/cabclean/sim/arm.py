@@ -155,7 +155,7 @@ class ArmIndex:
         )  # fmt: skip
 
 
-@kernel(args(VEC, "int64", "int64"))
+@kernel(args(VEC, "int64", "int64"), inline=True)
 def mujoco_reading(sensordata: np.ndarray, force_adr: int, torque_adr: int) -> np.ndarray:
     """MuJoCo's F/T sensor data (``MjData.sensordata``) as a real sensor reports it: what the
     tool exerts on the sensor, the opposite of what MuJoCo's sensors give."""
@@ -245,7 +245,7 @@ class MujocoArm:
         self._ctrl[self._actuator_block] = tau_nm
 
 
-@kernel(args(MAT, MAT, MAT, VEC, VEC, VEC, "int64[::1]"))
+@kernel(args(MAT, MAT, MAT, VEC, VEC, VEC, "int64[::1]"), inline=True)
 def _arm_terms(
     M_full: np.ndarray, jac: np.ndarray, jac_dot: np.ndarray, qvel: np.ndarray,
     qfrc_bias: np.ndarray, site_xmat: np.ndarray, dofs: np.ndarray,
