@@ -256,7 +256,7 @@ def _wipe(
                 pressed[row, col] = 1.0
 
 
-@kernel(args(MAT, "int64[::1]", VEC, MAT))
+@kernel(args(MAT, "int64[::1]", VEC, MAT), inline=True)
 def sites_on_plane_uv(
     site_xpos: np.ndarray, sites: np.ndarray, origin_0: np.ndarray, R_0P: np.ndarray
 ) -> np.ndarray:
@@ -270,7 +270,7 @@ def sites_on_plane_uv(
     return uv_m
 
 
-@kernel(args(MAT, MAT))
+@kernel(args(MAT, MAT), inline=True)
 def distances_m(a_m: np.ndarray, b_m: np.ndarray) -> np.ndarray:
     """Row by row, the distance between two sets of points (k, 2)."""
     out = np.empty(a_m.shape[0])
