@@ -310,7 +310,7 @@ def _hybrid_law(
         posture_accel = posture_kp * (posture_q_rad - q_rad) - posture_kd * qdot_rad_s
         tau += mat_vec(task.null_T, mat_vec(M, posture_accel))
     saturated = False
-    for j in range(tau.size):
+    for j in range(tau.size):  # each joint's torque limit (np.minimum keeps a NaN a NaN)
         limited = np.minimum(np.maximum(tau[j], -torque_limit_nm[j]), torque_limit_nm[j])
         saturated = saturated or limited != tau[j]
         tau[j] = limited
