@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from cabclean.control.opspace import cholesky_solve
-from cabclean.linalg import dot, mat_mat, mat_t_mat, mat_t_vec, mat_vec
+from cabclean.linalg import dot, mat_mat, mat_vec
 
 RNG = np.random.default_rng(14)
 A_6x7 = RNG.normal(size=(6, 7))
@@ -38,9 +38,9 @@ def test_mat_vec_takes_the_first_columns_of_a_matrix() -> None:
 
 
 @pytest.mark.parametrize("view", VIEWS)
-def test_mat_t_vec_equals_numpy_transpose_product(view: str) -> None:
+def test_mat_vec_of_a_transposed_view_equals_numpy(view: str) -> None:
     A = VIEWS[view](A_6x7)
-    np.testing.assert_allclose(mat_t_vec(A, X_6), A.T @ X_6, rtol=1e-13, atol=1e-13)
+    np.testing.assert_allclose(mat_vec(A.T, X_6), A.T @ X_6, rtol=1e-13, atol=1e-13)
 
 
 @pytest.mark.parametrize("view", VIEWS)
@@ -54,9 +54,9 @@ def test_mat_mat_takes_a_transposed_view() -> None:
 
 
 @pytest.mark.parametrize("view", VIEWS)
-def test_mat_t_mat_equals_numpy_transpose_product(view: str) -> None:
+def test_mat_mat_of_a_transposed_view_equals_numpy(view: str) -> None:
     A = VIEWS[view](A_6x7)
-    np.testing.assert_allclose(mat_t_mat(A, B_6x5), A.T @ B_6x5, rtol=1e-13, atol=1e-13)
+    np.testing.assert_allclose(mat_mat(A.T, B_6x5), A.T @ B_6x5, rtol=1e-13, atol=1e-13)
 
 
 def test_cholesky_solve_solves_a_positive_definite_system() -> None:

@@ -4,7 +4,8 @@ In a kernel, Numba hands ``A @ B`` to BLAS. At the control step's sizes (3, 6, a
 joints) the call costs more than the product itself: a 6 x 6 by 6 x 6 product takes about
 150 ns through BLAS and 30 ns as a loop, and a step makes some thirty of them. The kernels of
 the control step use these; code outside the kernels keeps ``@``. Each takes any layout (a
-transposed view, a column), so no operand needs a contiguous copy first.
+column, a transposed view: ``mat_vec(R_0a.T, v)`` is ``R_0a^T v``, a vector in frame a's
+axes), so no operand needs a contiguous copy first.
 """
 
 from __future__ import annotations
@@ -37,18 +38,6 @@ def mat_vec(A: np.ndarray, x: np.ndarray) -> np.ndarray:
 
 
 @kernel(inline=True)
-def mat_t_vec(A: np.ndarray, x: np.ndarray) -> np.ndarray:
-    """``A^T x`` for ``A`` (m, n) and ``x`` (m,): a vector given in a frame's axes, ``R_0a^T v``
-    in frame a's."""
-    m, n = A.shape
-    y = np.zeros(n)
-    for k in range(m):
-        for j in range(n):
-            y[j] += A[k, j] * x[k]
-    return y
-
-
-@kernel(inline=True)
 def mat_mat(A: np.ndarray, B: np.ndarray) -> np.ndarray:
     """``A B`` for ``A`` (m, l) and ``B`` (l, n)."""
     m, l_ = A.shape
@@ -57,20 +46,6 @@ def mat_mat(A: np.ndarray, B: np.ndarray) -> np.ndarray:
     for i in range(m):
         for k in range(l_):
             a = A[i, k]
-            for j in range(n):
-                C[i, j] += a * B[k, j]
-    return C
-
-
-@kernel(inline=True)
-def mat_t_mat(A: np.ndarray, B: np.ndarray) -> np.ndarray:
-    """``A^T B`` for ``A`` (l, m) and ``B`` (l, n)."""
-    l_, m = A.shape
-    n = B.shape[1]
-    C = np.zeros((m, n))
-    for k in range(l_):
-        for i in range(m):
-            a = A[k, i]
             for j in range(n):
                 C[i, j] += a * B[k, j]
     return C

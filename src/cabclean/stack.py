@@ -22,7 +22,7 @@ from cabclean.control.hybrid import ControlOutput, HybridController, MotionTarge
 from cabclean.control.sensing import ContactWrenchEstimator
 from cabclean.control.tool import ToolModel
 from cabclean.jit import MAT, VEC, args, kernel
-from cabclean.linalg import mat_t_vec
+from cabclean.linalg import mat_vec
 from cabclean.log import BASE_COLUMNS, log_columns
 from cabclean.planning.job import JobPlan, PatchJob
 from cabclean.planning.pace import EdgeWatch, felt_lag_s
@@ -358,7 +358,7 @@ def _fill_row(
     row[_Z : _Z + 3] = R_0S[:, 2]
     row[_X : _X + 3] = R_0S[:, 0]
     row[_REF_UV : _REF_UV + 2] = ref_uv_m
-    row[_POS_UVW : _POS_UVW + 3] = mat_t_vec(R_0P, p_0S - plane_origin_0)
+    row[_POS_UVW : _POS_UVW + 3] = mat_vec(R_0P.T, p_0S - plane_origin_0)
     n = q_rad.size
     row[_JOINTS : _JOINTS + n] = q_rad
     row[_JOINTS + n : _JOINTS + 2 * n] = tau_nm

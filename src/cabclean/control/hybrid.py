@@ -23,7 +23,7 @@ from cabclean.config import ControlConfig
 from cabclean.control.opspace import PointKinematics, offset_point, task_dynamics
 from cabclean.control.tool import ToolModel
 from cabclean.jit import MAT, VEC, args, kernel
-from cabclean.linalg import mat_t_mat, mat_t_vec, mat_vec
+from cabclean.linalg import mat_mat, mat_vec
 from cabclean.robot import ArmDynamics, RobotState
 
 SIGMA_FORCE_MOTION = np.diag([1.0, 1.0, 0.0])  # Eq. 15: motion along tool x, y
@@ -55,7 +55,7 @@ def rotation_error(R_desired: np.ndarray, R_actual: np.ndarray) -> np.ndarray:
     from the largest of its four squares so that it stays exact up to and including half a
     turn. In world axes it is ``R_actual @`` this.
     """
-    R = mat_t_mat(R_actual, R_desired)
+    R = mat_mat(R_actual.T, R_desired)
     trace = R[0, 0] + R[1, 1] + R[2, 2]
     squares = np.array([1.0 + trace, 1.0 + 2.0 * R[0, 0] - trace, 1.0 + 2.0 * R[1, 1] - trace,
                         1.0 + 2.0 * R[2, 2] - trace])  # 4 w^2, 4 x^2, 4 y^2, 4 z^2  # fmt: skip
@@ -286,10 +286,10 @@ def _hybrid_law(
     """Eq. 7 in tool axes (the module's docstring), saturated: the torques and whether they
     hit a limit. ``integral`` (tool axes) is updated in place, when ``integrate``."""
     error = np.empty(6)  # per tool axis: m, rad, or N and N m on the force axes
-    error[:3] = mat_t_vec(R_0S, target_p_0 - p_0S)  # the position error in tool axes
+    error[:3] = mat_vec(R_0S.T, target_p_0 - p_0S)  # the position error in tool axes
     error[3:] = rotation_error(target_R_0, R_0S)
     accel = np.zeros(6)  # the reference's own motion fed forward, a_ref + kd v_ref
-    accel[:3] = mat_t_vec(R_0S, target_a_0 + position_kd * target_v_0)
+    accel[:3] = mat_vec(R_0S.T, target_a_0 + position_kd * target_v_0)
     if hybrid:
         error[FORCE_AXIS] = force_n - wrench_S[FORCE_AXIS]
         error[3:5] = -wrench_S[3:5]  # the moment axes
@@ -303,7 +303,7 @@ def _hybrid_law(
         accel[axis] += kp[axis] * error[axis] - kd[axis] * twist_tool[axis] + integral[axis]
 
     task = task_dynamics(M, J_tool, singular_damping)
-    tau = mat_t_vec(J_tool, mat_vec(task.Lambda, accel - Jdot_qdot_tool)) + bias_q
+    tau = mat_vec(J_tool.T, mat_vec(task.Lambda, accel - Jdot_qdot_tool)) + bias_q
     if hybrid:
         tau += force_n * J_tool[FORCE_AXIS]  # J^T Sf_d, Eq. 13: the set point along tool z
     if task.null_T.size > 0:  # a redundant arm holds its posture in the null space

@@ -16,7 +16,7 @@ import numpy as np
 
 from cabclean.control.frames import cross
 from cabclean.jit import MAT, VEC, args, kernel
-from cabclean.linalg import mat_mat, mat_t_mat, mat_t_vec, mat_vec
+from cabclean.linalg import mat_mat, mat_vec
 
 
 class PointKinematics(NamedTuple):
@@ -56,8 +56,8 @@ def offset_point(
     """
     n = J_0N.shape[1]
     J_tool = np.empty((6, n))
-    J_tool[:3] = mat_t_mat(R_0N, J_0N[:3])
-    J_tool[3:] = mat_t_mat(R_0N, J_0N[3:])
+    J_tool[:3] = mat_mat(R_0N.T, J_0N[:3])
+    J_tool[3:] = mat_mat(R_0N.T, J_0N[3:])
     x, y, z = p_N[0], p_N[1], p_N[2]
     for j in range(n):  # v_N + w x p_N, column by column
         wx, wy, wz = J_tool[3, j], J_tool[4, j], J_tool[5, j]
@@ -66,8 +66,8 @@ def offset_point(
         J_tool[2, j] += wx * y - wy * x
     twist_tool = mat_vec(J_tool, qdot)
     Jdot_qdot_tool = np.empty(6)
-    Jdot_qdot_tool[:3] = mat_t_vec(R_0N, Jdot_qdot_0N[:3])
-    Jdot_qdot_tool[3:] = mat_t_vec(R_0N, Jdot_qdot_0N[3:])
+    Jdot_qdot_tool[:3] = mat_vec(R_0N.T, Jdot_qdot_0N[:3])
+    Jdot_qdot_tool[3:] = mat_vec(R_0N.T, Jdot_qdot_0N[3:])
     w = twist_tool[3:]
     Jdot_qdot_tool[:3] += cross(Jdot_qdot_tool[3:], p_N) + cross(w, cross(w, p_N))
     return PointKinematics(p_0N + mat_vec(R_0N, p_N), R_0N, J_tool, Jdot_qdot_tool, twist_tool)
@@ -92,7 +92,7 @@ def task_dynamics(M: np.ndarray, J: np.ndarray, damping: float) -> TaskDynamics:
     n = M.shape[0]
     if n <= 6:  # no null space: nothing to project, and no n x n products every control step
         return TaskDynamics(Lambda, Jbar, np.zeros((0, 0)))
-    null_T = np.eye(n) - mat_t_mat(J, Jbar.T)
+    null_T = np.eye(n) - mat_mat(J.T, Jbar.T)
     return TaskDynamics(Lambda, Jbar, null_T)
 
 

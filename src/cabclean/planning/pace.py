@@ -31,7 +31,7 @@ import numpy as np
 
 from cabclean.config import TaskConfig
 from cabclean.jit import MAT, VEC, args, kernel
-from cabclean.linalg import dot, mat_t_vec, mat_vec
+from cabclean.linalg import dot, mat_vec
 from cabclean.planning.raster import RasterSample, ramp_time_s
 from cabclean.planning.touch_map import TouchMap
 from cabclean.prior import ReferencePlane
@@ -216,12 +216,12 @@ def _edge_near(
     (no way ahead)."""
     e_uv = R_0P[:, :2]
     e_map = R_0M[:, :2]
-    along = mat_t_vec(e_map, mat_vec(e_uv, uv_dot_m_s))
+    along = mat_vec(e_map.T, mat_vec(e_uv, uv_dot_m_s))
     length = math.hypot(along[0], along[1])
     if length < 1e-6:
         return -1
     du, dv = along[0] / length, along[1] / length
-    centre = mat_t_vec(e_map, plane_origin_0 + mat_vec(e_uv, uv_m) - map_origin_0)
+    centre = mat_vec(e_map.T, plane_origin_0 + mat_vec(e_uv, uv_m) - map_origin_0)
     reach_m = max(behind_m, ahead_m) + across_m
     rows, cols = lag_s.shape
     row_0 = max(int((centre[1] - reach_m - v0_m) / cell_m), 0)

@@ -19,7 +19,7 @@ from cabclean.config import SafetyConfig, TaskConfig
 from cabclean.control.frames import cross
 from cabclean.control.hybrid import MotionTarget, SurfaceMotion
 from cabclean.jit import MAT, VEC, args, kernel
-from cabclean.linalg import dot, mat_t_vec, mat_vec
+from cabclean.linalg import dot, mat_vec
 from cabclean.planning.learned_surface import SurfaceAhead
 from cabclean.planning.pace import EdgeWatch, RasterClock
 from cabclean.planning.projection import project_reference
@@ -496,7 +496,7 @@ def _first_breach(
         return Breach.CONTACT_LOST, -1, searching_s, 0.0
     if p_0S[2] > limits[_WASH_LINE_M]:  # world z: up from the rail, on any patch's plane
         return Breach.WASH_LINE, -1, p_0S[2], 0.0
-    uvw_m = mat_t_vec(R_0P, p_0S - plane_origin_0)
+    uvw_m = mat_vec(R_0P.T, p_0S - plane_origin_0)
     u, v = uvw_m[0], uvw_m[1]
     if not (
         limits[_U_MIN_M] <= u <= limits[_U_MAX_M] and limits[_V_MIN_M] <= v <= limits[_V_MAX_M]

@@ -27,7 +27,7 @@ import numpy as np
 
 from cabclean.config import RegionConfig
 from cabclean.jit import MAT, VEC, args, kernel
-from cabclean.linalg import mat_t_vec
+from cabclean.linalg import mat_vec
 from cabclean.prior import ReferencePlane
 
 TOUCH_CELL_M = 0.01  # grid step of the map
@@ -200,7 +200,7 @@ def _fuse(
     cell_m: float, point_0: np.ndarray, normal_0: np.ndarray, t_s: float, lag_s: float,
 ) -> None:  # fmt: skip
     """``TouchMap.add`` on its grids, in place: the point's plane coordinates pick the cell."""
-    u, v, depth = mat_t_vec(R_0P, point_0 - origin_0)
+    u, v, depth = mat_vec(R_0P.T, point_0 - origin_0)
     row = int((v - v0_m) // cell_m)
     col = int((u - u0_m) // cell_m)
     if not (0 <= row < count.shape[0] and 0 <= col < count.shape[1]):

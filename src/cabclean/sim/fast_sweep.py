@@ -6,8 +6,8 @@ the F/T reading, the arm's terms, the estimator (Eq. 8-11), S's kinematics, the 
 safety checks, the raster's sample and its projection (Sec. 3.2), the edge watch, the hybrid
 law (Eq. 7), the touch map, MuJoCo's second half step, the soil and the log row.
 ``FastSweep.run`` does up to a chunk of such steps in one compiled kernel that calls MuJoCo
-through ctypes on the model's and data's addresses, and the same kernels the Python path calls,
-in the same order. Python runs only between chunks.
+through ``jit.void_call`` on the model's and data's addresses, and the same kernels the Python
+path calls, in the same order. Python runs only between chunks.
 
 A step that would be anything else (a limit broken, the contact lost, the raster's end, an edge
 felt ahead, the time budget spent, a state MuJoCo found bad) is handed back before the kernel
