@@ -292,17 +292,22 @@ def test_the_loop_writes_the_live_view_the_arm_where_the_log_has_the_pad(tmp_pat
     config = load_config(tmp_path / "tiny.yaml")
     view = LiveView()
     run_trial(config, tmp_path / "run", progress=False, live=view)
-    assert view.done and view.frame is not None
+    assert view.done and view.frame is not None and view.model is not None
     log = read_log(tmp_path / "run" / "trial.parquet")
     row = dict(zip(LIVE_COLUMNS, view.frame.row, strict=True))
     logged = int(np.flatnonzero(log["t_s"] == row["t_s"])[0])  # the frame is a logged row's
     assert log["sensor_fz_n"][logged] == row["sensor_fz_n"]
-    names = [mujoco.mj_id2name(view.model, mujoco.mjtObj.mjOBJ_GEOM, int(i)) for i in view.geom_ids]
-    cells = [k for k, name in enumerate(names) if name.startswith("arm/pad_cell")]
-    assert cells
-    centre_m = view.frame.geom_pos_m[cells].mean(axis=0)  # the pad's cells round S
+    model = view.model
+    plate = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, "arm/tool_plate")
+    body = int(np.flatnonzero(view.body_ids == model.geom_bodyid[plate])[0])
+    rotation = np.empty(9)
+    mujoco.mju_quat2Mat(rotation, view.frame.body_wxyz[body])
+    rotation = rotation.reshape(3, 3)
+    plate_m = view.frame.body_pos_m[body] + rotation @ model.geom_pos[plate]
     pad_m = log.stack("px_m", "py_m", "pz_m")[logged]
-    assert np.linalg.norm(centre_m - pad_m) < 0.02  # within the pad's thickness
+    behind_m = (pad_m - plate_m) @ rotation[:, 2]  # along the tool axis, plate to the pad's face
+    assert 0.02 < behind_m < config.tool.pad_thickness_m + 0.005  # the sponge, maybe pressed
+    assert np.linalg.norm(pad_m - plate_m - behind_m * rotation[:, 2]) < 0.002  # on the axis
 
 
 @pytest.fixture(scope="module")

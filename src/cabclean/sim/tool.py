@@ -18,6 +18,8 @@ from cabclean.config import FaultConfig, ToolConfig
 from cabclean.control.identification import PayloadEstimate
 from cabclean.sim.surfaces import CONTACT_SOLIMP
 
+PAD_CELL_PREFIX = "pad_cell"  # the name of each of the pad's sprung cells, and its geoms'
+
 SENSOR_SITE = "ft"  # frame F
 FORCE_SENSOR = "ft_force"
 TORQUE_SENSOR = "ft_torque"
@@ -49,7 +51,7 @@ class PadLayout:
 
 
 def cell_name(index: int) -> str:
-    return f"pad_cell{index}"
+    return f"{PAD_CELL_PREFIX}{index}"
 
 
 def contact_geom_name(index: int) -> str:

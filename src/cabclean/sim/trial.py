@@ -55,7 +55,7 @@ from cabclean.sim.render import ImageRecorder, follow_view, set_free_camera
 from cabclean.sim.scene import Cell, build_cell
 from cabclean.sim.soil import SOIL_EVERY, SoilMap, distances_m, sites_on_plane_uv
 from cabclean.sim.surfaces import Surface
-from cabclean.sim.tool import carried_load, identification_metrics
+from cabclean.sim.tool import PAD_CELL_PREFIX, carried_load, identification_metrics
 from cabclean.stack import CleaningStack, LogRows, StackStep, control_period_s, log_meta
 from cabclean.stop_reasons import INTERRUPTED
 
@@ -346,23 +346,27 @@ LIVE_COLUMNS = ("t_s", "phase", "patch_index", "px_m", "py_m", "pz_m", "sensor_f
 
 class LiveFrame(NamedTuple):
     """One instant of a running trial: the last logged row's ``LIVE_COLUMNS`` (the true force
-    is filled in later, when the log's rows are flushed) and the arm's geoms in the world."""
+    is filled in later, when the log's rows are flushed) and the poses of the bodies that carry
+    the arm's drawn geoms, in the world."""
 
     row: np.ndarray  # (len(LIVE_COLUMNS),)
-    geom_pos_m: np.ndarray  # (G, 3)
-    geom_rot: np.ndarray  # (G, 3, 3) geom frame to world
+    body_pos_m: np.ndarray  # (B, 3)
+    body_wxyz: np.ndarray  # (B, 4) body frame to world
 
 
 class LiveView:
     """What a running trial shows to a reader in another thread (``cabclean run --web``):
-    the model and its arm's geoms once the trial starts, then the latest ``LiveFrame``,
-    replaced whole about every ``LIVE_PERIOD_S`` of wall time. The reader takes the
+    the model, its arm's drawn geoms and the bodies that carry them once the trial starts,
+    then the latest ``LiveFrame``, replaced whole about every ``LIVE_PERIOD_S`` of wall time.
+    A reader poses each geom from its body's pose and its own place on the body (the model's
+    ``geom_pos``, ``geom_quat``): a few bodies move, not every geom. The reader takes the
     reference; the loop never waits for it."""
 
     def __init__(self) -> None:
         self.config: TrialConfig | None = None
         self.model: mujoco.MjModel | None = None
         self.geom_ids: np.ndarray = np.zeros(0, dtype=np.int64)
+        self.body_ids: np.ndarray = np.zeros(0, dtype=np.int64)  # the frame's bodies
         self.frame: LiveFrame | None = None
         self.done = False
 
@@ -489,18 +493,21 @@ class TrialRun:
 
     def _streaming(self, live: LiveView | None) -> Callable[[], None]:
         """Writes ``live`` a new frame once ``LIVE_PERIOD_S`` of wall time has passed since the
-        last, from the last logged row and the arm's geoms (named ``arm/``, in the groups
-        MuJoCo's viewer shows)."""
+        last, from the last logged row and the poses of the bodies of the arm's drawn geoms
+        (named ``arm/``, in the groups MuJoCo's viewer shows, the pad's sprung cells left to a
+        reader to draw as one pad at S)."""
         if live is None:
             return lambda: None
         model, data, writer = self.loop.model, self.loop.data, self._writer
         names = (mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_GEOM, i) for i in range(model.ngeom))
         ids = np.array([
             i for i, name in enumerate(names)
-            if (name or "").startswith(ARM_PREFIX) and model.geom_group[i] < LIVE_GROUPS
+            if (name or "").startswith(ARM_PREFIX) and PAD_CELL_PREFIX not in name
+            and model.geom_group[i] < LIVE_GROUPS
         ])  # fmt: skip
+        bodies = np.unique(model.geom_bodyid[ids])
         columns = [writer.index[name] for name in LIVE_COLUMNS]
-        live.config, live.model, live.geom_ids = self.config, model, ids
+        live.config, live.model, live.geom_ids, live.body_ids = self.config, model, ids, bodies
         due_s = [0.0]
 
         def stream() -> None:
@@ -509,10 +516,7 @@ class TrialRun:
             if now_s < due_s[0] or row is None:
                 return
             due_s[0] = now_s + LIVE_PERIOD_S
-            rotations = data.geom_xmat[ids].reshape(-1, 3, 3)
-            live.frame = LiveFrame(
-                row[columns].copy(), data.geom_xpos[ids].copy(), rotations.copy()
-            )
+            live.frame = LiveFrame(row[columns].copy(), data.xpos[bodies], data.xquat[bodies])
 
         return stream
 

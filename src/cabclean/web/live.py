@@ -2,7 +2,9 @@
 
 The loop writes a snapshot into a ``sim.trial.LiveView`` about every ``LIVE_PERIOD_S`` of wall
 time and never waits; a background thread here reads it at the same pace and moves the scene:
-the arm's geoms (the cell's own, posed as MuJoCo has them), the pad's path so far (the logged S
+the arm (a scene frame per body, nested as the bodies are, the cell's own geoms fixed in it as
+the model places them: a frame turns a few joints' bodies, and a hinge's body keeps its place
+on its parent, so that little is sent), the pad's path so far (the logged S
 origin, coloured by the measured force from 0 to the safety's force limit, a new line node each
 ``PATH_CHUNK_S``), and the readout of time, phase, patch and force. The true surface and the
 wash line are drawn once the trial starts.
@@ -12,11 +14,11 @@ from __future__ import annotations
 
 import threading
 import time
+from collections.abc import Iterator
 
 import mujoco
 import numpy as np
 import viser
-import viser.transforms
 
 from cabclean.log import PHASES
 from cabclean.prior import vertical_plane
@@ -37,7 +39,7 @@ from cabclean.web.server import (
 )
 
 PATH_CHUNK_S = 1.0  # wall time between the path's new line nodes
-PAD_CELL = "pad_cell"  # the pad's sprung cells, drawn as one box at S instead
+SENT_CHANGE = 1e-7  # a body's pose (m, quaternion) on its parent is sent when it changes more
 TOOL_PLATE = "arm/tool_plate"  # the rigid plate the pad hangs from: the box's orientation
 PAD_COLUMNS = ("px_m", "py_m", "pz_m")
 _COLUMN = {name: i for i, name in enumerate(LIVE_COLUMNS)}
@@ -51,11 +53,12 @@ class LiveServer:
         self.server.scene.set_up_direction("+z")
         self.view = LiveView()
         self.readout = self.server.gui.add_markdown("waiting for the trial to start")
-        self._arm: list[tuple[int, viser.MeshHandle]] = []
+        self._bodies: list[viser.FrameHandle] = []  # one per LiveView.body_ids
+        self._parents: list[int] = []  # each body's parent's index among them, -1 the world's
         self._path: list[np.ndarray] = []  # rows of LIVE_COLUMNS since the last path node
         self._chunks = 0
         self._pad: viser.BoxHandle | None = None
-        self._plate: int | None = None  # the tool plate's index among the frame's geoms
+        self._plate: tuple[int, np.ndarray] | None = None  # its body's index, its quaternion there
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._serve, name="cabclean-web", daemon=True)
         self._thread.start()
@@ -97,16 +100,27 @@ class LiveServer:
         scene.add_line_segments(
             "/wash_line", polyline_segments(wash_line_m), WASH_LINE_RGB, thickness=0.006
         )
-        for k, geom in enumerate(view.geom_ids):
-            name = mujoco.mj_id2name(view.model, mujoco.mjtObj.mjOBJ_GEOM, int(geom))
-            shape = geom_mesh(view.model, int(geom))
-            if name == TOOL_PLATE:
-                self._plate = k
-            if shape is not None and PAD_CELL not in name:
-                handle = scene.add_mesh_simple(
-                    f"/arm/{geom}", shape.vertices, shape.faces, color=ARM_RGB
-                )
-                self._arm.append((k, handle))
+        model = view.model
+        body_index = {int(body): k for k, body in enumerate(view.body_ids)}
+        names: list[str] = []
+        for body in map(int, view.body_ids):  # a parent's id is below its children's
+            parent = int(model.body_parentid[body])
+            while parent > 0 and parent not in body_index:
+                parent = int(model.body_parentid[parent])
+            self._parents.append(body_index.get(parent, -1))
+            names.append(f"{names[self._parents[-1]] if parent > 0 else '/arm'}/body{body}")
+            self._bodies.append(scene.add_frame(names[-1], show_axes=False))
+        for geom in map(int, view.geom_ids):
+            body = body_index[int(model.geom_bodyid[geom])]
+            if mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_GEOM, geom) == TOOL_PLATE:
+                self._plate = body, model.geom_quat[geom].copy()
+            shape = geom_mesh(model, geom)
+            if shape is not None:
+                scene.add_mesh_simple(
+                    f"{names[body]}/geom{geom}", shape.vertices, shape.faces,
+                    color=ARM_RGB, position=tuple(model.geom_pos[geom]),
+                    wxyz=tuple(model.geom_quat[geom]),
+                )  # fmt: skip
         side_m = view.config.tool.pad_width_m
         self._pad = scene.add_box("/pad", PAD_RGB, (side_m, side_m, PAD_THICKNESS_M))
 
@@ -131,15 +145,20 @@ class LiveServer:
             return
         row = frame.row
         with self.server.atomic():
-            for k, handle in self._arm:
-                handle.position = tuple(frame.geom_pos_m[k])
-                handle.wxyz = viser.transforms.SO3.from_matrix(frame.geom_rot[k]).wxyz
+            for handle, (position_m, wxyz) in zip(
+                self._bodies, self._on_parents(frame), strict=True
+            ):
+                if np.abs(position_m - handle.position).max() > SENT_CHANGE:
+                    handle.position = position_m
+                if np.abs(wxyz - handle.wxyz).max() > SENT_CHANGE:
+                    handle.wxyz = wxyz
             if self._pad is not None:
-                self._pad.position = tuple(row[[_COLUMN[name] for name in PAD_COLUMNS]])
+                self._pad.position = row[[_COLUMN[name] for name in PAD_COLUMNS]]
                 if self._plate is not None:
-                    self._pad.wxyz = viser.transforms.SO3.from_matrix(
-                        frame.geom_rot[self._plate]
-                    ).wxyz
+                    body, plate_wxyz = self._plate
+                    world_wxyz = np.empty(4)
+                    mujoco.mju_mulQuat(world_wxyz, frame.body_wxyz[body], plate_wxyz)
+                    self._pad.wxyz = world_wxyz
         force_n, setpoint_n = row[_COLUMN["sensor_fz_n"]], row[_COLUMN["setpoint_n"]]
         self.readout.content = (
             f"**t** {row[_COLUMN['t_s']]:.2f} s (live)  \n"
@@ -147,6 +166,21 @@ class LiveServer:
             f"patch {int(row[_COLUMN['patch_index']])}  \n"
             f"**measured force** {force_n:.1f} N (set point {setpoint_n:.1f} N)"
         )
+
+    def _on_parents(self, frame: LiveFrame) -> Iterator[tuple[np.ndarray, np.ndarray]]:
+        """Each body's pose on its parent's frame (the world's for the root): position, wxyz."""
+        to_parent = np.empty(4)
+        for k, parent in enumerate(self._parents):
+            if parent < 0:
+                yield frame.body_pos_m[k], frame.body_wxyz[k]
+                continue
+            position_m, wxyz = np.empty(3), np.empty(4)
+            mujoco.mju_negQuat(to_parent, frame.body_wxyz[parent])
+            mujoco.mju_rotVecQuat(
+                position_m, frame.body_pos_m[k] - frame.body_pos_m[parent], to_parent
+            )
+            mujoco.mju_mulQuat(wxyz, to_parent, frame.body_wxyz[k])
+            yield position_m, wxyz
 
     def _add_path_chunk(self) -> None:
         """The path since the last node as a new line node; its last point starts the next."""
