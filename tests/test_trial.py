@@ -356,6 +356,21 @@ def test_video_has_one_frame_per_period_of_sim_time(tmp_path: Path) -> None:
     assert abs(frames - sim_time_s * 2) <= 1
 
 
+def test_a_video_leaves_the_trial_as_it_was_and_the_sweep_compiled(tmp_path: Path) -> None:
+    video = ["output.video=true", "output.video_fps=5", "output.images=false"]
+    plain_config = load_config(None, [*SMALL_PLANE, "output.images=false"])
+    plain = run_trial(plain_config, tmp_path / "a", progress=False)
+    filmed = run_trial(load_config(None, [*SMALL_PLANE, *video]), tmp_path / "b", progress=False)
+    assert filmed.metrics["timing"]["compiled_steps"] > 0
+    assert filmed.metrics["timing"]["compiled_steps"] == plain.metrics["timing"]["compiled_steps"]
+    without, with_video = (
+        read_log(tmp_path / "a" / "trial.parquet"),
+        read_log(tmp_path / "b" / "trial.parquet"),
+    )
+    for column in ("t_s", "sensor_fz_n", "px_m", "py_m", "pz_m", "true_fz_n"):
+        assert np.array_equal(without[column], with_video[column]), column
+
+
 @pytest.mark.parametrize("prior_error_m", [-0.03, 0.03])
 def test_a_wrong_prior_depth_moves_the_approach_not_the_outcome(
     prior_error_m: float, tmp_path: Path

@@ -27,7 +27,8 @@ from cabclean.run_files import CONFIG_FILE, SCAN_TRUTH_FILE, TrialResult
 from cabclean.signals import installed_stop_requests
 from cabclean.sim.checkpoint import remove_parts, resume_from
 from cabclean.sim.surfaces import Surface
-from cabclean.sim.trial import FrameSink, LiveView, TrialRun
+from cabclean.sim.trial import LiveView, TrialRun
+from cabclean.sim.video import FrameSink
 from cabclean.stop_reasons import INTERRUPTED
 
 

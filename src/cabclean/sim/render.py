@@ -1,4 +1,5 @@
-"""Images of the trial: the inked region before and after (the paper's ink test), and video.
+"""Images of the trial: the inked region before and after (the paper's ink test), and the
+video's follow camera (``follow_view``; ``sim.video`` renders the frames).
 
 A clean reference image, the same view with all soil gone, sets the judge's ink threshold.
 
@@ -33,7 +34,6 @@ class ImageRecorder:
         self.surface_only = mujoco.MjvOption()
         self.surface_only.geomgroup[:] = 0
         self.surface_only.geomgroup[0] = 1
-        self._camera = mujoco.MjvCamera()
 
     def close(self) -> None:
         self.renderer.close()
@@ -46,13 +46,6 @@ class ImageRecorder:
         """The surface as the front camera sees it, soil painted as it is now."""
         self._paint(soil)
         self.renderer.update_scene(data, camera=FRONT_CAMERA, scene_option=self.surface_only)
-        return self.renderer.render().copy()
-
-    def follow_frame(self, data: mujoco.MjData, soil: SoilMap, patch_index: int) -> np.ndarray:
-        """The arm and the patch it cleans (``follow_view``), soil as it is now: a video frame."""
-        self._paint(soil)
-        set_free_camera(self._camera, follow_view(self.cell, data, patch_index))
-        self.renderer.update_scene(data, camera=self._camera)
         return self.renderer.render().copy()
 
     def region_mask(self) -> np.ndarray:

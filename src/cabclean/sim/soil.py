@@ -134,6 +134,13 @@ class SoilMap:
             self.removal_per_pa_m,
         )  # fmt: skip
 
+    def copied(self) -> SoilMap:
+        """A copy that the map's later wiping leaves as it is now (a video frame's soil)."""
+        snapshot = copy.copy(self)
+        snapshot._removed = self._removed.copy()
+        snapshot._pressed = self._pressed.copy()
+        return snapshot
+
     def cleared(self) -> SoilMap:
         """A copy with all its soil taken off: the panel as clean paint, the images' reference."""
         clean = copy.copy(self)

@@ -46,7 +46,7 @@ from cabclean.sim.checkpoint import (
     write_checkpoint,
 )
 from cabclean.sim.contact import contact_top_m
-from cabclean.sim.fast_sweep import FastSweep, LoopState
+from cabclean.sim.fast_sweep import CHUNK_STEPS, FastSweep, LoopState
 from cabclean.sim.faults import Delay, RtdeLink, SensorFaults
 from cabclean.sim.ft_sensor import SENSORS
 from cabclean.sim.own_model import believed_tool, controller_model, uses_own_model
@@ -56,6 +56,7 @@ from cabclean.sim.scene import Cell, build_cell
 from cabclean.sim.soil import SOIL_EVERY, SoilMap, distances_m, sites_on_plane_uv
 from cabclean.sim.surfaces import Surface
 from cabclean.sim.tool import PAD_CELL_PREFIX, carried_load, identification_metrics
+from cabclean.sim.video import FrameSink, VideoThread
 from cabclean.stack import CleaningStack, LogRows, StackStep, control_period_s, log_meta
 from cabclean.stop_reasons import INTERRUPTED
 
@@ -337,8 +338,6 @@ class TrialOutcome(NamedTuple):
     identification: dict[str, Any] | None  # the start-up poses' finds and the truth, if asked
 
 
-FrameSink = Callable[[np.ndarray], None]  # takes one frame (H, W, 3) of the video
-
 LIVE_PERIOD_S = 1.0 / 30.0  # wall time between the snapshots a live view reads
 LIVE_GROUPS = 3  # the geom groups 0, 1, 2 that MuJoCo's viewer shows by default
 LIVE_COLUMNS = ("t_s", "phase", "patch_index", "px_m", "py_m", "pz_m", "sensor_fz_n", "setpoint_n")
@@ -371,6 +370,37 @@ class LiveView:
         self.done = False
 
 
+class Filming:
+    """The video's frames taken from the loop: one each ``every`` control steps, handed to
+    the thread that renders them (none without a video). The compiled sweep's chunks end at
+    the next frame's step (``steps_to_next``), so a frame shows the state of its instant. As a
+    context, it renders what is queued when the loop ends."""
+
+    def __init__(self, video: VideoThread | None, loop: TrialLoop, every: int) -> None:
+        self.video, self.loop, self.every = video, loop, every
+        self._next_step = every
+
+    def take(self) -> None:
+        """Queue the frame of this step, if one is due."""
+        if self.video is not None and self.loop.steps >= self._next_step:
+            loop = self.loop
+            self.video.put(loop.data, loop.soil, loop.stack.patch_index)
+            self._next_step = (loop.steps // self.every + 1) * self.every
+
+    def steps_to_next(self) -> int:
+        """Control steps until the next frame; a chunk's whole length without a video."""
+        if self.video is None:
+            return CHUNK_STEPS
+        return max(self._next_step - self.loop.steps, 1)
+
+    def __enter__(self) -> Filming:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        if self.video is not None:
+            self.video.close()
+
+
 class TrialRun:
     """One simulated trial writing its folder: the log while it runs, then soil and images.
 
@@ -401,9 +431,7 @@ class TrialRun:
             restore_maps(out_dir, start, self.loop.soil, self.loop.stack.touch_map)
             self.loop.stack.start_at(start.patches_finished, start.t_s, start.counts)
         self.compiled_sweep = (  # the kernel steps the cells on their planes alone
-            config.sim.compiled_sweep
-            and not config.output.video
-            and self.cell.cell_planes is not None
+            config.sim.compiled_sweep and self.cell.cell_planes is not None
         )
         self.warmup_s = self.loop.fast.warm_up() if self.compiled_sweep else 0.0
 
@@ -419,8 +447,7 @@ class TrialRun:
             path, log_columns(cell.arm.qpos_adr.size),
             log_meta(config, cell.job, cell.arm.joint_names), before_flush=self.loop.ground_truth,
         )  # fmt: skip
-        renders = config.output.images or config.output.video
-        self._images = ImageRecorder(cell, cell.soil_texture) if renders else None
+        self._images = ImageRecorder(cell, cell.soil_texture) if config.output.images else None
         if self._images is not None and config.output.images and self.start is None:
             self._images.save_before(out_dir, self.loop.data, self.loop.soil)
         self._wall_start_s = time.perf_counter()
@@ -468,12 +495,13 @@ class TrialRun:
             signals_as_stop_requests() as requests,
             _progress(progress, loop) as tick,
             passive_viewer(viewer, loop) as sync,
+            film,
         ):
 
             def after_step() -> None:
                 tick()
                 sync()
-                film()
+                film.take()
                 stream()
 
             fast = self.compiled_sweep and not viewer
@@ -486,6 +514,7 @@ class TrialRun:
                     requests,
                     fast,
                     self._patch_started,
+                    film.steps_to_next,
                 )
             finally:
                 if live is not None:
@@ -520,19 +549,13 @@ class TrialRun:
 
         return stream
 
-    def _filming(self, on_frame: FrameSink | None) -> Callable[[], None]:
-        """Hands ``on_frame`` the follow camera's view at ``output.video_fps`` (sim time): the
-        arm and its patch, framed afresh on each patch of a job."""
-        images, loop = self._images, self.loop
-        if on_frame is None or images is None:
-            return lambda: None
+    def _filming(self, on_frame: FrameSink | None) -> Filming:
+        """Hands ``on_frame`` the follow camera's view at ``output.video_fps`` (sim time), from
+        a thread that renders beside the loop (``sim.video``)."""
+        if on_frame is None:
+            return Filming(None, self.loop, 1)
         every = max(round(1.0 / (self.config.output.video_fps * control_period_s(self.config))), 1)
-
-        def film() -> None:
-            if loop.steps % every == 0:
-                on_frame(images.follow_frame(loop.data, loop.soil, loop.stack.patch_index))
-
-        return film
+        return Filming(VideoThread(self.cell, on_frame), self.loop, every)
 
     def finish(self, error: str | None) -> TrialOutcome:
         """Close the log (a job's parts joined into ``trial.parquet``), save the soil map and the
@@ -705,10 +728,12 @@ def _run(
     requests: StopRequests,
     fast: bool,
     patch_started: Callable[[int], None],
+    chunk_steps: Callable[[], int],
 ) -> None:
     """Step ``loop`` until its stack finishes; with ``fast``, the steady sweep's steps in
-    chunks (``FastSweep``), ``after_step`` once a chunk. Every ``sim.log_every``-th row is
-    logged, and the first row of each phase (a stop's step among them: its reason quotes it).
+    chunks (``FastSweep``) of at most ``chunk_steps()``, ``after_step`` once a chunk. Every
+    ``sim.log_every``-th row is logged, and the first row of each phase (a stop's step among
+    them: its reason quotes it).
     ``patch_started`` is told the patch's index whenever the next one begins, the last row of
     the one before logged (a steady sweep's chunk never ends a patch)."""
     log_every = config.sim.log_every
@@ -717,7 +742,7 @@ def _run(
     while not loop.stack.finished:
         begun = False
         if fast and requests.count == 0:
-            steps, begun = loop.fast.run(writer)
+            steps, begun = loop.fast.run(writer, chunk_steps())
             if steps > 0:
                 after_step()
                 if not begun:
