@@ -400,3 +400,27 @@ def tilted_map_plane() -> ReferencePlane:
         [[math.cos(angle), -math.sin(angle), 0], [math.sin(angle), math.cos(angle), 0], [0, 0, 1]]
     )
     return ReferencePlane(np.array([0.01, 0.0, 0.0]), R_turn @ vertical_plane().R_0P)
+
+
+def test_a_cell_felt_in_a_told_gap_is_judged_apart_from_the_rms_and_the_max() -> None:
+    """The truth 20 mm deeper in the cells felt within 4 mm of u = 0.045 m (a gap's floor the pad
+    bridged): those cells leave the RMS and the max, and their own RMS is reported apart."""
+    touch, uv = felt_plane()
+    truth = truth_of(touch)
+    u_felt_m = touch.felt_point_m[..., 0]
+    in_gap = (touch.count > 0) & (np.abs(u_felt_m - 0.045) < 0.004)
+    assert 0 < in_gap.sum() < (touch.count > 0).sum()
+    depth_m = np.where(in_gap, truth.depth_m + 0.02, truth.depth_m)
+    log = log_of_the_felt_points(uv)
+    gap = {"panel_gap_u_m": [0.045], "panel_gap_v_m": [], "panel_gap_width_m": 0.008}
+    told = TrialLog(log.columns, {**log.meta, "excluded": gap})
+    record = load_touch_map_of(touch)
+    blind = touch_map_block(log, record, TouchTruth(depth_m, truth.normal_0))
+    block = touch_map_block(told, record, TouchTruth(depth_m, truth.normal_0))
+    assert blind is not None and blind["rms_error_m"] > 0.001
+    assert block is not None
+    assert block["rms_error_m"] == pytest.approx(0.0, abs=1e-12)
+    assert block["max_error_m"] == pytest.approx(0.0, abs=1e-12)
+    assert block["excluded_cells"] == int(in_gap.sum())
+    assert block["excluded_rms_error_m"] == pytest.approx(0.02, rel=1e-9)
+    assert block["cells_felt"] == blind["cells_felt"]

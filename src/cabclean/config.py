@@ -296,6 +296,11 @@ class PriorConfig(_Section):
     panel_gap_v_m: list[float] = Field(
         [], description="horizontal panel gaps the robot is told of, at these heights v"
     )
+    panel_gap_width_m: float = Field(
+        0.01, gt=0, le=0.05,
+        description="width of the panel gaps the robot is told of: a strip the pad bridges and "
+        "cannot clean, excluded from the target (coverage is judged on the rest)",
+    )  # fmt: skip
     touch_map: Path | None = Field(
         None,
         description="an earlier run's touch map (touch_map.npz; on the command line the run "

@@ -63,6 +63,7 @@ class JobPlan(NamedTuple):
     estimate: PlanTimes | None = None  # the planner's time for the job; None: not estimated
     gap_u_m: tuple[float, ...] = ()  # panel gaps known before the job, on the cab's plane
     gap_v_m: tuple[float, ...] = ()
+    gap_width_m: float = 0.0  # their width: strips excluded from the target
 
     @property
     def stations(self) -> int:

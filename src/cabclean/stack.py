@@ -513,7 +513,8 @@ def log_meta(
     ``patches`` describes each patch of the job (its station, its own plane, raster region and
     raster, the area it cleans on the cab's plane). A single patch also keeps its raster as
     ``raster_uv_m``. ``prior_assumed`` says what the robot assumed of the surface
-    (``prior.assumed_surface``).
+    (``prior.assumed_surface``). ``excluded``, when the job was told of panel gaps, holds them:
+    the strips excluded from the target (``metrics.excluded``).
     """
     meta: dict[str, Any] = {
         "format": 1,
@@ -548,6 +549,11 @@ def log_meta(
     }
     if len(job.patches) == 1:
         meta["raster_uv_m"] = job.patches[0].raster.vertices_uv_m.tolist()
+    if job.gap_u_m or job.gap_v_m:
+        meta["excluded"] = {
+            "panel_gap_u_m": list(job.gap_u_m), "panel_gap_v_m": list(job.gap_v_m),
+            "panel_gap_width_m": job.gap_width_m,
+        }  # fmt: skip
     return meta
 
 

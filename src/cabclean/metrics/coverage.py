@@ -4,7 +4,8 @@ The paper marks a region with ink, cleans it, and asks "how much of the region w
 "how clean is the surface after". The simulator keeps the ink as a grid over the reference plane
 (``soil.npz``): rows run up (v), columns across (u), the grid's lower-left corner at
 (``u0_m``, ``v0_m``). A cell counts as covered once less than half its ink is left; cleanliness is
-the share of all ink removed. Both are judged on the cells whose centres lie in the target region.
+the share of all ink removed. Both are judged on the cells whose centres lie in the target region
+and outside every feature excluded from it (``metrics.excluded``: a panel gap the pad bridges).
 """
 
 from __future__ import annotations
@@ -15,6 +16,9 @@ from pathlib import Path
 import numpy as np
 
 from cabclean.config import RegionConfig
+from cabclean.metrics.excluded import ExcludedStrips, excluded_cells
+
+NO_STRIPS = ExcludedStrips()
 
 CLEAN_BELOW = 0.5  # a cell with less ink left than this (1.0 = as soiled) counts as covered
 
@@ -55,60 +59,72 @@ def load_soil(path: Path) -> SoilRecord:
         )
 
 
-def region_cells(soil: SoilRecord, region: RegionConfig | None) -> np.ndarray:
-    """Bool mask of the cells whose centres lie in ``region`` (all cells when it is None)."""
+def region_cells(
+    soil: SoilRecord, region: RegionConfig | None, excluded: ExcludedStrips = NO_STRIPS
+) -> np.ndarray:
+    """Bool mask of the cells whose centres lie in ``region`` (all cells when it is None) and
+    in none of the ``excluded`` strips."""
     rows, cols = soil.remaining.shape
+    outside = ~excluded_cells(excluded, (rows, cols), soil.u0_m, soil.v0_m, soil.cell_m)
     if region is None:
-        return np.ones((rows, cols), dtype=bool)
+        return outside
     u_m = soil.u0_m + (np.arange(cols) + 0.5) * soil.cell_m
     v_m = soil.v0_m + (np.arange(rows) + 0.5) * soil.cell_m
     in_u = (u_m >= region.u_min_m) & (u_m <= region.u_max_m)
     in_v = (v_m >= region.v_min_m) & (v_m <= region.v_max_m)
-    return in_v[:, None] & in_u[None, :]
+    return in_v[:, None] & in_u[None, :] & outside
 
 
-def covered_fraction(soil: SoilRecord, region: RegionConfig | None = None) -> float:
+def covered_fraction(
+    soil: SoilRecord, region: RegionConfig | None = None, excluded: ExcludedStrips = NO_STRIPS
+) -> float:
     """Share of the soiled cells in the region left with less than half their ink (Sec. 4).
 
     NaN when the region holds no soiled cell.
     """
-    soiled = region_cells(soil, region) & (soil.initial >= CLEAN_BELOW)
+    soiled = region_cells(soil, region, excluded) & (soil.initial >= CLEAN_BELOW)
     if not soiled.any():
         return float("nan")
     return float(np.mean(soil.remaining[soiled] < CLEAN_BELOW))
 
 
-def removed_fraction(soil: SoilRecord, region: RegionConfig | None = None) -> float:
+def removed_fraction(
+    soil: SoilRecord, region: RegionConfig | None = None, excluded: ExcludedStrips = NO_STRIPS
+) -> float:
     """Cleanliness: 1 - (ink left) / (ink at the start), summed over the region (Sec. 4).
 
     NaN when the region held no ink.
     """
-    cells = region_cells(soil, region)
+    cells = region_cells(soil, region, excluded)
     initial = float(np.sum(soil.initial[cells]))
     if initial <= 0.0:
         return float("nan")
     return 1.0 - float(np.sum(soil.remaining[cells])) / initial
 
 
-def wiped_fraction(soil: SoilRecord, region: RegionConfig | None = None) -> float:
+def wiped_fraction(
+    soil: SoilRecord, region: RegionConfig | None = None, excluded: ExcludedStrips = NO_STRIPS
+) -> float:
     """Share of the region's cells the loaded pad passed over, whether or not the ink came off.
 
     Set against ``covered_fraction`` it separates gaps in the path from too little pressure.
     """
-    cells = region_cells(soil, region)
+    cells = region_cells(soil, region, excluded)
     if not cells.any():
         return float("nan")
     return float(np.mean(soil.wiped[cells]))
 
 
-def widest_gap_m(soil: SoilRecord, region: RegionConfig | None = None) -> float:
+def widest_gap_m(
+    soil: SoilRecord, region: RegionConfig | None = None, excluded: ExcludedStrips = NO_STRIPS
+) -> float:
     """Width of the widest strip of soiled cells left uncovered in the region (0 if none).
 
     The width is the side of the largest square of uncovered cells, in cells times ``cell_m``:
     a seam missed between two rasters, or a band along an edge, is as wide as its narrow side,
     whatever its length or shape (an L of two thin strips is as wide as the strips).
     """
-    gaps = region_cells(soil, region) & (soil.initial >= CLEAN_BELOW)
+    gaps = region_cells(soil, region, excluded) & (soil.initial >= CLEAN_BELOW)
     gaps &= soil.remaining >= CLEAN_BELOW
     side = 0
     while gaps.any():  # gaps: where a square of side + 1 cells, anchored there, is all gap

@@ -13,7 +13,9 @@ from typing import Any
 
 import numpy as np
 
+from cabclean.config import RegionConfig
 from cabclean.log import PHASES, TrialLog
+from cabclean.metrics.excluded import excluded_strips, strips_area_m2
 from cabclean.metrics.trajectory import nearest_on_polyline
 
 TRANSITION_PHASES = ("approach", "contact", "retract", "abort")
@@ -137,7 +139,8 @@ def job_block(
     has none), its ``sweep_s`` the passes and their turns together, as it plans them.
 
     The area cleaned is the covered fraction of the target area (``meta["region"]``) times its
-    area; the rate divides it by the whole job's robot time, rail moves and transitions in.
+    cleanable area, the features excluded from it (``metrics.excluded``) left out; the rate
+    divides it by the whole job's robot time, rail moves and transitions in.
     """
     region = log.meta.get("region")
     area_m2 = (
@@ -146,7 +149,11 @@ def job_block(
         else (region["u_max_m"] - region["u_min_m"]) * (region["v_max_m"] - region["v_min_m"])
     )
     times = time_split_s(log)
-    cleaned_m2 = None if area_m2 is None or covered is None else covered * area_m2
+    cleanable_m2 = area_m2
+    excluded = excluded_strips(log.meta)
+    if area_m2 is not None and excluded.present:
+        cleanable_m2 = area_m2 - strips_area_m2(excluded, RegionConfig(**region))
+    cleaned_m2 = None if cleanable_m2 is None or covered is None else covered * cleanable_m2
     minutes = times["total_s"] / 60.0
     rate = None if cleaned_m2 is None or minutes <= 0 else cleaned_m2 / minutes
     highest_m, height_source = max_contact_height(log)

@@ -29,6 +29,7 @@ from cabclean.metrics.coverage import (
     widest_gap_m,
     wiped_fraction,
 )
+from cabclean.metrics.excluded import excluded_strips, strips_area_m2
 from cabclean.metrics.force import force_stats, per_pass_force_stats
 from cabclean.metrics.image import ImagePair, image_covered_fraction, load_images
 from cabclean.metrics.job import (
@@ -257,8 +258,9 @@ def patch_block(log: TrialLog, entry: dict[str, Any], soil: SoilRecord | None) -
     alignment, _ = alignment_block(part, sweep)
     transition, _ = transition_block(part)
     area = None if entry.get("area") is None else RegionConfig(**entry["area"])
-    covered = None if soil is None else covered_fraction(soil, area)
-    removed = None if soil is None else removed_fraction(soil, area)
+    excluded = excluded_strips(log.meta)
+    covered = None if soil is None else covered_fraction(soil, area, excluded)
+    removed = None if soil is None else removed_fraction(soil, area, excluded)
     t_s = part.columns["t_s"]
     return {
         **{key: entry.get(key) for key in ("index", "station", "row", "column", "area", "region")},
@@ -349,17 +351,21 @@ def _region(log: TrialLog) -> RegionConfig | None:
 
 
 def soil_blocks(log: TrialLog, soil: SoilRecord | None) -> tuple[Block, Block, list[Missing]]:
-    """Covered and wiped fractions (``coverage``) and removed ink (``cleanliness``) (Sec. 4)."""
+    """Covered and wiped fractions (``coverage``) and removed ink (``cleanliness``) (Sec. 4),
+    on the cleanable cells of the target: outside the features excluded from it
+    (``metrics.excluded``), whose area within the target is ``coverage.excluded_m2``."""
     coverage: Block = {"covered_fraction": None, "wiped_fraction": None, "widest_gap_m": None}
     cleanliness: Block = {"removed_fraction": None}
+    region, excluded = _region(log), excluded_strips(log.meta)
+    if excluded.present:
+        coverage["excluded_m2"] = None if region is None else strips_area_m2(excluded, region)
     if soil is None:
         reason = "no soil map (soil.npz); only the simulator keeps one"
     else:
-        region = _region(log)
-        coverage["covered_fraction"] = covered_fraction(soil, region)
-        coverage["wiped_fraction"] = wiped_fraction(soil, region)
-        cleanliness["removed_fraction"] = removed_fraction(soil, region)
-        coverage["widest_gap_m"] = widest_gap_m(soil, region)
+        coverage["covered_fraction"] = covered_fraction(soil, region, excluded)
+        coverage["wiped_fraction"] = wiped_fraction(soil, region, excluded)
+        cleanliness["removed_fraction"] = removed_fraction(soil, region, excluded)
+        coverage["widest_gap_m"] = widest_gap_m(soil, region, excluded)
         if not math.isnan(coverage["covered_fraction"]):
             return coverage, cleanliness, []
         reason = "no soiled cell of the soil map lies in the region"

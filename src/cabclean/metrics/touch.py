@@ -11,7 +11,10 @@ A flat pad cannot resolve relief it does not squash round: a step, a groove, a c
 (``sim.trial.surface_relief_m``: the true surface's departure from a quadratic over the pad).
 There its felt depth errs by about that relief, whatever the estimate. The largest error is
 judged over the cells whose relief is within ``FOLLOWED_RELIEF_M``; the others are counted
-apart (``relief_cells``, ``relief_max_error_m``), and every cell stays in the RMS.
+apart (``relief_cells``, ``relief_max_error_m``), and every cell stays in the RMS. A cell
+felt in a feature excluded from the target (``metrics.excluded``: a panel gap the pad bridges,
+so its felt point's truth is the gap's floor) is judged by neither: its RMS is reported apart
+(``excluded_cells``, ``excluded_rms_error_m``).
 
 The ``pad_*`` figures judge the felt depth and normal against the true plane fitted under the
 pad, averaged over the log's sweep rows the robot would have fused there (the filtered sensor
@@ -31,6 +34,7 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from cabclean.log import TrialLog
+from cabclean.metrics.excluded import excluded_strips
 from cabclean.planning.touch_map import TouchMapRecord
 
 FOLLOWED_RELIEF_M = 0.001  # relief under the pad it follows: the map's own RMS bound
@@ -127,11 +131,14 @@ def touch_map_block(
     errors = touch_map_errors(log, touch, truth)
     if errors is None:
         return None
-    felt = touch.felt_count > 0
+    felt_anywhere = touch.felt_count > 0
+    strips = excluded_strips(log.meta)
+    in_strips = felt_anywhere & strips.contains(touch.felt_uv_m[..., 0], touch.felt_uv_m[..., 1])
+    felt = felt_anywhere & ~in_strips  # the cells judged
     unfollowed = np.zeros_like(felt)  # the cells whose relief the pad cannot follow
     if truth is not None and truth.relief_m is not None:
         unfollowed = felt & (truth.relief_m > FOLLOWED_RELIEF_M)
-    judged_pad = felt & np.isfinite(errors.pad_normal_error_deg)  # the cells the log passed over
+    judged_pad = felt_anywhere & np.isfinite(errors.pad_normal_error_deg)  # the log passed over
 
     def rms(values: np.ndarray) -> float | None:
         ok = values.size and np.isfinite(values).all()
@@ -141,6 +148,10 @@ def touch_map_block(
         ok = values.size and np.isfinite(values).all()
         return float(np.max(np.abs(values))) if ok else None
 
+    excluded = {
+        "excluded_cells": int(np.sum(in_strips)),
+        "excluded_rms_error_m": rms(errors.depth_error_m[in_strips]),
+    }
     return {
         "rms_error_m": rms(errors.depth_error_m[felt]),
         "max_error_m": largest(errors.depth_error_m[felt & ~unfollowed]),
@@ -150,6 +161,6 @@ def touch_map_block(
         "pad_rms_error_m": rms(errors.pad_depth_error_m[judged_pad]),
         "pad_max_error_m": largest(errors.pad_depth_error_m[judged_pad]),
         "pad_normal_rms_error_deg": rms(errors.pad_normal_error_deg[judged_pad]),
-        "covered_fraction": float(np.mean(felt)),
-        "cells_felt": int(np.sum(felt)),
-    }
+        "covered_fraction": float(np.mean(felt_anywhere)),
+        "cells_felt": int(np.sum(felt_anywhere)),
+    } | (excluded if strips.present else {})

@@ -63,10 +63,12 @@ def plan_job(config: TrialConfig) -> PlannedJob:
 
 
 def _with_known_gaps(job: JobPlan, config: TrialConfig) -> JobPlan:
-    """The job told of the panel gaps ``prior.panel_gap_u_m`` and ``_v_m``."""
+    """The job told of the panel gaps ``prior.panel_gap_u_m``, ``_v_m`` and ``_width_m``."""
+    prior = config.prior
     return job._replace(
-        gap_u_m=tuple(config.prior.panel_gap_u_m), gap_v_m=tuple(config.prior.panel_gap_v_m)
-    )
+        gap_u_m=tuple(prior.panel_gap_u_m), gap_v_m=tuple(prior.panel_gap_v_m),
+        gap_width_m=prior.panel_gap_width_m,
+    )  # fmt: skip
 
 
 def _with_touch_map(job: JobPlan, config: TrialConfig) -> JobPlan:

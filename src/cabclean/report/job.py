@@ -17,6 +17,7 @@ from cabclean.metrics.job import front_uv_m, patch_entries, patch_rows
 from cabclean.report.plots import (
     CURVE_COLOURS,
     PHASE_COLOURS,
+    draw_excluded,
     new_figure,
     phase_segments,
     soil_extent_m,
@@ -66,6 +67,7 @@ def front_figure(soil: SoilRecord, log: TrialLog) -> Figure:
     wash_line_m = log.meta.get("wash_line_m", extent[3])
     for axes in (ink_axes, wiped_axes):
         draw_patches(axes, log, label=axes is wiped_axes)
+        draw_excluded(axes, log.meta)
         axes.set_xlim(extent[0] - 0.05, extent[1] + 0.05)
         axes.set_ylim(extent[2] - 0.05, max(extent[3], wash_line_m) + 0.05)
         axes.set_xlabel("u, across the cab (m)")

@@ -18,9 +18,11 @@ from matplotlib.figure import Figure
 from matplotlib.patches import Patch, Rectangle
 from matplotlib.ticker import MaxNLocator
 
+from cabclean.config import RegionConfig
 from cabclean.log import PHASES, TrialLog
 from cabclean.metrics.alignment import tilt_rad
 from cabclean.metrics.coverage import SoilRecord
+from cabclean.metrics.excluded import excluded_strips, strips_area_m2
 from cabclean.metrics.job import (
     front_uv_m,
     patch_entries,
@@ -49,6 +51,7 @@ CURVE_COLOURS: dict[str, str] = {
     "sensed": "#D55E00",  # the F/T sensor, the tracking error, the tilt from the pad's plane
     "region": "#009E73",
     "wash line": "#CC79A7",
+    "excluded": "#E69F00",
 }
 PHASE_ALPHA = 0.15  # the phases' shading behind the curves
 ROLLING_S = 5.0  # the rolling means' window (a pass or so), drawn against the mean bounds
@@ -177,6 +180,28 @@ def draw_region(axes: Axes, meta: dict[str, Any]) -> None:
             label="target region",
         )
     )
+
+
+def draw_excluded(axes: Axes, meta: dict[str, Any]) -> None:
+    """The features excluded from the target region (``metrics.excluded``: the panel gaps the
+    robot was told of), hatched within it and labelled with their area, if the log has any."""
+    strips, region = excluded_strips(meta), meta.get("region")
+    if not strips.present or region is None:
+        return
+    target = RegionConfig(**region)
+    half_m, label = 0.5 * strips.width_m, f"excluded, {strips_area_m2(strips, target):.4f} m²"
+    boxes = [(u - half_m, target.v_min_m, strips.width_m, target.v_max_m - target.v_min_m)
+             for u in strips.u_m]  # fmt: skip
+    boxes += [(target.u_min_m, v - half_m, target.u_max_m - target.u_min_m, strips.width_m)
+              for v in strips.v_m]  # fmt: skip
+    for u_m, v_m, width_m, height_m in boxes:
+        axes.add_patch(
+            Rectangle(
+                (u_m, v_m), width_m, height_m, fill=False, hatch="////",
+                ec=CURVE_COLOURS["excluded"], lw=0.6, label=label,
+            )
+        )  # fmt: skip
+        label = "_"  # one legend entry
 
 
 def _sweep_path_uv_m(log: TrialLog) -> np.ndarray:
@@ -317,6 +342,7 @@ def coverage_figure(soil: SoilRecord, log: TrialLog) -> Figure:
     wiped_axes.set_title("Coverage: cells wiped under load")
     for axes in (ink_axes, wiped_axes):
         draw_region(axes, log.meta)
+        draw_excluded(axes, log.meta)
         axes.set_xlim(extent[0] - 2 * soil.cell_m, extent[1] + 2 * soil.cell_m)  # outline clear
         axes.set_ylim(extent[2] - 2 * soil.cell_m, extent[3] + 2 * soil.cell_m)  # of the frame
         axes.set_xlabel("u, across (m)")
