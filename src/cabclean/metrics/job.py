@@ -151,7 +151,7 @@ def job_block(
     times = time_split_s(log)
     cleanable_m2 = area_m2
     excluded = excluded_strips(log.meta)
-    if area_m2 is not None and excluded.present:
+    if region is not None and area_m2 is not None and excluded.present:
         cleanable_m2 = area_m2 - strips_area_m2(excluded, RegionConfig(**region))
     cleaned_m2 = None if cleanable_m2 is None or covered is None else covered * cleanable_m2
     minutes = times["total_s"] / 60.0
