@@ -13,6 +13,7 @@ from cabclean.metrics.excluded import ExcludedStrips, excluded_strips, strips_ar
 from cabclean.metrics.job import job_block
 from cabclean.metrics.score import soil_blocks
 from cabclean.planning.job import plan_job
+from cabclean.report.plots import draw_excluded, new_figure
 from cabclean.stack import log_meta
 
 REGION = RegionConfig(u_min_m=0.2, u_max_m=1.0, v_min_m=0.6, v_max_m=1.6)
@@ -107,3 +108,13 @@ def test_the_told_gaps_are_the_logs_excluded_strips() -> None:
     assert excluded_strips(meta) == ExcludedStrips((0.6,), (1.5,), 0.008)
     default = load_config(None, ["task.scope=patch"])
     assert "excluded" not in log_meta(default, plan_job(default).job, ())
+
+
+def test_the_report_hatches_each_excluded_strip_with_the_area_in_its_legend() -> None:
+    strips = ExcludedStrips(u_m=(0.4, 0.8), v_m=(1.2,), width_m=WIDTH_M)
+    axes = new_figure(4.0, 3.0).subplots()
+    draw_excluded(axes, meta_of(strips))
+    hatched = [patch for patch in axes.patches if patch.get_hatch()]
+    labels = [patch.get_label() for patch in hatched if not patch.get_label().startswith("_")]
+    assert len(hatched) == 3
+    assert labels == [f"excluded, {strips_area_m2(strips, REGION):.4f} m²"]
