@@ -213,6 +213,22 @@ class SurfaceConfig(_Section):
     cab_front: CabFrontConfig = CabFrontConfig()
 
 
+class RecoveryConfig(_Section):
+    """What a patch does after a stop it can recover from (``planning.recovery``)."""
+
+    tries: int = Field(
+        0, ge=0, le=10,
+        description="re-approaches of the place a sweep stopped at (a snag, a force or speed "
+        "limit, a lost contact, saturated torques) before that stretch of the pass is skipped "
+        "and the job goes on; 0: every stop ends the job",
+    )  # fmt: skip
+    skip_m: float = Field(
+        0.03, gt=0, le=0.5,
+        description="the stretch of pass a skip leaves uncleaned past the stopped pad's leading "
+        "edge: the pad lands again this far beyond it",
+    )  # fmt: skip
+
+
 class TaskConfig(_Section):
     """What to clean and how hard."""
 
@@ -262,6 +278,9 @@ class TaskConfig(_Section):
         0.8, gt=0, le=1.0, description="peak speed of the free moves (to a patch, between them)"
     )
     retract_m: float = Field(0.08, gt=0, description="lift-off distance along -n")
+    recovery: RecoveryConfig = Field(
+        RecoveryConfig(), description="re-approach or skip after a stop in contact"
+    )
 
 
 class PriorConfig(_Section):

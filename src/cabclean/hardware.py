@@ -34,6 +34,7 @@ from cabclean.drivers.ur import URStopError
 from cabclean.jit import warm_up
 from cabclean.job import JobPlan
 from cabclean.log import LogWriter, log_columns
+from cabclean.metrics.recovery import add_recoveries
 from cabclean.metrics.score import metrics_before_the_loop, score_run_dir, write_metrics
 from cabclean.planning.job import plan_job
 from cabclean.planning.supervisor import ArmLimits
@@ -168,7 +169,7 @@ def run_on_robot(
         try:
             error = _loop(config, job, stack, robot, pacer, requests, out_dir, base)
             reason = error or stack.abort_reason
-            status = "completed" if reason is None and stack.completed else "aborted"
+            status = stack.status(reason)
             wall_s = time.perf_counter() - start_s
             metrics = _scored(out_dir, stack, status, reason, wall_s, jit_warmup_s)
             write_metrics(out_dir, metrics)
@@ -288,6 +289,7 @@ def _scored(
     simulator's (every control step ran in Python: no compiled sweep)."""
     metrics = score_run_dir(out_dir, status, reason, wall_s, jit_warmup_s)
     metrics.update(stack.patch_counts.metrics())
+    add_recoveries(metrics, stack.recovery_metrics())
     metrics["timing"]["compiled_steps"] = 0
     if stack.identified is not None:  # the start-up poses' finds (no truth on a real arm)
         metrics["identification"] = stack.identified.metrics()

@@ -41,7 +41,7 @@ def log_paths(run_dir: Path) -> list[Path]:
 class TrialResult(NamedTuple):
     """How a trial ended and the folder it wrote (``runner``, ``hardware.run_on_robot``)."""
 
-    status: str  # "completed" | "aborted"
+    status: str  # "completed" | "completed_with_skips" | "aborted"
     abort_reason: str | None
     metrics: dict[str, Any]
     out_dir: Path

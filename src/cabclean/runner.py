@@ -18,6 +18,7 @@ import numpy as np
 
 from cabclean.config import RegionConfig, TrialConfig, dump_config
 from cabclean.jit import warm_up
+from cabclean.metrics.recovery import add_recoveries
 from cabclean.metrics.scan import SCAN_TRUTH_CELL_M
 from cabclean.metrics.score import metrics_before_the_loop, score_run_dir, write_metrics
 from cabclean.planning.job import plan_job
@@ -122,11 +123,12 @@ def _run_and_score(
             out_dir, outcome.status, outcome.abort_reason, outcome.wall_s, jit_warmup_s
         )
         metrics.update(outcome.counts)
+        add_recoveries(metrics, outcome.recovery)
         metrics["timing"]["compiled_steps"] = outcome.compiled_steps
         if outcome.identification is not None:
             metrics["identification"] = outcome.identification
         write_metrics(out_dir, metrics)
-        if outcome.status == "completed":
+        if outcome.status != "aborted":
             remove_parts(out_dir)  # nothing is left to resume
     if config.output.report:
         from cabclean.report import write_report

@@ -11,7 +11,9 @@ driver would drive the same object. It sits above ``control/`` and
 
 from __future__ import annotations
 
+from collections import Counter
 from collections.abc import Sequence
+from dataclasses import replace
 from pathlib import Path
 from typing import Any, NamedTuple
 
@@ -25,9 +27,20 @@ from cabclean.control.tool import ToolModel
 from cabclean.jit import MAT, VEC, args, kernel
 from cabclean.job import JobPlan, PatchJob, PlanTimes
 from cabclean.linalg import mat_vec
-from cabclean.log import BASE_COLUMNS, log_columns
+from cabclean.log import BASE_COLUMNS, PHASES, log_columns
 from cabclean.planning.identification import PayloadIdentification
+from cabclean.planning.learned_surface import SurfaceAhead
 from cabclean.planning.pace import EdgeWatch, felt_lag_s
+from cabclean.planning.raster import RasterPlan
+from cabclean.planning.recovery import (
+    Action,
+    Place,
+    RasterPath,
+    Stop,
+    gentle_task,
+    next_action,
+    skipped_stretch_m,
+)
 from cabclean.planning.stations import RAIL_SETTLE_S, at_depth
 from cabclean.planning.supervisor import (
     ArmLimits,
@@ -36,14 +49,16 @@ from cabclean.planning.supervisor import (
     Observation,
     Phase,
     SteadySweep,
+    StopPoint,
     Supervisor,
     free_motion_contact,
     move_duration_s,
     pad_top_m,
 )
 from cabclean.planning.touch_map import TouchGrids, TouchMap
-from cabclean.prior import ReferencePlane, assumed_surface
+from cabclean.prior import PriorKnowledge, ReferencePlane, assumed_surface
 from cabclean.robot import ArmDynamics, RobotState
+from cabclean.stop_reasons import stop_kind
 
 RAIL_IN_POSITION_M = 0.0005  # the rail has arrived within this of its target for RAIL_SETTLE_S
 _NO_REFERENCE = np.full(2, np.nan)  # a transfer follows no raster
@@ -155,8 +170,11 @@ class CleaningStack:
 
     It runs a job patch by patch, one supervisor each; between the patches of two stations it
     makes the transfer (``_Transfer``): back to a safe depth, the rail move, across to the next
-    patch. With ``control.identify_payload`` it first finds the tool's load and the sensor's
-    bias at the start pose (``planning.identification``), which the estimator then uses.
+    patch. After a stop it may recover from (``task.recovery``), a new supervisor goes on with
+    the rest of the patch's raster (``planning.recovery``); ``recoveries`` and ``skipped`` list
+    what was done, JSON-ready. With ``control.identify_payload`` it first finds the tool's load
+    and the sensor's bias at the start pose (``planning.identification``), which the estimator
+    then uses.
     """
 
     def __init__(
@@ -186,6 +204,9 @@ class CleaningStack:
         self.patch_index = 0
         self.patch_started_s = 0.0
         self.supervisor = self._supervisor(0)
+        self.recoveries: list[dict[str, Any]] = []  # every stop recovered from, in order
+        self.skipped: list[dict[str, Any]] = []  # the strips skips left, on the cab's plane
+        self._recovery_from(0)
         self.controller = HybridController(
             control, tool, torque_limit_nm * safety.torque_limit_fraction, start_q_rad, dt_s
         )
@@ -204,11 +225,22 @@ class CleaningStack:
 
     def _supervisor(self, index: int) -> Supervisor:
         patch = self.job.patches[index]
-        edges = EdgeWatch(self.touch_map, patch.prior.plane, self.task, self.tool.pad_width_m)
+        return self._supervisor_of(patch.prior, patch.raster, self.task, patch.ahead)
+
+    def _supervisor_of(
+        self, prior: PriorKnowledge, raster: RasterPlan, task: TaskConfig,
+        ahead: SurfaceAhead | None,
+    ) -> Supervisor:  # fmt: skip
+        edges = EdgeWatch(self.touch_map, prior.plane, task, self.tool.pad_width_m)
         return Supervisor(
-            patch.prior, patch.raster, self.task, self.safety, self.arm, self.tool.pad_width_m,
-            patch.ahead, edges,
-        )  # fmt: skip
+            prior, raster, task, self.safety, self.arm, self.tool.pad_width_m, ahead, edges
+        )
+
+    def _recovery_from(self, index: int) -> None:
+        """Patch ``index``'s sweep has stopped nowhere yet: its supervisor runs its raster."""
+        self._path = RasterPath(self.job.patches[index].raster)
+        self._offset_m = 0.0  # where the supervisor's raster starts on the patch's
+        self._place: Place | None = None
 
     @property
     def patch_counts(self) -> PatchCounts:
@@ -237,6 +269,13 @@ class CleaningStack:
     def completed(self) -> bool:
         """Every patch cleaned and lifted off from, with no stop."""
         return self.finished and self.abort_reason is None and self.supervisor.phase == Phase.DONE
+
+    def status(self, reason: str | None) -> str:
+        """How the job ended, ``reason`` its stop (None: none): ``completed``,
+        ``completed_with_skips`` (every patch done, some strip skipped) or ``aborted``."""
+        if reason is not None or not self.completed:
+            return "aborted"
+        return "completed_with_skips" if self.skipped else "completed"
 
     @property
     def abort_reason(self) -> str | None:
@@ -380,7 +419,10 @@ class CleaningStack:
         )  # fmt: skip
 
     def _after_patch(self, obs: Observation, rail_position_m: float | None) -> None:
-        """Once a patch is lifted off from, start the next: at once, or after a rail move."""
+        """Once a patch is lifted off from, start the next: at once, or after a rail move. A
+        stop's retract ended, recover from it if it may be (``_recover``)."""
+        if self.supervisor.finished and self.supervisor.phase == Phase.ABORT:
+            self._recover()
         if not self.supervisor.finished or self.supervisor.phase != Phase.DONE or self.finished:
             return
         here, there = self.job.patches[self.patch_index : self.patch_index + 2]
@@ -395,11 +437,79 @@ class CleaningStack:
             self.job, obs, there.rail_position_m, self._next.p_start_0, self.task.move_speed_m_s
         )
 
+    def _recover(self) -> None:
+        """Go on with the patch after its supervisor's stop, as ``planning.recovery`` answers
+        it: again from before where it stopped, slower and gentler, or past it; or nothing more
+        when nothing is left of the raster. The job stays stopped when it has no answer."""
+        supervisor = self.supervisor
+        point, reason = supervisor.stop, supervisor.abort_reason
+        assert point is not None and reason is not None, "a stop retracted from"
+        along_m = self._offset_m + RasterPath(supervisor.plan).along_m(point.plan_t_s)
+        stop = Stop(stop_kind(reason), PHASES[point.phase], along_m)
+        action = next_action(stop, self._place, self.task.recovery, self.tool.pad_width_m)
+        if action is None:
+            return
+        supervisor.hand_over_stop()
+        self._place = action.place
+        self._record(stop, reason, point, action)
+        rest = self._path.rest(action.resume_m, action.slow_until_m, self.task)
+        if rest is None:
+            return  # the patch is done
+        prior = self.job.patches[self.patch_index].prior
+        depth_m = float(prior.plane.to_plane(point.p_0S)[2])  # the surface there, as felt
+        self._earlier_patches = self.patch_counts
+        self._offset_m = action.resume_m
+        self.supervisor = self._supervisor_of(
+            replace(prior, start_depth_m=depth_m), rest, gentle_task(self.task), None
+        )
+
+    def _record(self, stop: Stop, reason: str, point: StopPoint, action: Action) -> None:
+        """Add the recovery to ``recoveries`` and a skip's strips to ``skipped``: where on the
+        cab's plane, which patch and pass, why, and what was done."""
+        index, prior = self.patch_index, self.job.patches[self.patch_index].prior
+        pass_index = self.job.passes_before[index] + self._path.pass_at(stop.along_m)
+        u_m, v_m = self.job.cab_plane.to_plane(point.p_0S)[:2].tolist()
+        event = {
+            "patch": index, "pass": pass_index, "phase": stop.phase, "u_m": round(u_m, 4),
+            "v_m": round(v_m, 4), "cause": stop.kind, "reason": reason, "action": action.kind,
+            "try": action.place.tries if action.kind == "retry" else None,
+        }  # fmt: skip
+        self.recoveries.append(event)
+        if action.kind != "skip":
+            return
+        depth_m = float(prior.plane.to_plane(point.p_0S)[2])
+        half_width_m = 0.5 * self.tool.pad_width_m
+        from_m, to_m = skipped_stretch_m(action, self.tool.pad_width_m)
+        for outline in self._path.stretch_outlines_uv_m(from_m, to_m, half_width_m):
+            points_0 = [prior.plane.to_world(u, v, depth_m) for u, v in outline.tolist()]
+            uv_m = self.job.cab_plane.to_plane(np.array(points_0))[:, :2]
+            self.skipped.append({
+                "patch": index, "pass": pass_index, "reason": reason,
+                "area_m2": round(polygon_area_m2(uv_m), 6), "outline_uv_m": uv_m.round(4).tolist(),
+            })  # fmt: skip
+
+    def recovery_metrics(self) -> dict[str, dict[str, Any]]:
+        """``metrics.json``'s ``recoveries`` (count, by cause, each) and ``skipped`` (the strips
+        left uncleaned: their area, the sum of the strips', and outlines)."""
+        causes = Counter(str(event["cause"]) for event in self.recoveries)
+        return {
+            "recoveries": {
+                "count": len(self.recoveries), "by_cause": dict(sorted(causes.items())),
+                "events": list(self.recoveries),
+            },
+            "skipped": {
+                "count": len(self.skipped),
+                "area_m2": round(sum(area["area_m2"] for area in self.skipped), 6),
+                "areas": list(self.skipped),
+            },
+        }  # fmt: skip
+
     def _start_patch(self, index: int, t_s: float, supervisor: Supervisor | None = None) -> None:
         self._earlier_patches = self.patch_counts
         self.patch_index = index
         self.patch_started_s = t_s
         self.supervisor = supervisor or self._supervisor(index)
+        self._recovery_from(index)
 
     def _transfer_step(
         self, obs: Observation, abort_reason: str | None, rail_position_m: float | None
@@ -489,6 +599,12 @@ def fill_row(
     n = q_rad.size
     row[_JOINTS : _JOINTS + n] = q_rad
     row[_JOINTS + n : _JOINTS + 2 * n] = tau_nm
+
+
+def polygon_area_m2(uv_m: np.ndarray) -> float:
+    """The area of the polygon with corners ``uv_m`` (k, 2), in order (the shoelace)."""
+    u, v = uv_m[:, 0], uv_m[:, 1]
+    return 0.5 * abs(float(np.dot(u, np.roll(v, -1)) - np.dot(v, np.roll(u, -1))))
 
 
 def control_period_s(config: TrialConfig) -> float:

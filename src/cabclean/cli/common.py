@@ -51,6 +51,7 @@ EXIT_COMPLETED = 0  # every judged bound met
 EXIT_ABORTED = 1
 EXIT_INVALID = 2
 EXIT_BOUNDS_NOT_MET = 3  # completed, some judged bound not met
+EXIT_COMPLETED_WITH_SKIPS = 4  # every patch done, some strip skipped after a stop (issue 32)
 EXIT_INTERRUPTED = 130  # Ctrl-C or SIGTERM, whenever it came
 
 app = typer.Typer(
@@ -370,9 +371,12 @@ def assumed_line(config: TrialConfig) -> str:
 def exit_status(status: str, criteria: Sequence[Criterion], interrupted: bool) -> int:
     """A trial's exit status: 130 after Ctrl-C or SIGTERM (whatever the trial's own outcome:
     a signal during a safety stop's retract, or after the loop ended, is still one), 1 aborted,
-    3 completed with a judged bound not met, 0 completed with every one met."""
+    4 completed with skips (whatever the bounds: a person must finish the strips), 3 completed
+    with a judged bound not met, 0 completed with every one met."""
     if interrupted:
         return EXIT_INTERRUPTED
+    if status == "completed_with_skips":
+        return EXIT_COMPLETED_WITH_SKIPS
     if status != "completed":
         return EXIT_ABORTED
     if any(criterion.passed is False for criterion in criteria):

@@ -59,7 +59,7 @@ from cabclean.run_files import (
 )
 
 METRICS_FORMAT = 1
-STATUSES = ("completed", "aborted")
+STATUSES = ("completed", "completed_with_skips", "aborted")
 
 Missing = dict[str, str]  # {"figure": "block" or "block.figure", "reason": "..."}
 Block = dict[str, Any]

@@ -206,15 +206,29 @@ def _timed(
 ) -> RasterPlan:
     if len(vertices_uv_m) < 2:
         raise ValueError("task.region: the region leaves no path for the pad to travel")
+    pass_of_segment = _pass_indices(np.diff(vertices_uv_m, axis=0), horizontal)
+    speeds_m_s = np.full(len(vertices_uv_m) - 1, speed_m_s)
+    return timed_raster(vertices_uv_m, pass_of_segment, speeds_m_s, max_accel_m_s2, max_jerk_m_s3)
+
+
+def timed_raster(
+    vertices_uv_m: np.ndarray,
+    segment_pass: np.ndarray,
+    speeds_m_s: np.ndarray,
+    max_accel_m_s2: float,
+    max_jerk_m_s3: float,
+) -> RasterPlan:
+    """The polyline ``vertices_uv_m`` travelled rest to rest segment by segment, each at up to
+    its speed of ``speeds_m_s`` within the bounds; ``segment_pass`` numbers their passes."""
     lengths_m = np.linalg.norm(np.diff(vertices_uv_m, axis=0), axis=1)
-    speeds = np.array(
-        [segment_speed_m_s(L, speed_m_s, max_accel_m_s2, max_jerk_m_s3) for L in lengths_m]
-    )
+    speeds = np.array([
+        segment_speed_m_s(L, v, max_accel_m_s2, max_jerk_m_s3)
+        for L, v in zip(lengths_m, speeds_m_s.tolist(), strict=True)
+    ])  # fmt: skip
     ramps = np.array([ramp_time_s(v, max_accel_m_s2, max_jerk_m_s3) for v in speeds])
     durations = 2 * ramps + (lengths_m - speeds * ramps) / speeds
     starts = np.concatenate([[0.0], np.cumsum(durations)[:-1]])
-    pass_of_segment = _pass_indices(np.diff(vertices_uv_m, axis=0), horizontal)
-    return RasterPlan(vertices_uv_m, pass_of_segment, starts, durations, speeds, ramps)
+    return RasterPlan(vertices_uv_m, segment_pass, starts, durations, speeds, ramps)
 
 
 def plan_for_task(

@@ -76,6 +76,14 @@ class Observation(NamedTuple):
     torque_limit_nm: np.ndarray  # (n,) the limits they are held to
 
 
+class StopPoint(NamedTuple):
+    """Where a stop came: its phase, the raster's time then (0 before the sweep) and S."""
+
+    phase: Phase
+    plan_t_s: float
+    p_0S: np.ndarray  # (3,)
+
+
 class ArmLimits(NamedTuple):
     """What the safety monitor knows of the arm: its joints' names and their top speed."""
 
@@ -212,6 +220,7 @@ class Supervisor:
         self.phase = Phase.MOVE
         self.finished = False
         self.abort_reason: str | None = None
+        self.stop: StopPoint | None = None  # where the stop of ``abort_reason`` came
         self.contact_loss_events = 0
         self.contact_lost_s = 0.0
         self._tared = False
@@ -239,7 +248,16 @@ class Supervisor:
         """Stop: retract from where the tool is and end the trial with ``reason``."""
         if self.abort_reason is None:
             self.abort_reason = reason
+            plan_t_s = self.clock.plan_t_s if self.phase == Phase.SWEEP else 0.0
+            self.stop = StopPoint(self.phase, plan_t_s, obs.p_0S.copy())
             self._start_retract(obs, Phase.ABORT)
+
+    def hand_over_stop(self) -> None:
+        """The stop's retract has ended and the job recovers from it (``planning.recovery``):
+        this supervisor is done, as after a lift-off, and its stop no longer the job's."""
+        assert self.finished and self.phase == Phase.ABORT, "a stop retracted from"
+        self.phase = Phase.DONE
+        self.abort_reason = None
 
     def steady_step(self, t_s: float) -> SteadySweep | None:
         """The state of the step at ``t_s`` if it is one of the steady sweep's: in contact, no

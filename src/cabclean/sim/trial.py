@@ -329,12 +329,13 @@ class TrialLoop:
 class TrialOutcome(NamedTuple):
     """How a simulated trial ended: what the judge adds to the log's figures."""
 
-    status: str  # "completed" | "aborted"
+    status: str  # "completed" | "completed_with_skips" | "aborted" (``CleaningStack.status``)
     abort_reason: str | None
     wall_s: float
     counts: dict[str, dict[str, Any]]  # contact loss, pace (``PatchCounts.metrics``), resumes
     compiled_steps: int  # control steps the compiled sweep ran (``FastSweep``)
     identification: dict[str, Any] | None  # the start-up poses' finds and the truth, if asked
+    recovery: dict[str, dict[str, Any]]  # ``CleaningStack.recovery_metrics``
 
 
 FrameSink = Callable[[np.ndarray], None]  # takes one frame (H, W, 3) of the video
@@ -551,7 +552,7 @@ class TrialRun:
             self._images.close()
         stack = loop.stack
         reason = error or stack.abort_reason
-        status = "completed" if reason is None and stack.completed else "aborted"
+        status = stack.status(reason)
         if status == "aborted" and reason is None:
             reason = "stopped before the trial finished"
         counts: dict[str, dict[str, Any]] = dict(stack.patch_counts.metrics())
@@ -562,7 +563,10 @@ class TrialRun:
             if self.config.control.identify_payload
             else None
         )
-        return TrialOutcome(status, reason, wall_s, counts, self._compiled_steps(), identification)
+        return TrialOutcome(
+            status, reason, wall_s, counts, self._compiled_steps(), identification,
+            stack.recovery_metrics(),
+        )  # fmt: skip
 
     def _join_parts(self) -> None:
         """The last part whole (a stopped patch's, kept beside the finished ones until a

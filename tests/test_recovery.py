@@ -1,0 +1,122 @@
+"""Recovery from a stop (issue 32, ``planning.recovery``): which stops a patch goes on after, a
+retry while a place has tries left, then a skip past it, and the raster that goes on."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from cabclean.config import RecoveryConfig, RegionConfig, TaskConfig
+from cabclean.planning.raster import plan_raster
+from cabclean.planning.recovery import (
+    RETRY_SPEED_FACTOR,
+    Place,
+    RasterPath,
+    Stop,
+    next_action,
+    skipped_stretch_m,
+)
+
+PAD_M = 0.1
+TWO_TRIES = RecoveryConfig(tries=2, skip_m=0.05)
+SNAG = "sideways force (a snag)"
+
+
+def snag_at(along_m: float, phase: str = "sweep") -> Stop:
+    return Stop(SNAG, phase, along_m)
+
+
+@pytest.mark.parametrize(
+    "kind", [SNAG, "force limit", "joint too fast", "contact lost", "torques saturated"]
+)
+def test_a_stop_in_the_sweep_for_a_limit_the_pad_met_is_retried(kind: str) -> None:
+    action = next_action(Stop(kind, "sweep", 0.3), None, TWO_TRIES, PAD_M)
+    assert action is not None and action.kind == "retry"
+
+
+@pytest.mark.parametrize(
+    "kind",
+    [
+        "sensor gives no fresh reading", "joint at its position limit", "wash line crossed",
+        "driver stop: a late cycle", "interrupted", "region left", "no contact on approach",
+        "time budget", None,
+    ],
+)  # fmt: skip
+def test_a_stop_of_the_sensor_the_arm_the_rules_or_the_operator_ends_the_job(
+    kind: str | None,
+) -> None:
+    assert next_action(Stop(kind, "sweep", 0.3), None, TWO_TRIES, PAD_M) is None
+
+
+def test_a_force_in_a_free_move_ends_the_job() -> None:
+    assert next_action(Stop("force limit", "move", 0.0), None, TWO_TRIES, PAD_M) is None
+
+
+def test_with_no_tries_every_stop_ends_the_job() -> None:
+    assert next_action(snag_at(0.3), None, RecoveryConfig(), PAD_M) is None
+
+
+def test_a_retry_lands_half_a_pad_before_the_stop_and_sweeps_slow_to_the_skip_point() -> None:
+    action = next_action(snag_at(0.3), None, TWO_TRIES, PAD_M)
+    assert action is not None
+    assert action.resume_m == pytest.approx(0.25)
+    assert action.slow_until_m == pytest.approx(0.3 + PAD_M + 0.05)
+    assert action.place == Place(0.3, 1)
+
+
+def test_the_tries_spent_at_one_place_the_pad_skips_past_it() -> None:
+    place = Place(0.3, 2)
+    action = next_action(snag_at(0.32), place, TWO_TRIES, PAD_M)
+    assert action is not None and action.kind == "skip"
+    assert action.resume_m == pytest.approx(0.3 + PAD_M + 0.05)
+    assert skipped_stretch_m(action, PAD_M) == pytest.approx((0.35, 0.40))
+
+
+def test_a_stop_past_the_skip_point_is_a_new_place_with_its_own_tries() -> None:
+    action = next_action(snag_at(0.5), Place(0.3, 2), TWO_TRIES, PAD_M)
+    assert action is not None and action.kind == "retry" and action.place == Place(0.5, 1)
+
+
+def test_a_stop_in_the_approach_is_retried_from_the_raster_start() -> None:
+    action = next_action(Stop("joint too fast", "contact", 0.0), None, TWO_TRIES, PAD_M)
+    assert action is not None and action.kind == "retry" and action.resume_m == 0.0
+
+
+TASK = TaskConfig()
+RASTER = plan_raster(RegionConfig(u_min_m=0.0, u_max_m=0.5, v_min_m=0.0, v_max_m=0.18), PAD_M,
+                     0.2, "horizontal", 0.1, 0.5, 5.0)  # fmt: skip
+# Two passes 0.4 m long (pad centres 0.05 to 0.45 m), 0.08 m apart: 0.88 m of path.
+
+
+def test_the_rest_of_a_raster_starts_where_asked_and_keeps_its_passes() -> None:
+    path = RasterPath(RASTER)
+    assert path.length_m == pytest.approx(0.88)
+    rest = path.rest(0.2, 0.2, TASK)
+    assert rest is not None
+    np.testing.assert_allclose(rest.vertices_uv_m[0], RASTER.vertices_uv_m[0] + [0.2, 0.0])
+    np.testing.assert_allclose(rest.vertices_uv_m[1:], RASTER.vertices_uv_m[1:])
+    assert rest.segment_pass.tolist() == RASTER.segment_pass.tolist()
+
+
+def test_a_retry_raster_runs_at_the_slower_speed_up_to_the_skip_point_then_at_speed() -> None:
+    rest = RasterPath(RASTER).rest(0.1, 0.3, TASK)
+    assert rest is not None
+    np.testing.assert_allclose(rest.vertices_uv_m[1], RASTER.vertices_uv_m[0] + [0.3, 0.0])
+    assert rest.segment_speed_m_s[0] == pytest.approx(RETRY_SPEED_FACTOR * TASK.speed_m_s)
+    assert rest.segment_speed_m_s[-1] == pytest.approx(TASK.speed_m_s)
+
+
+def test_nothing_is_left_of_a_raster_skipped_past_its_end() -> None:
+    assert RasterPath(RASTER).rest(0.9, 0.9, TASK) is None
+
+
+def test_the_path_length_of_the_raster_at_a_time_follows_its_reference() -> None:
+    path = RasterPath(RASTER)
+    assert path.along_m(RASTER.segment_start_s[1]) == pytest.approx(0.4)
+    assert path.along_m(RASTER.duration_s) == pytest.approx(0.88)
+
+
+def test_a_skipped_stretch_across_a_turn_is_one_strip_a_pad_wide_per_straight_piece() -> None:
+    outlines = RasterPath(RASTER).stretch_outlines_uv_m(0.35, 0.45, 0.05)
+    assert len(outlines) == 2
+    np.testing.assert_allclose(outlines[0], [[0.4, 0.08], [0.45, 0.08], [0.45, 0.18], [0.4, 0.18]])
