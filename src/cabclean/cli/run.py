@@ -95,10 +95,11 @@ def run(
     "completed: 16 of 16 criteria met". Exit status: 0 completed, every judged bound met; 3
     completed, some judged bound not met (the last line names them); 4 completed with skips,
     some strip left after a stop it recovered from (task.recovery; metrics.json's skipped lists
-    them); 1 aborted by a safety stop (metrics.json gives the reason); 2 invalid input; 130 interrupted by Ctrl-C or SIGTERM
-    at any moment, loading included (the arm retracts and metrics.json is still written; a
-    second stops at once). A whole-front job checkpoints as each patch begins; --resume RUN_DIR
-    goes on from there and writes the files of a job that was never stopped.
+    them); 1 aborted by a safety stop (metrics.json gives the reason); 2 invalid input; 130
+    interrupted by Ctrl-C or SIGTERM at any moment, loading included (the arm retracts and
+    metrics.json is still written; a second stops at once). A whole-front job checkpoints as
+    each patch begins; --resume RUN_DIR goes on from there and writes the files of a job that
+    was never stopped.
     """
     with stop_requests() as requests:  # first: a background run's Ctrl-C counts while loading
         if resume is not None:
