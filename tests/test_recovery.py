@@ -1,12 +1,19 @@
 """Recovery from a stop (issue 32, ``planning.recovery``): which stops a patch goes on after, a
-retry while a place has tries left, then a skip past it, and the raster that goes on."""
+retry while a place has tries left, then a skip past it, and the raster that goes on; then a
+short patch over the fault table's 3 cm gap, where every pass snags, recovered from, and a
+stop of the sensor that still ends the job."""
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
+from matplotlib.path import Path as Polygon
+from test_trial import SMALL_PLANE  # a 0.35 m x 0.18 m patch of a plane: two passes
 
-from cabclean.config import RecoveryConfig, RegionConfig, TaskConfig
+from cabclean.config import RecoveryConfig, RegionConfig, TaskConfig, load_config
+from cabclean.metrics.coverage import CLEAN_BELOW, load_soil, region_cells
 from cabclean.planning.raster import plan_raster
 from cabclean.planning.recovery import (
     RETRY_SPEED_FACTOR,
@@ -16,6 +23,8 @@ from cabclean.planning.recovery import (
     next_action,
     skipped_stretch_m,
 )
+from cabclean.run_files import TrialResult
+from cabclean.runner import run_trial
 
 PAD_M = 0.1
 TWO_TRIES = RecoveryConfig(tries=2, skip_m=0.05)
@@ -120,3 +129,52 @@ def test_a_skipped_stretch_across_a_turn_is_one_strip_a_pad_wide_per_straight_pi
     outlines = RasterPath(RASTER).stretch_outlines_uv_m(0.35, 0.45, 0.05)
     assert len(outlines) == 2
     np.testing.assert_allclose(outlines[0], [[0.4, 0.08], [0.45, 0.08], [0.45, 0.18], [0.4, 0.18]])
+
+
+GAP = [*SMALL_PLANE, "output.images=false", "surface.gap_width_m=0.03"]  # at u 0.60-0.63 m
+
+
+@pytest.fixture(scope="module")
+def gap_trial(tmp_path_factory: pytest.TempPathFactory) -> TrialResult:
+    config = load_config(None, [*GAP, "task.recovery.tries=1"])
+    return run_trial(config, tmp_path_factory.mktemp("gap"), progress=False)
+
+
+def test_a_patch_that_snags_in_a_gap_on_every_pass_completes_with_skips(
+    gap_trial: TrialResult,
+) -> None:
+    assert gap_trial.status == "completed_with_skips", gap_trial.abort_reason
+    assert gap_trial.metrics["status"] == "completed_with_skips"
+    assert gap_trial.metrics["patches"][0]["status"] == "completed_with_skips"
+
+
+def test_each_pass_over_the_gap_is_retried_once_then_skipped(gap_trial: TrialResult) -> None:
+    events = gap_trial.metrics["recoveries"]["events"]
+    assert [event["action"] for event in events] == ["retry", "skip"] * 2
+    assert [event["pass"] for event in events] == [0, 0, 1, 1]
+    assert {event["cause"] for event in events} == {"sideways force (a snag)"}
+
+
+def test_the_soil_left_soiled_lies_in_the_skipped_strips(gap_trial: TrialResult) -> None:
+    skipped = gap_trial.metrics["skipped"]
+    assert skipped["area_m2"] == pytest.approx(2 * 0.03 * 0.1, rel=1e-3)  # a pad-wide strip each
+    soil = load_soil(gap_trial.out_dir / "soil.npz")
+    target = RegionConfig(**gap_trial.metrics["patches"][0]["area"])
+    left = region_cells(soil, target) & (soil.remaining >= CLEAN_BELOW)
+    rows, cols = np.nonzero(left)
+    cells_uv_m = np.column_stack([
+        soil.u0_m + (cols + 0.5) * soil.cell_m, soil.v0_m + (rows + 0.5) * soil.cell_m
+    ])  # fmt: skip
+    inside = np.zeros(len(cells_uv_m), dtype=bool)
+    for area in skipped["areas"]:
+        inside |= Polygon(area["outline_uv_m"]).contains_points(cells_uv_m, radius=0.01)
+    assert len(cells_uv_m) > 0 and inside.all()
+
+
+def test_a_stop_of_the_sensor_still_ends_the_job_with_tries_left(tmp_path: Path) -> None:
+    sensor_lost = ["faults.dropout_s=0.3", "faults.dropout_mode=nan", "task.recovery.tries=2"]
+    config = load_config(None, [*SMALL_PLANE, "output.images=false", *sensor_lost])
+    result = run_trial(config, tmp_path, progress=False)
+    assert result.status == "aborted"
+    assert "no fresh F/T sensor data" in (result.abort_reason or "")
+    assert result.metrics["recoveries"]["count"] == 0
