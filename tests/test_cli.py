@@ -118,7 +118,8 @@ def test_version_prints_the_projects_version() -> None:
 
 def test_run_help_states_the_exit_statuses() -> None:
     text = " ".join(invoke("run", "--help").stdout.split())
-    for status in ("0 completed", "1 aborted", "2 invalid input", "130 interrupted"):
+    statuses = ("0 completed", "4 completed with skips", "1 aborted", "2 invalid input")
+    for status in (*statuses, "130 interrupted"):
         assert status in text
 
 
@@ -465,6 +466,8 @@ NOT_JUDGED = Criterion("coverage.image_covered_fraction", None, 0.995, None)
 EXIT_STATUSES = [  # (status, criteria, a signal came, exit status)
     ("completed", [MET, NOT_JUDGED], False, 0),
     ("completed", [MET, UNMET], False, 3),
+    ("completed_with_skips", [MET], False, 4),
+    ("completed_with_skips", [MET, UNMET], False, 4),  # a person finishes the strips either way
     ("aborted", [MET], False, 1),
     ("aborted", [MET, UNMET], True, 130),  # e.g. Ctrl-C during a safety stop's retract
     ("completed", [MET], True, 130),  # e.g. Ctrl-C while the report is written

@@ -33,7 +33,7 @@ from cabclean.metrics.verdict import (
     verdict,
 )
 from cabclean.planning.touch_map import load_touch_map
-from cabclean.readable import MISSING, readable, readable_pair
+from cabclean.readable import MISSING, readable, readable_pair, significant
 from cabclean.report.front_view import front_view_html
 from cabclean.report.job import front_figure, timeline_figure
 from cabclean.report.patch import patch_figure, patch_name
@@ -72,6 +72,7 @@ td:has(code) { text-align: left; }
 .pass { background: #d9f2d9; } .fail { background: #f8d0d0; } .skip { color: #888; }
 .badge { display: inline-block; padding: 0.15em 0.6em; border-radius: 0.3em; color: white; }
 .completed { background: #2e7d32; } .aborted { background: #c62828; }
+.completed_with_skips { background: #b35900; }
 img.plot { max-width: 100%; border: 1px solid #ddd; }
 .images { display: flex; gap: 1em; flex-wrap: wrap; } .images figure { margin: 0; }
 .images img { max-width: 600px; width: 100%; border: 1px solid #ddd; }
@@ -239,6 +240,41 @@ def _figures(metrics: Mapping[str, Any], columns: tuple[Column, ...]) -> list[st
     ]
 
 
+def _recovery_body(metrics: Mapping[str, Any]) -> str:
+    """The strips the job skipped, for a person to finish, and every stop it recovered from
+    (``task.recovery``); nothing when there were none."""
+    events = (metrics.get("recoveries") or {}).get("events", [])
+    if not events:
+        return ""
+    areas = (metrics.get("skipped") or {}).get("areas", [])
+    header = ["patch", "pass", "u (m)", "v (m)", "area", "why"]
+    rows = []
+    for area in areas:
+        u_m, v_m = zip(*area["outline_uv_m"], strict=True)
+        rows.append([
+            str(area["patch"] + 1), str(area["pass"] + 1),
+            f"{min(u_m):.3f} to {max(u_m):.3f}", f"{min(v_m):.3f} to {max(v_m):.3f}",
+            f"{significant(area['area_m2'] * 1e4)} cm²", html.escape(area["reason"]),
+        ])  # fmt: skip
+    total_m2 = sum(area["area_m2"] for area in areas)
+    skipped = (
+        _note("Nothing skipped: every stop was passed on a retry.")
+        if not areas
+        else f"<h3>Left for a person to finish: {len(areas)} strips, "
+        f"{significant(total_m2 * 1e4)} cm² (hatched on the map)</h3>" + _table(header, rows)
+    )
+    event_rows = [
+        [
+            str(event["patch"] + 1), str(event["pass"] + 1), html.escape(event["phase"]),
+            f"({event['u_m']:.3f}, {event['v_m']:.3f})", html.escape(event["reason"]),
+            html.escape(event["action"] + ("" if event["try"] is None else f" {event['try']}")),
+        ]
+        for event in events
+    ]  # fmt: skip
+    recovered = _table(["patch", "pass", "phase", "(u, v) (m)", "stop", "then"], event_rows)
+    return skipped + _fold(f"{len(events)} stops recovered from", recovered)
+
+
 def _patches_table(metrics: Mapping[str, Any]) -> str:
     """One row per patch of the job: where it is, how it ended, its figures (Sec. 4)."""
     rows = []
@@ -377,10 +413,11 @@ def build_sections(
     )
     job = len(metrics.get("patches", [])) > 1
     soil_figure = front_figure if job else coverage_figure
+    skipped = (metrics.get("skipped") or {}).get("areas", [])
     coverage_body = (
         _note("No soil map in this run (soil.npz).")
         if soil is None
-        else _plot(run_dir, "coverage.png", soil_figure(soil, log), "soil map")
+        else _plot(run_dir, "coverage.png", soil_figure(soil, log, skipped), "soil map")
     )
     path_plot = path_figure(log, tolerances)
     job_sections = []
@@ -403,7 +440,7 @@ def build_sections(
         Section(
             "path", "Path and trajectory errors", _plot(run_dir, "path.png", path_plot, "path")
         ),
-        Section("coverage", "Coverage and cleanliness", coverage_body),
+        Section("coverage", "Coverage and cleanliness", coverage_body + _recovery_body(metrics)),
         Section("tilt", "Tool alignment", tilt_body),
         Section("touch", "Touch map", _touch_body(run_dir, metrics, log)),
         Section("phases", "Phases", _plot(run_dir, "phases.png", phases_figure(log), "phases")),

@@ -7,6 +7,9 @@ to the world and onto it, each patch's area is outlined with its station and row
 
 from __future__ import annotations
 
+from collections.abc import Mapping, Sequence
+from typing import Any
+
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 from matplotlib.patches import Patch, Rectangle
@@ -17,6 +20,7 @@ from cabclean.metrics.job import front_uv_m, patch_entries, patch_rows
 from cabclean.report.plots import (
     CURVE_COLOURS,
     PHASE_COLOURS,
+    draw_skipped,
     new_figure,
     phase_segments,
     soil_extent_m,
@@ -54,8 +58,11 @@ def draw_patches(axes: Axes, log: TrialLog, label: bool = True) -> None:
         )
 
 
-def front_figure(soil: SoilRecord, log: TrialLog) -> Figure:
-    """The whole front: ink left, and the cells wiped with the path, patches and wash line."""
+def front_figure(
+    soil: SoilRecord, log: TrialLog, skipped: Sequence[Mapping[str, Any]] = ()
+) -> Figure:
+    """The whole front: ink left, and the cells wiped with the path, patches and wash line, and
+    the strips ``skipped``."""
     extent = soil_extent_m(soil)
     figure = new_figure(13.0, 1.6 + 5.0 * (extent[3] - extent[2]) / (extent[1] - extent[0]))
     ink_axes, wiped_axes = soil_maps(soil, figure, 0.7)
@@ -66,6 +73,7 @@ def front_figure(soil: SoilRecord, log: TrialLog) -> Figure:
     wash_line_m = log.meta.get("wash_line_m", extent[3])
     for axes in (ink_axes, wiped_axes):
         draw_patches(axes, log, label=axes is wiped_axes)
+        draw_skipped(axes, skipped)
         axes.set_xlim(extent[0] - 0.05, extent[1] + 0.05)
         axes.set_ylim(extent[2] - 0.05, max(extent[3], wash_line_m) + 0.05)
         axes.set_xlabel("u, across the cab (m)")

@@ -9,13 +9,14 @@ tilt and the phases of the trial (Sec. 3.3).
 from __future__ import annotations
 
 import io
+from collections.abc import Mapping, Sequence
 from typing import Any, NamedTuple
 
 import numpy as np
 from matplotlib.axes import Axes
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
-from matplotlib.patches import Patch, Rectangle
+from matplotlib.patches import Patch, Polygon, Rectangle
 from matplotlib.ticker import MaxNLocator
 
 from cabclean.log import PHASES, TrialLog
@@ -49,6 +50,7 @@ CURVE_COLOURS: dict[str, str] = {
     "sensed": "#D55E00",  # the F/T sensor, the tracking error, the tilt from the pad's plane
     "region": "#009E73",
     "wash line": "#CC79A7",
+    "skipped": "#E69F00",  # the strips a job's skips left (``metrics.json``'s ``skipped``)
 }
 PHASE_ALPHA = 0.15  # the phases' shading behind the curves
 ROLLING_S = 5.0  # the rolling means' window (a pass or so), drawn against the mean bounds
@@ -304,8 +306,22 @@ def soil_maps(soil: SoilRecord, figure: Figure, colorbar_shrink: float) -> tuple
     return ink_axes, wiped_axes
 
 
-def coverage_figure(soil: SoilRecord, log: TrialLog) -> Figure:
-    """The soil map: ink left per cell, and the cells the loaded pad wiped, with the path."""
+def draw_skipped(axes: Axes, areas: Sequence[Mapping[str, Any]]) -> None:
+    """The strips a job's skips left uncleaned (``skipped.areas``), hatched, on the cab's plane."""
+    for k, area in enumerate(areas):
+        axes.add_patch(
+            Polygon(
+                area["outline_uv_m"], closed=True, fill=False, ec=CURVE_COLOURS["skipped"],
+                hatch="////", lw=1.2, label="skipped" if k == 0 else None,
+            )
+        )  # fmt: skip
+
+
+def coverage_figure(
+    soil: SoilRecord, log: TrialLog, skipped: Sequence[Mapping[str, Any]] = ()
+) -> Figure:
+    """The soil map: ink left per cell, and the cells the loaded pad wiped, with the path and
+    the strips ``skipped``."""
     extent = soil_extent_m(soil)
     figure = new_figure(12.0, 5.0)
     ink_axes, wiped_axes = soil_maps(soil, figure, 0.8)
@@ -317,6 +333,7 @@ def coverage_figure(soil: SoilRecord, log: TrialLog) -> Figure:
     wiped_axes.set_title("Coverage: cells wiped under load")
     for axes in (ink_axes, wiped_axes):
         draw_region(axes, log.meta)
+        draw_skipped(axes, skipped)
         axes.set_xlim(extent[0] - 2 * soil.cell_m, extent[1] + 2 * soil.cell_m)  # outline clear
         axes.set_ylim(extent[2] - 2 * soil.cell_m, extent[3] + 2 * soil.cell_m)  # of the frame
         axes.set_xlabel("u, across (m)")
