@@ -258,12 +258,17 @@ class CleaningStack:
         stopped = self.supervisor.phase == Phase.ABORT
         return self._abort_reason is not None or (self.supervisor.finished and (last or stopped))
 
-    def start_at(self, index: int, t_s: float, earlier: PatchCounts) -> None:
+    def start_at(
+        self, index: int, t_s: float, earlier: PatchCounts,
+        recoveries: Sequence[dict[str, Any]] = (), skipped: Sequence[dict[str, Any]] = (),
+    ) -> None:  # fmt: skip
         """Begin the job at patch ``index`` at ``t_s``, the patches before it finished with the
-        sweeps' counts ``earlier``: a job resumed from its checkpoint (``sim.checkpoint``), the
-        robot where that patch began and the touch map holding what they felt."""
+        sweeps' counts ``earlier``, the ``recoveries`` made and the strips ``skipped``: a job
+        resumed from its checkpoint (``sim.checkpoint``), the robot where that patch began and
+        the touch map holding what they felt."""
         self._start_patch(index, t_s)
         self._earlier_patches = earlier
+        self.recoveries, self.skipped = list(recoveries), list(skipped)
 
     @property
     def completed(self) -> bool:

@@ -358,6 +358,13 @@ def _status_line(
             f"; {job['patches_completed']} of {job['patches']} patches from {job['stations']} "
             f"stations, {rate}"
         )
+    recoveries = (metrics.get("recoveries") or {}).get("count")
+    if recoveries:
+        skipped = metrics["skipped"]
+        done += (
+            f"; {recoveries} stops recovered from, {skipped['count']} strips skipped "
+            f"({skipped['area_m2'] * 1e4:.0f} cm², listed in metrics.json)"
+        )
     return f"status: [bold]{status}[/bold]{reason}{done}; sim {sim_s}, wall {wall_s}; in {where}"
 
 

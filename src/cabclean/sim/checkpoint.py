@@ -51,6 +51,8 @@ class Checkpoint(NamedTuple):
     resumed_at: tuple[int, ...]  # the patch each resume went on at, in order
     arm_q_rad: tuple[float, ...]  # the arm's joint angles as the next patch began
     rail_m: float | None  # the rail's coordinate then (None: no rail)
+    recoveries: tuple[dict[str, Any], ...] = ()  # the finished patches' (``CleaningStack``'s)
+    skipped: tuple[dict[str, Any], ...] = ()  # the strips their skips left
 
     def resumed(self) -> dict[str, Any]:
         """``metrics.json``'s ``resumed``: how many times, at which patches (0 first)."""
@@ -117,6 +119,8 @@ def _write_record(folder: Path, checkpoint: Checkpoint) -> None:
         "resumed_at": list(checkpoint.resumed_at),
         "arm_q_rad": list(checkpoint.arm_q_rad),
         "rail_m": checkpoint.rail_m,
+        "recoveries": list(checkpoint.recoveries),
+        "skipped": list(checkpoint.skipped),
         "state": _state_name(checkpoint.patches_finished),
         "parts": [log_part_name(index) for index in range(checkpoint.patches_finished)],
     }
@@ -137,6 +141,7 @@ def read_checkpoint(run_dir: Path) -> Checkpoint | None:
             tuple(int(index) for index in record["resumed_at"]),
             tuple(float(q) for q in record["arm_q_rad"]),
             None if record["rail_m"] is None else float(record["rail_m"]),
+            tuple(record.get("recoveries", [])), tuple(record.get("skipped", [])),
         )  # fmt: skip
     except (ValueError, KeyError, TypeError) as exc:
         raise ConfigError(f"{path}: not a checkpoint ({exc})") from exc

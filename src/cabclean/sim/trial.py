@@ -396,7 +396,9 @@ class TrialRun:
         self.loop = TrialLoop(config, self.cell, start)
         if start is not None:
             restore_maps(out_dir, start, self.loop.soil, self.loop.stack.touch_map)
-            self.loop.stack.start_at(start.patches_finished, start.t_s, start.counts)
+            self.loop.stack.start_at(
+                start.patches_finished, start.t_s, start.counts, start.recoveries, start.skipped
+            )
         self.compiled_sweep = (  # the kernel steps the cells on their planes alone
             config.sim.compiled_sweep
             and not config.output.video
@@ -451,6 +453,7 @@ class TrialRun:
             loop.stack.patch_counts, () if self.start is None else self.start.resumed_at,
             tuple(float(q) for q in loop.data.qpos[loop.cell.arm.qpos_adr]),
             None if rail is None else rail_position_m(loop.data, rail),
+            tuple(loop.stack.recoveries), tuple(loop.stack.skipped),
         )  # fmt: skip
         write_checkpoint(self.out_dir, checkpoint, loop.soil, loop.stack.touch_map)
 
