@@ -70,20 +70,33 @@ def test_a_retry_lands_half_a_pad_before_the_stop_and_sweeps_slow_to_the_skip_po
     assert action is not None
     assert action.resume_m == pytest.approx(0.25)
     assert action.slow_until_m == pytest.approx(0.3 + PAD_M + 0.05)
-    assert action.place == Place(0.3, 1)
+    assert action.place == Place(0.3, 1, 0.45)
+
+
+def test_the_second_try_comes_from_the_other_side_back_to_the_place() -> None:
+    action = next_action(snag_at(0.31), Place(0.3, 1, 0.45), TWO_TRIES, PAD_M)
+    assert action is not None and action.kind == "other side"
+    assert (action.resume_m, action.back_to_m) == pytest.approx((0.45, 0.3))
 
 
 def test_the_tries_spent_at_one_place_the_pad_skips_past_it() -> None:
-    place = Place(0.3, 2)
-    action = next_action(snag_at(0.32), place, TWO_TRIES, PAD_M)
+    action = next_action(snag_at(0.32), Place(0.3, 2, 0.45), TWO_TRIES, PAD_M)
     assert action is not None and action.kind == "skip"
     assert action.resume_m == pytest.approx(0.3 + PAD_M + 0.05)
-    assert skipped_stretch_m(action, PAD_M) == pytest.approx((0.35, 0.40))
+    assert skipped_stretch_m(action.place) == pytest.approx((0.3, 0.45))
+
+
+def test_a_stop_on_the_way_back_from_the_other_side_narrows_the_skipped_stretch() -> None:
+    on_the_way_back = Stop(SNAG, "sweep", 0.42, from_far_side=True)
+    action = next_action(on_the_way_back, Place(0.3, 2, 0.45), TWO_TRIES, PAD_M)
+    assert action is not None and action.kind == "skip" and action.resume_m == pytest.approx(0.45)
+    assert skipped_stretch_m(action.place) == pytest.approx((0.3, 0.42))
 
 
 def test_a_stop_past_the_skip_point_is_a_new_place_with_its_own_tries() -> None:
-    action = next_action(snag_at(0.5), Place(0.3, 2), TWO_TRIES, PAD_M)
-    assert action is not None and action.kind == "retry" and action.place == Place(0.5, 1)
+    action = next_action(snag_at(0.5), Place(0.3, 2, 0.45), TWO_TRIES, PAD_M)
+    assert action is not None and action.kind == "retry"
+    assert action.place == Place(0.5, 1, 0.65)
 
 
 def test_a_stop_in_the_approach_is_retried_from_the_raster_start() -> None:
@@ -113,6 +126,14 @@ def test_a_retry_raster_runs_at_the_slower_speed_up_to_the_skip_point_then_at_sp
     np.testing.assert_allclose(rest.vertices_uv_m[1], RASTER.vertices_uv_m[0] + [0.3, 0.0])
     assert rest.segment_speed_m_s[0] == pytest.approx(RETRY_SPEED_FACTOR * TASK.speed_m_s)
     assert rest.segment_speed_m_s[-1] == pytest.approx(TASK.speed_m_s)
+
+
+def test_a_raster_back_from_the_other_side_runs_the_path_in_reverse_slower() -> None:
+    back = RasterPath(RASTER).back(0.45, 0.3, TASK)  # from 0.05 m down the step, back up it
+    assert back is not None
+    np.testing.assert_allclose(back.vertices_uv_m, [[0.45, 0.08], [0.45, 0.13], [0.35, 0.13]])
+    assert back.segment_pass.tolist() == [0, 0]  # a step is the pass it ends (plan_raster)
+    assert back.segment_speed_m_s.max() <= RETRY_SPEED_FACTOR * TASK.speed_m_s
 
 
 def test_nothing_is_left_of_a_raster_skipped_past_its_end() -> None:
@@ -155,20 +176,36 @@ def test_each_pass_over_the_gap_is_retried_once_then_skipped(gap_trial: TrialRes
     assert {event["cause"] for event in events} == {"sideways force (a snag)"}
 
 
-def test_the_soil_left_soiled_lies_in_the_skipped_strips(gap_trial: TrialResult) -> None:
+def test_the_soil_left_soiled_lies_in_the_skipped_stretches(gap_trial: TrialResult) -> None:
     skipped = gap_trial.metrics["skipped"]
-    assert skipped["area_m2"] == pytest.approx(2 * 0.03 * 0.1, rel=1e-3)  # a pad-wide strip each
+    stretch_m = PAD_M + 0.03  # from the stopped pad's centre to the landing pad's (skip_m 3 cm)
+    assert skipped["area_m2"] == pytest.approx(2 * stretch_m * PAD_M, rel=1e-3)
+    rows, cols = np.nonzero(soil_left(gap_trial))
     soil = load_soil(gap_trial.out_dir / "soil.npz")
-    target = RegionConfig(**gap_trial.metrics["patches"][0]["area"])
-    left = region_cells(soil, target) & (soil.remaining >= CLEAN_BELOW)
-    rows, cols = np.nonzero(left)
     cells_uv_m = np.column_stack([
         soil.u0_m + (cols + 0.5) * soil.cell_m, soil.v0_m + (rows + 0.5) * soil.cell_m
     ])  # fmt: skip
     inside = np.zeros(len(cells_uv_m), dtype=bool)
     for area in skipped["areas"]:
-        inside |= Polygon(area["outline_uv_m"]).contains_points(cells_uv_m, radius=0.01)
+        for outline in area["outlines_uv_m"]:
+            inside |= Polygon(outline).contains_points(cells_uv_m, radius=0.01)
     assert len(cells_uv_m) > 0 and inside.all()
+
+
+def test_the_area_no_pad_reached_bounds_the_soil_left(gap_trial: TrialResult) -> None:
+    # The two passes overlap by 2 cm, where each one's neighbour wipes its skipped stretch.
+    cell_m = load_soil(gap_trial.out_dir / "soil.npz").cell_m
+    left_m2 = np.sum(soil_left(gap_trial)) * cell_m**2
+    expected_m2 = gap_trial.metrics["skipped"]["left_m2"]
+    assert expected_m2 == pytest.approx(2 * 0.03 * PAD_M, rel=1e-3)
+    assert 0.6 * expected_m2 <= left_m2 <= expected_m2 + 1e-9
+
+
+def soil_left(trial: TrialResult) -> np.ndarray:
+    """The soil map's cells over the patch left with half their ink or more."""
+    soil = load_soil(trial.out_dir / "soil.npz")
+    target = RegionConfig(**trial.metrics["patches"][0]["area"])
+    return region_cells(soil, target) & (soil.remaining >= CLEAN_BELOW)
 
 
 def test_a_stop_of_the_sensor_still_ends_the_job_with_tries_left(tmp_path: Path) -> None:

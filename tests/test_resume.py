@@ -283,7 +283,7 @@ def test_the_maps_restored_hold_what_the_checkpoint_saved(tmp_path: Path) -> Non
     touch.add(vertical_plane().to_world(centre[0, 0], centre[0, 1], 0.002), np.eye(3)[0], 4.0)
     q_rad = (0.1, -1.2, 1.3, -0.4, 0.5, 1.6)
     recovered = ({"patch": 1, "pass": 3, "cause": "sideways force (a snag)", "action": "skip"},)
-    skipped = ({"patch": 1, "pass": 3, "area_m2": 0.003, "outline_uv_m": [[0.1, 1.0], [0.2, 1.1]]},)
+    skipped = ({"patch": 1, "pass": 3, "area_m2": 0.003, "outlines_uv_m": [[[0.1, 1.0]]]},)
     counts = PatchCounts(1, 0.2, 0.3)
     checkpoint = Checkpoint(3, 12.5, 4.0, 100, counts, (2,), q_rad, 0.75, recovered, skipped)
     write_checkpoint(tmp_path, checkpoint, soil, touch)

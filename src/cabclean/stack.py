@@ -205,7 +205,7 @@ class CleaningStack:
         self.patch_started_s = 0.0
         self.supervisor = self._supervisor(0)
         self.recoveries: list[dict[str, Any]] = []  # every stop recovered from, in order
-        self.skipped: list[dict[str, Any]] = []  # the strips skips left, on the cab's plane
+        self.skipped: list[dict[str, Any]] = []  # each skip's stretches, on the cab's plane
         self._recovery_from(0)
         self.controller = HybridController(
             control, tool, torque_limit_nm * safety.torque_limit_fraction, start_q_rad, dt_s
@@ -239,8 +239,11 @@ class CleaningStack:
     def _recovery_from(self, index: int) -> None:
         """Patch ``index``'s sweep has stopped nowhere yet: its supervisor runs its raster."""
         self._path = RasterPath(self.job.patches[index].raster)
-        self._offset_m = 0.0  # where the supervisor's raster starts on the patch's
+        self._origin_m = 0.0  # where the supervisor's raster starts on the patch's, ...
+        self._backwards = False  # ... and whether it runs back along it (from the other side)
+        self._then_m: float | None = None  # after its lift-off, go on from here
         self._place: Place | None = None
+        self._depth_m = 0.0  # where the surface was felt at the last stop, along n
 
     @property
     def patch_counts(self) -> PatchCounts:
@@ -428,6 +431,13 @@ class CleaningStack:
         stop's retract ended, recover from it if it may be (``_recover``)."""
         if self.supervisor.finished and self.supervisor.phase == Phase.ABORT:
             self._recover()
+        if (
+            self.supervisor.finished
+            and self.supervisor.phase == Phase.DONE
+            and self._then_m is not None
+        ):
+            then_m, self._then_m = self._then_m, None  # a try from the other side lifted off
+            self._go_on(self._path.rest(then_m, then_m, self.task), then_m)
         if not self.supervisor.finished or self.supervisor.phase != Phase.DONE or self.finished:
             return
         here, there = self.job.patches[self.patch_index : self.patch_index + 2]
@@ -444,29 +454,41 @@ class CleaningStack:
 
     def _recover(self) -> None:
         """Go on with the patch after its supervisor's stop, as ``planning.recovery`` answers
-        it: again from before where it stopped, slower and gentler, or past it; or nothing more
-        when nothing is left of the raster. The job stays stopped when it has no answer."""
+        it: again from before where it stopped or from the other side, slower and gentler, or
+        past it; or nothing more when nothing is left of the raster. The job stays stopped when
+        it has no answer."""
         supervisor = self.supervisor
         point, reason = supervisor.stop, supervisor.abort_reason
         assert point is not None and reason is not None, "a stop retracted from"
-        along_m = self._offset_m + RasterPath(supervisor.plan).along_m(point.plan_t_s)
-        stop = Stop(stop_kind(reason), PHASES[point.phase], along_m)
+        travelled_m = RasterPath(supervisor.plan).along_m(point.plan_t_s)
+        along_m = self._origin_m + (-travelled_m if self._backwards else travelled_m)
+        stop = Stop(stop_kind(reason), PHASES[point.phase], along_m, self._backwards)
         action = next_action(stop, self._place, self.task.recovery, self.tool.pad_width_m)
         if action is None:
             return
         supervisor.hand_over_stop()
-        self._place = action.place
+        self._place, self._then_m = action.place, None
+        plane = self.job.patches[self.patch_index].prior.plane
+        self._depth_m = float(plane.to_plane(point.p_0S)[2])
         self._record(stop, reason, point, action)
-        rest = self._path.rest(action.resume_m, action.slow_until_m, self.task)
-        if rest is None:
-            return  # the patch is done
-        prior = self.job.patches[self.patch_index].prior
-        depth_m = float(prior.plane.to_plane(point.p_0S)[2])  # the surface there, as felt
+        if action.back_to_m is None:
+            rest = self._path.rest(action.resume_m, action.slow_until_m, self.task)
+            self._go_on(rest, action.resume_m)
+            return
+        from_m = min(action.resume_m, self._path.length_m)
+        self._go_on(self._path.back(from_m, action.back_to_m, self.task), from_m, True)
+        self._then_m = action.resume_m
+
+    def _go_on(self, raster: RasterPlan | None, origin_m: float, backwards: bool = False) -> None:
+        """The patch's next supervisor: ``raster``, from ``origin_m`` along the patch's raster
+        (``backwards``: back along it), approached gently where the surface was felt last; with
+        no ``raster`` (nothing left) the patch is done."""
+        self._origin_m, self._backwards = origin_m, backwards
+        if raster is None:
+            return
+        prior = replace(self.job.patches[self.patch_index].prior, start_depth_m=self._depth_m)
         self._earlier_patches = self.patch_counts
-        self._offset_m = action.resume_m
-        self.supervisor = self._supervisor_of(
-            replace(prior, start_depth_m=depth_m), rest, gentle_task(self.task), None
-        )
+        self.supervisor = self._supervisor_of(prior, raster, gentle_task(self.task), None)
 
     def _record(self, stop: Stop, reason: str, point: StopPoint, action: Action) -> None:
         """Add the recovery to ``recoveries`` and a skip's strips to ``skipped``: where on the
@@ -477,25 +499,29 @@ class CleaningStack:
         event = {
             "patch": index, "pass": pass_index, "phase": stop.phase, "u_m": round(u_m, 4),
             "v_m": round(v_m, 4), "cause": stop.kind, "reason": reason, "action": action.kind,
-            "try": action.place.tries if action.kind == "retry" else None,
+            "try": None if action.kind == "skip" else action.place.tries,
         }  # fmt: skip
         self.recoveries.append(event)
         if action.kind != "skip":
             return
-        depth_m = float(prior.plane.to_plane(point.p_0S)[2])
-        half_width_m = 0.5 * self.tool.pad_width_m
-        from_m, to_m = skipped_stretch_m(action, self.tool.pad_width_m)
-        for outline in self._path.stretch_outlines_uv_m(from_m, to_m, half_width_m):
-            points_0 = [prior.plane.to_world(u, v, depth_m) for u, v in outline.tolist()]
-            uv_m = self.job.cab_plane.to_plane(np.array(points_0))[:, :2]
-            self.skipped.append({
-                "patch": index, "pass": pass_index, "reason": reason,
-                "area_m2": round(polygon_area_m2(uv_m), 6), "outline_uv_m": uv_m.round(4).tolist(),
-            })  # fmt: skip
+        width_m = self.tool.pad_width_m
+        from_m, to_m = skipped_stretch_m(action.place)
+        to_m = min(to_m, self._path.length_m + 0.5 * width_m)  # the pad's edge at the path's end
+        outlines = []
+        for outline in self._path.stretch_outlines_uv_m(from_m, to_m, 0.5 * width_m):
+            points_0 = [prior.plane.to_world(u, v, self._depth_m) for u, v in outline.tolist()]
+            outlines.append(self.job.cab_plane.to_plane(np.array(points_0))[:, :2])
+        self.skipped.append({
+            "patch": index, "pass": pass_index, "reason": reason,
+            "area_m2": round(sum(polygon_area_m2(uv_m) for uv_m in outlines), 6),
+            "left_m2": round(max(to_m - from_m - width_m, 0.0) * width_m, 6),
+            "outlines_uv_m": [uv_m.round(4).tolist() for uv_m in outlines],
+        })  # fmt: skip
 
     def recovery_metrics(self) -> dict[str, dict[str, Any]]:
-        """``metrics.json``'s ``recoveries`` (count, by cause, each) and ``skipped`` (the strips
-        left uncleaned: their area, the sum of the strips', and outlines)."""
+        """``metrics.json``'s ``recoveries`` (count, by cause, each) and ``skipped`` (each skip's
+        stretches of pass the pad never travelled: their outlines, area and the share of it
+        the pads stopped at either end did not reach, ``left_m2``, and their sums)."""
         causes = Counter(str(event["cause"]) for event in self.recoveries)
         return {
             "recoveries": {
@@ -505,6 +531,7 @@ class CleaningStack:
             "skipped": {
                 "count": len(self.skipped),
                 "area_m2": round(sum(area["area_m2"] for area in self.skipped), 6),
+                "left_m2": round(sum(area["left_m2"] for area in self.skipped), 6),
                 "areas": list(self.skipped),
             },
         }  # fmt: skip

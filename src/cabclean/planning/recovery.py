@@ -7,14 +7,19 @@ no contact, a driver's stop, an interrupt, the time budget, anything in a free m
 job as before.
 
 After the abort's retract the patch's raster goes on from a *place*: the point along its path
-(metres from its start) where the pad centre stopped first. Up to ``task.recovery.tries`` times
-the pad re-approaches half a pad width before the place, the approach slower and the force ramp
-longer (``gentle_task``), and sweeps at ``RETRY_SPEED_FACTOR`` of its speed up to the place's
-skip point: a pad width and ``task.recovery.skip_m`` past the place, where the stopped pad's
-trailing edge lies ``skip_m`` beyond its leading edge. A stop before that point is the same place
-again; once its tries are spent the pad lands again at the skip point, and the ``skip_m``
-stretch of the pass between the two pads is reported skipped. A stop past it is a new place.
-Every stop a recovery answers moves the pad on or spends a try, so a patch ends.
+(metres from its start) where the pad centre stopped first. Its skip point lies a pad width and
+``task.recovery.skip_m`` past it: a pad centred there has its trailing edge ``skip_m`` beyond
+the stopped pad's leading edge. Up to ``task.recovery.tries`` times the pad tries the place
+again, each approach slower and its force ramp longer (``gentle_task``), sweeping at
+``RETRY_SPEED_FACTOR`` of the speed: the first try (and the third on) from half a pad width
+before the place up to the skip point; the second from the other side, from the skip point back
+to the place, then lifting off to go on from the skip point. A stop before the skip point (or
+on the way back) is the same place again. Once its tries are spent the pad lands again at the
+skip point, and the stretch between the centres of the pads that stopped on either side is
+reported skipped: the pad never travelled it, though the pads at its ends wiped half a pad into
+it (``skip_m`` is left between them when no try from the other side got nearer). A stop past
+the skip point is a new place. Every stop a recovery answers moves the pad on or spends a try,
+so a patch ends.
 """
 
 from __future__ import annotations
@@ -44,22 +49,26 @@ class Stop(NamedTuple):
     kind: str | None  # the name of its ``stop_reasons`` pattern
     phase: str  # ``cabclean.log.PHASES``'s name
     along_m: float  # the pad centre's reference on the patch's raster path, from its start
+    from_far_side: bool = False  # on a try from the other side, back towards its place
 
 
 class Place(NamedTuple):
-    """Where a patch's sweep stopped first, and the re-approaches made there since."""
+    """Where a patch's sweep stopped first, the tries made there since, and how near it a try
+    from the other side got (the skip point until one did)."""
 
     along_m: float
     tries: int
+    far_m: float
 
 
 class Action(NamedTuple):
     """What the patch does after a recoverable stop: where its raster goes on from."""
 
-    kind: Literal["retry", "skip"]
+    kind: Literal["retry", "other side", "skip"]
     resume_m: float  # along the raster's path
-    slow_until_m: float  # a retry sweeps slower up to here (a skip: ``resume_m``)
+    slow_until_m: float  # a retry sweeps slower up to here (else: ``resume_m``)
     place: Place  # the place after this action
+    back_to_m: float | None = None  # from the other side: back from ``resume_m`` to here first
 
 
 def recoverable(stop: Stop) -> bool:
@@ -75,18 +84,24 @@ def next_action(
     recoverable, or ``recovery.tries`` is 0)."""
     if recovery.tries == 0 or not recoverable(stop):
         return None
-    if place is None or stop.along_m >= skip_point_m(place, recovery, pad_width_m):
-        place = Place(stop.along_m, 0)  # a new place: the pad got past the last one
-    skip_m = skip_point_m(place, recovery, pad_width_m)
-    if place.tries < recovery.tries:
-        back_m = max(place.along_m - 0.5 * pad_width_m, 0.0)
-        return Action("retry", back_m, skip_m, place._replace(tries=place.tries + 1))
-    return Action("skip", skip_m, skip_m, place)
+    if stop.from_far_side and place is not None:
+        place = place._replace(far_m=min(place.far_m, stop.along_m))
+    elif place is None or stop.along_m >= place.along_m + skip_distance_m(recovery, pad_width_m):
+        far_m = stop.along_m + skip_distance_m(recovery, pad_width_m)
+        place = Place(stop.along_m, 0, far_m)  # a new place: the pad got past the last one
+    skip_m = place.along_m + skip_distance_m(recovery, pad_width_m)
+    if place.tries >= recovery.tries:
+        return Action("skip", skip_m, skip_m, place)
+    tried = place._replace(tries=place.tries + 1)
+    if place.tries == 1:
+        return Action("other side", skip_m, skip_m, tried, back_to_m=place.along_m)
+    back_m = max(place.along_m - 0.5 * pad_width_m, 0.0)
+    return Action("retry", back_m, skip_m, tried)
 
 
-def skip_point_m(place: Place, recovery: RecoveryConfig, pad_width_m: float) -> float:
-    """Where a skip lands the pad centre: a pad width and ``skip_m`` past the place."""
-    return place.along_m + pad_width_m + recovery.skip_m
+def skip_distance_m(recovery: RecoveryConfig, pad_width_m: float) -> float:
+    """How far past a place its skip point lies: a pad width and ``skip_m``."""
+    return pad_width_m + recovery.skip_m
 
 
 def gentle_task(task: TaskConfig) -> TaskConfig:
@@ -118,8 +133,9 @@ class RasterPath:
         return float(self.start_m[i]) + offset_m
 
     def point_uv_m(self, along_m: float) -> tuple[np.ndarray, int]:
-        """The path's point ``along_m`` from its start, and the segment it lies on."""
-        along_m = min(max(along_m, 0.0), self.length_m)
+        """The path's point ``along_m`` from its start (past its end: on from its last
+        segment), and the segment it lies on."""
+        along_m = max(along_m, 0.0)
         i = min(int(np.searchsorted(self.start_m, along_m, "right")) - 1, len(self.start_m) - 2)
         start, end = self.plan.vertices_uv_m[i], self.plan.vertices_uv_m[i + 1]
         fraction = (along_m - self.start_m[i]) / (self.start_m[i + 1] - self.start_m[i])
@@ -135,18 +151,32 @@ class RasterPath:
         cuts_m = [from_m] + [m for m in (slow_until_m,) if from_m < m < self.length_m]
         inner = [float(m) for m in self.start_m[1:] if m > cuts_m[-1] + 1e-9]
         along_m = np.array(cuts_m + inner)
-        points = [self.point_uv_m(m) for m in along_m]
-        vertices_uv_m = np.array([uv for uv, _ in points])
         middle_m = 0.5 * (along_m[:-1] + along_m[1:])
-        segments = [self.point_uv_m(m)[1] for m in middle_m]
+        slow = middle_m < slow_until_m
+        return self._travelled(along_m, np.where(slow, RETRY_SPEED_FACTOR, 1.0), task)
+
+    def back(self, from_m: float, to_m: float, task: TaskConfig) -> RasterPlan | None:
+        """The path from ``from_m`` back to ``to_m`` (before it), its passes' numbers kept, at
+        ``RETRY_SPEED_FACTOR`` of ``task.speed_m_s``; None if under ``SHORTEST_REST_M``."""
+        from_m = min(from_m, self.length_m)
+        if from_m - to_m < SHORTEST_REST_M:
+            return None
+        inner = [float(m) for m in self.start_m[::-1] if to_m + 1e-9 < m < from_m - 1e-9]
+        along_m = np.array([from_m, *inner, to_m])
+        return self._travelled(along_m, np.full(len(along_m) - 1, RETRY_SPEED_FACTOR), task)
+
+    def _travelled(
+        self, along_m: np.ndarray, speed_factors: np.ndarray, task: TaskConfig
+    ) -> RasterPlan:
+        """The raster through the path's points ``along_m``, in their order, each leg at its
+        share ``speed_factors`` of ``task.speed_m_s``; legs of no length are dropped."""
+        vertices_uv_m = np.array([self.point_uv_m(m)[0] for m in along_m])
+        segments = [self.point_uv_m(m)[1] for m in 0.5 * (along_m[:-1] + along_m[1:])]
         keep = np.linalg.norm(np.diff(vertices_uv_m, axis=0), axis=1) > 1e-9
-        speeds_m_s = np.where(
-            middle_m < slow_until_m, RETRY_SPEED_FACTOR * task.speed_m_s, task.speed_m_s
-        )
         vertices_uv_m = np.vstack([vertices_uv_m[:1], vertices_uv_m[1:][keep]])
         return timed_raster(
-            vertices_uv_m, self.plan.segment_pass[segments][keep], speeds_m_s[keep],
-            task.max_accel_m_s2, task.max_jerk_m_s3,
+            vertices_uv_m, self.plan.segment_pass[segments][keep],
+            (speed_factors * task.speed_m_s)[keep], task.max_accel_m_s2, task.max_jerk_m_s3,
         )  # fmt: skip
 
     def pass_at(self, along_m: float) -> int:
@@ -172,7 +202,8 @@ class RasterPath:
         return outlines
 
 
-def skipped_stretch_m(action: Action, pad_width_m: float) -> tuple[float, float]:
-    """The stretch of path a skip leaves uncleaned: between the stopped pad's leading edge and
-    the landing pad's trailing edge, along the path of their centres."""
-    return action.place.along_m + 0.5 * pad_width_m, action.resume_m - 0.5 * pad_width_m
+def skipped_stretch_m(place: Place) -> tuple[float, float]:
+    """The stretch of path a skip past ``place`` leaves untravelled: between the centres of
+    the pads that stopped on either side of it (the far one: the landing pad, if no try from
+    the other side got nearer). The pads at its ends wipe half a pad into it."""
+    return place.along_m, place.far_m

@@ -247,21 +247,23 @@ def _recovery_body(metrics: Mapping[str, Any]) -> str:
     if not events:
         return ""
     areas = (metrics.get("skipped") or {}).get("areas", [])
-    header = ["patch", "pass", "u (m)", "v (m)", "area", "why"]
+    header = ["patch", "pass", "u (m)", "v (m)", "area", "not reached by a pad", "why"]
     rows = []
     for area in areas:
-        u_m, v_m = zip(*area["outline_uv_m"], strict=True)
+        corners = [corner for outline in area["outlines_uv_m"] for corner in outline]
+        u_m, v_m = [corner[0] for corner in corners], [corner[1] for corner in corners]
         rows.append([
             str(area["patch"] + 1), str(area["pass"] + 1),
             f"{min(u_m):.3f} to {max(u_m):.3f}", f"{min(v_m):.3f} to {max(v_m):.3f}",
-            f"{significant(area['area_m2'] * 1e4)} cm²", html.escape(area["reason"]),
+            f"{significant(area['area_m2'] * 1e4)} cm²",
+            f"{significant(area['left_m2'] * 1e4)} cm²", html.escape(area["reason"]),
         ])  # fmt: skip
     total_m2 = sum(area["area_m2"] for area in areas)
     skipped = (
         _note("Nothing skipped: every stop was passed on a retry.")
         if not areas
-        else f"<h3>Left for a person to finish: {len(areas)} strips, "
-        f"{significant(total_m2 * 1e4)} cm² (hatched on the map)</h3>" + _table(header, rows)
+        else f"<h3>For a person to check and finish: {len(areas)} stretches the pad could not "
+        f"pass, {significant(total_m2 * 1e4)} cm² (hatched on the map)</h3>" + _table(header, rows)
     )
     event_rows = [
         [

@@ -307,12 +307,14 @@ def soil_maps(soil: SoilRecord, figure: Figure, colorbar_shrink: float) -> tuple
 
 
 def draw_skipped(axes: Axes, areas: Sequence[Mapping[str, Any]]) -> None:
-    """The strips a job's skips left uncleaned (``skipped.areas``), hatched, on the cab's plane."""
-    for k, area in enumerate(areas):
+    """The stretches of pass a job's skips left (``skipped.areas``), hatched, on the cab's
+    plane."""
+    outlines = [outline for area in areas for outline in area["outlines_uv_m"]]
+    for k, outline in enumerate(outlines):
         axes.add_patch(
             Polygon(
-                area["outline_uv_m"], closed=True, fill=False, ec=CURVE_COLOURS["skipped"],
-                hatch="////", lw=1.2, label="skipped" if k == 0 else None,
+                outline, closed=True, fill=False, ec=CURVE_COLOURS["skipped"], hatch="////",
+                lw=1.2, label="skipped" if k == 0 else None,
             )
         )  # fmt: skip
 
