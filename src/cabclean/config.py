@@ -218,9 +218,10 @@ class RecoveryConfig(_Section):
 
     tries: int = Field(
         0, ge=0, le=10,
-        description="re-approaches of the place a sweep stopped at (a snag, a force or speed "
-        "limit, a lost contact, saturated torques) before that stretch of the pass is skipped "
-        "and the job goes on; 0: every stop ends the job",
+        description="tries at the place a sweep stopped at (a snag, a force or speed limit, a "
+        "lost contact, saturated torques), slower and gentler, the second from the other side, "
+        "before that stretch of the pass is skipped and the job goes on; 0: every stop ends "
+        "the job",
     )  # fmt: skip
     skip_m: float = Field(
         0.03, gt=0, le=0.5,

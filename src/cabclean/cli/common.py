@@ -362,7 +362,7 @@ def _status_line(
     if recoveries:
         skipped = metrics["skipped"]
         done += (
-            f"; {recoveries} stops recovered from, {skipped['count']} strips skipped "
+            f"; {recoveries} stops recovered from, {skipped['count']} stretches skipped "
             f"({skipped['area_m2'] * 1e4:.0f} cm², listed in metrics.json)"
         )
     return f"status: [bold]{status}[/bold]{reason}{done}; sim {sim_s}, wall {wall_s}; in {where}"
