@@ -504,9 +504,11 @@ class CleaningStack:
         self.recoveries.append(event)
         if action.kind != "skip":
             return
-        width_m = self.tool.pad_width_m
+        width_m, length_m = self.tool.pad_width_m, self._path.length_m
         from_m, to_m = skipped_stretch_m(action.place)
-        to_m = min(to_m, self._path.length_m + 0.5 * width_m)  # the pad's edge at the path's end
+        landed = to_m <= length_m  # a pad comes down at the far end (else none: the path ends)
+        to_m = min(to_m, length_m + 0.5 * width_m)  # the pad's edge at the path's end
+        wiped_m = 0.5 * width_m * (2 if landed else 1)  # into the stretch, by the pads at its ends
         outlines = []
         for outline in self._path.stretch_outlines_uv_m(from_m, to_m, 0.5 * width_m):
             points_0 = [prior.plane.to_world(u, v, self._depth_m) for u, v in outline.tolist()]
@@ -514,7 +516,7 @@ class CleaningStack:
         self.skipped.append({
             "patch": index, "pass": pass_index, "reason": reason,
             "area_m2": round(sum(polygon_area_m2(uv_m) for uv_m in outlines), 6),
-            "left_m2": round(max(to_m - from_m - width_m, 0.0) * width_m, 6),
+            "left_m2": round(max(to_m - from_m - wiped_m, 0.0) * width_m, 6),
             "outlines_uv_m": [uv_m.round(4).tolist() for uv_m in outlines],
         })  # fmt: skip
 
