@@ -23,6 +23,7 @@ from cabclean.planning.recovery import (
     next_action,
     skipped_stretch_m,
 )
+from cabclean.report import write_report
 from cabclean.run_files import TrialResult
 from cabclean.runner import run_trial
 
@@ -199,6 +200,16 @@ def test_the_area_no_pad_reached_bounds_the_soil_left(gap_trial: TrialResult) ->
     expected_m2 = gap_trial.metrics["skipped"]["left_m2"]
     assert expected_m2 == pytest.approx(2 * 0.03 * PAD_M, rel=1e-3)
     assert 0.6 * expected_m2 <= left_m2 <= expected_m2 + 1e-9
+
+
+def test_the_report_lists_each_skipped_stretch_for_a_person_to_finish(
+    gap_trial: TrialResult,
+) -> None:
+    page = write_report(gap_trial.out_dir, gap_trial.metrics).read_text()
+    section = page[page.index("For a person to check and finish") :]
+    listed = section[: section.index("</table>")]
+    assert "2 stretches the pad could not pass" in section
+    assert listed.count("the pad snagged") == 2
 
 
 def soil_left(trial: TrialResult) -> np.ndarray:
