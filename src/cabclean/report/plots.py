@@ -9,13 +9,14 @@ tilt and the phases of the trial (Sec. 3.3).
 from __future__ import annotations
 
 import io
+from collections.abc import Mapping, Sequence
 from typing import Any, NamedTuple
 
 import numpy as np
 from matplotlib.axes import Axes
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
-from matplotlib.patches import Patch, Rectangle
+from matplotlib.patches import Patch, Polygon, Rectangle
 from matplotlib.ticker import MaxNLocator
 
 from cabclean.config import RegionConfig
@@ -52,6 +53,7 @@ CURVE_COLOURS: dict[str, str] = {
     "region": "#009E73",
     "wash line": "#CC79A7",
     "excluded": "#E69F00",
+    "skipped": "#56B4E9",  # the strips a job's skips left (``metrics.json``'s ``skipped``)
 }
 PHASE_ALPHA = 0.15  # the phases' shading behind the curves
 ROLLING_S = 5.0  # the rolling means' window (a pass or so), drawn against the mean bounds
@@ -329,8 +331,24 @@ def soil_maps(soil: SoilRecord, figure: Figure, colorbar_shrink: float) -> tuple
     return ink_axes, wiped_axes
 
 
-def coverage_figure(soil: SoilRecord, log: TrialLog) -> Figure:
-    """The soil map: ink left per cell, and the cells the loaded pad wiped, with the path."""
+def draw_skipped(axes: Axes, areas: Sequence[Mapping[str, Any]]) -> None:
+    """The stretches of pass a job's skips left (``skipped.areas``), hatched, on the cab's
+    plane."""
+    outlines = [outline for area in areas for outline in area["outlines_uv_m"]]
+    for k, outline in enumerate(outlines):
+        axes.add_patch(
+            Polygon(
+                outline, closed=True, fill=False, ec=CURVE_COLOURS["skipped"], hatch="////",
+                lw=1.2, label="skipped" if k == 0 else None,
+            )
+        )  # fmt: skip
+
+
+def coverage_figure(
+    soil: SoilRecord, log: TrialLog, skipped: Sequence[Mapping[str, Any]] = ()
+) -> Figure:
+    """The soil map: ink left per cell, and the cells the loaded pad wiped, with the path and
+    the strips ``skipped``."""
     extent = soil_extent_m(soil)
     figure = new_figure(12.0, 5.0)
     ink_axes, wiped_axes = soil_maps(soil, figure, 0.8)
@@ -343,6 +361,7 @@ def coverage_figure(soil: SoilRecord, log: TrialLog) -> Figure:
     for axes in (ink_axes, wiped_axes):
         draw_region(axes, log.meta)
         draw_excluded(axes, log.meta)
+        draw_skipped(axes, skipped)
         axes.set_xlim(extent[0] - 2 * soil.cell_m, extent[1] + 2 * soil.cell_m)  # outline clear
         axes.set_ylim(extent[2] - 2 * soil.cell_m, extent[3] + 2 * soil.cell_m)  # of the frame
         axes.set_xlabel("u, across (m)")

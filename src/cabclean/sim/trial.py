@@ -330,12 +330,13 @@ class TrialLoop:
 class TrialOutcome(NamedTuple):
     """How a simulated trial ended: what the judge adds to the log's figures."""
 
-    status: str  # "completed" | "aborted"
+    status: str  # "completed" | "completed_with_skips" | "aborted" (``CleaningStack.status``)
     abort_reason: str | None
     wall_s: float
     counts: dict[str, dict[str, Any]]  # contact loss, pace (``PatchCounts.metrics``), resumes
     compiled_steps: int  # control steps the compiled sweep ran (``FastSweep``)
     identification: dict[str, Any] | None  # the start-up poses' finds and the truth, if asked
+    recovery: dict[str, dict[str, Any]]  # ``CleaningStack.recovery_metrics``
 
 
 LIVE_PERIOD_S = 1.0 / 30.0  # wall time between the snapshots a live view reads
@@ -429,7 +430,9 @@ class TrialRun:
         self.loop = TrialLoop(config, self.cell, start)
         if start is not None:
             restore_maps(out_dir, start, self.loop.soil, self.loop.stack.touch_map)
-            self.loop.stack.start_at(start.patches_finished, start.t_s, start.counts)
+            self.loop.stack.start_at(
+                start.patches_finished, start.t_s, start.counts, start.recoveries, start.skipped
+            )
         self.compiled_sweep = (  # the kernel steps the cells on their planes alone
             config.sim.compiled_sweep and self.cell.cell_planes is not None
         )
@@ -481,6 +484,7 @@ class TrialRun:
             loop.stack.patch_counts, () if self.start is None else self.start.resumed_at,
             tuple(float(q) for q in loop.data.qpos[loop.cell.arm.qpos_adr]),
             None if rail is None else rail_position_m(loop.data, rail),
+            tuple(loop.stack.recoveries), tuple(loop.stack.skipped),
         )  # fmt: skip
         write_checkpoint(self.out_dir, checkpoint, loop.soil, loop.stack.touch_map)
 
@@ -578,7 +582,7 @@ class TrialRun:
             self._images.close()
         stack = loop.stack
         reason = error or stack.abort_reason
-        status = "completed" if reason is None and stack.completed else "aborted"
+        status = stack.status(reason)
         if status == "aborted" and reason is None:
             reason = "stopped before the trial finished"
         counts: dict[str, dict[str, Any]] = dict(stack.patch_counts.metrics())
@@ -589,7 +593,10 @@ class TrialRun:
             if self.config.control.identify_payload
             else None
         )
-        return TrialOutcome(status, reason, wall_s, counts, self._compiled_steps(), identification)
+        return TrialOutcome(
+            status, reason, wall_s, counts, self._compiled_steps(), identification,
+            stack.recovery_metrics(),
+        )  # fmt: skip
 
     def _join_parts(self) -> None:
         """The last part whole (a stopped patch's, kept beside the finished ones until a
