@@ -10,7 +10,9 @@ trials run through the sweep engine (``cabclean.sweep.run_sweep``: local process
 each in its own folder, so a rerun into the same folder runs only what is missing. Then every
 trial is checked against the invariants:
 
-- the trial ended ``completed`` or ``aborted``: no exception escaped (no ``error`` row);
+- the trial ended ``completed``, ``completed_with_skips`` (its stops recovered from, with
+  ``task.recovery.tries`` given by ``--set``) or ``aborted``: no exception escaped (no
+  ``error`` row);
 - its folder holds a readable ``trial.parquet`` and ``metrics.json``;
 - an abort's reason is one of ``cabclean.stop_reasons.STOP_REASONS``;
 - the true total contact force (``safety.total``: the net force's magnitude, not its normal
@@ -35,6 +37,7 @@ A trial that breaks one is written to ``OUT/breaks/NAME.yaml`` (its resolved con
 seed and index in its name), to become a regression test. The table goes to ``OUT/soak.md``.
 
     python benchmarks/soak.py --trials 300 --seed 1 [--workers 2] [--scheduler tcp://...]
+                              [--set task.recovery.tries=2]
 """
 
 from __future__ import annotations
@@ -54,6 +57,8 @@ import trimesh
 from cabclean.config import ConfigError, TaskConfig, TrialConfig, dump_config, load_config
 from cabclean.log import PHASES, TrialLog, read_log
 from cabclean.metrics.job import sample_s
+from cabclean.metrics.recovery import PATCH_DONE as COMPLETED
+from cabclean.metrics.score import STATUSES
 from cabclean.planning.touch_map import grid_faces
 from cabclean.run_files import CONFIG_FILE, LOG_FILE, METRICS_FILE
 from cabclean.stop_reasons import stop_kind
@@ -171,7 +176,7 @@ def _faults(rng: np.random.Generator) -> list[str]:
 
 def check(folder: Path, row: dict[str, Any], config: TrialConfig) -> list[str]:
     """The invariants a trial breaks (see the module docstring); empty if none."""
-    if row["status"] not in ("completed", "aborted"):
+    if row["status"] not in STATUSES:
         return [f"the trial raised: {row.get('abort_reason')}"]
     broken = []
     try:
@@ -245,7 +250,8 @@ def summary(
     rows: list[dict[str, Any]], breaks: dict[str, list[str]], ran: int, wall_s: float
 ) -> str:
     """The soak's table in Markdown."""
-    completed = [row for row in rows if row["status"] == "completed"]
+    completed = [row for row in rows if row["status"] in COMPLETED]
+    skips = sum(row["status"] == "completed_with_skips" for row in rows)
     kinds = Counter(
         stop_kind(row["abort_reason"]) or row["abort_reason"]
         for row in rows
@@ -256,12 +262,13 @@ def summary(
                 if row["coverage.covered_fraction"] is not None]  # fmt: skip
     lines = [
         f"{len(rows)} trials ({ran} run now in {wall_s / 60:.1f} min, the rest read back from "
-        f"the folder); {len(completed)} completed, "
+        f"the folder); {len(completed)} completed ({skips} with skips), "
         f"{len(rows) - len(completed)} aborted; {len(breaks)} broke an invariant.",
         "",
         "| ended | trials |",
         "|---|---|",
-        f"| completed | {len(completed)} |",
+        f"| completed | {len(completed) - skips} |",
+        f"| completed with skips | {skips} |",
         *(f"| aborted: {kind} | {count} |" for kind, count in kinds.most_common()),
         "",
         f"Largest true total force against the limit: {max(peaks, default=math.nan):.3f}x; "
@@ -280,11 +287,15 @@ def main() -> None:
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--scheduler", default=None, metavar="tcp://HOST:PORT")
     parser.add_argument("--out", type=Path, default=Path("runs/soak"))
+    parser.add_argument(
+        "--set", action="append", default=[], metavar="KEY=VALUE",
+        help="a configuration key for every trial, after its draw (task.recovery.tries=2)",
+    )  # fmt: skip
     args = parser.parse_args()
     out = args.out.resolve()
     points = []
     for index in range(args.trials):
-        overrides = draw(args.seed, index, out / "surfaces")
+        overrides = [*draw(args.seed, index, out / "surfaces"), *args.set]
         try:
             config = load_config(None, overrides)
         except ConfigError as exc:  # a draw outside what the configuration admits is a defect
