@@ -1,12 +1,14 @@
 """A trial's video, rendered beside its loop (``output.video``; issue 34, item 4).
 
 Once every ``1 / output.video_fps`` of simulated time the loop hands a frame's state (the
-joint positions, a copy of the soil as it is, the patch being cleaned) to a bounded queue and
-goes on. A thread renders each state in order, in its own copy of the model, with its own
-offscreen renderer: the follow camera (``render.follow_view``), the soil painted on the
-surface, and no shadows (a software renderer spends some ten times as long on them as on the
-rest of the frame). It hands every frame to ``on_frame``, the video's writer, from that
-thread. The loop waits only when the queue is full, that is when rendering falls behind it.
+joint positions, the patch being cleaned and, once every ``SOIL_REPAINT_S`` of simulated time,
+a copy of the soil as it is) to a bounded queue and goes on. A thread renders each state in
+order, in its own copy of the model, with its own offscreen renderer: the follow camera
+(``render.follow_view``), no shadows (a software renderer spends some ten times as long on
+them as on the rest of the frame), and the soil's texture painted afresh when a frame brings
+the soil (its 1.4 million texels cost a software renderer more than the frame itself). It
+hands every frame to ``on_frame``, the video's writer, from that thread. The loop waits only
+when the queue is full, that is when rendering falls behind it.
 """
 
 from __future__ import annotations
@@ -26,13 +28,14 @@ from cabclean.sim.soil import SoilMap, update_soil_texture
 
 FrameSink = Callable[[np.ndarray], None]  # takes one frame (H, W, 3) of the video
 QUEUED_FRAMES = 16  # the frames the loop may run ahead of the renderer
+SOIL_REPAINT_S = 0.5  # simulated time between the frames that repaint the soil
 
 
 class FrameState(NamedTuple):
     """What one video frame shows, taken from the loop at its instant."""
 
     qpos: np.ndarray  # the world's joint positions (MjData.qpos)
-    soil: SoilMap  # a copy, as the soil was
+    soil: SoilMap | None  # a copy, as the soil was, to repaint; None: as the last frame
     patch_index: int
 
 
@@ -44,6 +47,7 @@ class VideoThread:
         self.on_frame = on_frame
         self._queue: queue.Queue[FrameState | None] = queue.Queue(QUEUED_FRAMES)
         self._error: BaseException | None = None
+        self._soil_due_s = 0.0
         self._thread = threading.Thread(target=self._render_all, name="cabclean-video")
         self._thread.start()
 
@@ -51,7 +55,11 @@ class VideoThread:
         """Queue the frame of this instant (waits while the queue is full)."""
         if self._error is not None:
             self.close()
-        self._queue.put(FrameState(data.qpos.copy(), soil.copied(), patch_index))
+        repaint = data.time >= self._soil_due_s
+        if repaint:
+            self._soil_due_s = data.time + SOIL_REPAINT_S
+        state = FrameState(data.qpos.copy(), soil.copied() if repaint else None, patch_index)
+        self._queue.put(state)
 
     def close(self) -> None:
         """Render what is queued, end the thread; raise what stopped it, if anything did."""
@@ -75,8 +83,9 @@ class VideoThread:
             while (state := self._queue.get()) is not None:
                 data.qpos[:] = state.qpos
                 mujoco.mj_kinematics(model, data)
-                texture = update_soil_texture(model, self.cell.soil_texture, state.soil)
-                mujoco.mjr_uploadTexture(model, renderer._mjr_context, texture)
+                if state.soil is not None:
+                    texture = update_soil_texture(model, self.cell.soil_texture, state.soil)
+                    mujoco.mjr_uploadTexture(model, renderer._mjr_context, texture)
                 set_free_camera(camera, follow_view(self.cell, data, state.patch_index))
                 renderer.update_scene(data, camera=camera)
                 self.on_frame(renderer.render().copy())
