@@ -396,6 +396,13 @@ class ControlConfig(_Section):
         description="the actuation delay the observer assumes: the torque that moved the arm "
         "over the last step is the one sent this long before it (RTDE's latency)",
     )  # fmt: skip
+    torque_priority: bool = Field(
+        False,
+        description="when the torques would pass a joint's limit, give up the null-space "
+        "posture first, then the motion along the surface (scaled down, the raster slowed to "
+        "half its pace while it lasts), never the normal force and the pad's tilt; false: "
+        "each joint's torque clipped on its own",
+    )
 
     _friction_comp_non_negative = field_validator("friction_comp_nm", "friction_viscous_comp_nm_s")(
         _non_negative

@@ -313,6 +313,7 @@ class CleaningStack:
             state.t_s, kin.p_0, kin.R_0, wrench_S, force_S, self.estimator.stale_s,
             self.controller.saturated, state.q_rad, state.qdot_rad_s, self.joint_range_rad,
             self.controller.last_tau_nm, self.controller.torque_limit_nm,
+            self.controller.motion_scale,
         )  # fmt: skip
         patch_index = self.patch_index
         if abort_reason is not None:

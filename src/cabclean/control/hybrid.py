@@ -198,6 +198,7 @@ class HybridController:
         self._map_disagreement_rad2 = 0.0  # running mean square angle, learned normal to z
         self._map_agreement_rate = dt_s / MAP_AGREEMENT_S
         self._was_saturated = False
+        self.motion_scale = 1.0  # the last step's fraction of the motion axes' torques kept
         self.last_tau_nm = np.zeros(self.torque_limit_nm.size)  # the last step's, clipped
         n = self.torque_limit_nm.size
         self.friction = FrictionCompensation(
@@ -223,9 +224,9 @@ class HybridController:
 
     def steady_step(self, force_n: float) -> HybridLawState | None:
         """The state the next step's law runs on if S stays where it was, at the load
-        ``force_n``, and no friction is compensated (the compiled sweep has no such term),
-        else None."""
-        if force_n != self._p_NS_at[0] or self.friction.active:
+        ``force_n``, and no friction is compensated nor the torques prioritised (the compiled
+        sweep has neither), else None."""
+        if force_n != self._p_NS_at[0] or self.friction.active or self.gains.torque_priority:
             return None
         return self.sweep_state()
 
@@ -288,18 +289,21 @@ class HybridController:
                 self.last_tau_nm, contact_tau_nm,
             )  # fmt: skip
         gains = self._hybrid_gains if hybrid else self._motion_gains
+        if self.motion_scale < 1.0:  # anti-windup: the motion axes' torques were scaled down
+            gains = gains._replace(ki_dt=gains.ki_dt * (1.0 - SIGMA_MOTION) if hybrid else _NONE)
         moment_ff = (
             self._moment_feedforward(target.surface, kin.R_0)
             if hybrid and target.surface is not None
             else _NO_MOMENT_FEEDFORWARD
         )
         g = self.gains
-        tau, self._was_saturated = hybrid_law(
+        tau, self._was_saturated, self.motion_scale = hybrid_law(
             kin.p_0, kin.R_0, kin.J_tool, kin.Jdot_qdot_tool, kin.twist_tool, dyn.M, bias_q,
             state.q_rad, state.qdot_rad_s, target.p_0, target.v_0, target.a_0, target.R_0,
             hybrid, _NO_WRENCH if wrench_S is None else wrench_S, force_n, moment_ff,
             *gains, self._integral, not self._was_saturated, g.position_kd, g.singular_damping,
             self.posture_q_rad, g.posture_kp, g.posture_kd, self.torque_limit_nm,
+            g.torque_priority,
         )  # fmt: skip
         self.last_tau_nm[:] = tau
         return ControlOutput(tau, self._was_saturated)
@@ -341,6 +345,7 @@ def _reference_joint_rates(kin: PointKinematics, target: MotionTarget, hybrid: b
 
 
 _NO_WRENCH = np.zeros(6)  # the pure motion law reads no wrench
+_NONE = np.zeros(6)  # no axis integrates
 _NO_MOMENT_FEEDFORWARD = np.zeros(2)
 
 
@@ -351,6 +356,7 @@ _LAW_ARGS = args(
     "boolean", VEC, "float64", VEC,  # the law, the wrench, the set point, the feed-forward
     VEC, VEC, VEC, VEC, VEC, "boolean",  # the loops' gains, their integral, whether it grows
     "float64", "float64", VEC, "float64", "float64", VEC,  # damping, posture, torque limit
+    "boolean",  # the prioritised torque
 )  # fmt: skip
 
 
@@ -363,10 +369,13 @@ def hybrid_law(
     force_n: float, moment_feedforward: np.ndarray, kp: np.ndarray, ki_dt: np.ndarray,
     kd: np.ndarray, integral_limit: np.ndarray, integral: np.ndarray, integrate: bool,
     position_kd: float, singular_damping: float, posture_q_rad: np.ndarray, posture_kp: float,
-    posture_kd: float, torque_limit_nm: np.ndarray,
-) -> tuple[np.ndarray, bool]:  # fmt: skip
-    """Eq. 7 in tool axes (the module's docstring), saturated: the torques and whether they
-    hit a limit. ``integral`` (tool axes) is updated in place, when ``integrate``."""
+    posture_kd: float, torque_limit_nm: np.ndarray, prioritise: bool,
+) -> tuple[np.ndarray, bool, float]:  # fmt: skip
+    """Eq. 7 in tool axes (the module's docstring), saturated: the torques, whether they hit a
+    limit, and the fraction of the motion axes' part kept (``prioritised_torque`` when
+    ``prioritise``; else 1 and the torques clipped joint by joint). ``integral`` (tool axes) is
+    updated in place, when ``integrate``. (At most 30 arguments: CPython passes more to a call
+    as one tuple, which Numba cannot inline.)"""
     error = np.empty(6)  # per tool axis: m, rad, or N and N m on the force axes
     error[:3] = mat_vec(R_0S.T, target_p_0 - p_0S)  # the position error in tool axes
     error[3:] = rotation_error(target_R_0, R_0S)
@@ -388,12 +397,68 @@ def hybrid_law(
     tau = mat_vec(J_tool.T, mat_vec(task.Lambda, accel - Jdot_qdot_tool)) + bias_q
     if hybrid:
         tau += force_n * J_tool[FORCE_AXIS]  # J^T Sf_d, Eq. 13: the set point along tool z
+    tau_posture = np.zeros(tau.size)
     if task.null_T.size > 0:  # a redundant arm holds its posture in the null space
         posture_accel = posture_kp * (posture_q_rad - q_rad) - posture_kd * qdot_rad_s
-        tau += mat_vec(task.null_T, mat_vec(M, posture_accel))
+        tau_posture = mat_vec(task.null_T, mat_vec(M, posture_accel))
+        tau += tau_posture
+    motion_scale = 1.0
+    if prioritise and not within_limits(tau, torque_limit_nm):
+        motion_axes = accel * SIGMA_MOTION if hybrid else accel
+        tau_motion = mat_vec(J_tool.T, mat_vec(task.Lambda, motion_axes))
+        tau_kept = tau - tau_motion - tau_posture
+        tau, motion_scale = prioritised_torque(tau_kept, tau_motion, tau_posture, torque_limit_nm)
+        saturated = not within_limits(tau_kept, torque_limit_nm)
+        clip_torques(tau, torque_limit_nm)  # what rounding leaves over, or the kept part's own
+        return tau, saturated, motion_scale
+    return tau, clip_torques(tau, torque_limit_nm), motion_scale
+
+
+@kernel(inline=True)
+def clip_torques(tau_nm: np.ndarray, limit_nm: np.ndarray) -> bool:
+    """Each joint's torque clipped to its limit in place (np.minimum keeps a NaN a NaN); whether
+    one was."""
     saturated = False
-    for j in range(tau.size):  # each joint's torque limit (np.minimum keeps a NaN a NaN)
-        limited = np.minimum(np.maximum(tau[j], -torque_limit_nm[j]), torque_limit_nm[j])
-        saturated = saturated or limited != tau[j]
-        tau[j] = limited
-    return tau, saturated
+    for j in range(tau_nm.size):
+        limited = np.minimum(np.maximum(tau_nm[j], -limit_nm[j]), limit_nm[j])
+        saturated = saturated or limited != tau_nm[j]
+        tau_nm[j] = limited
+    return saturated
+
+
+@kernel(inline=True)
+def within_limits(tau_nm: np.ndarray, limit_nm: np.ndarray) -> bool:
+    """Every joint's torque within its limit (a NaN is not)."""
+    within = True
+    for j in range(tau_nm.size):
+        within = within and abs(tau_nm[j]) <= limit_nm[j]
+    return within
+
+
+@kernel(inline=True)
+def largest_fraction(kept_nm: np.ndarray, scaled_nm: np.ndarray, limit_nm: np.ndarray) -> float:
+    """The largest s in [0, 1] with ``|kept + s scaled| <= limit`` on every joint (0 where the
+    kept torques alone pass a limit that the scaled ones push further)."""
+    s = 1.0
+    for j in range(kept_nm.size):
+        if scaled_nm[j] > 0.0:
+            s = min(s, max((limit_nm[j] - kept_nm[j]) / scaled_nm[j], 0.0))
+        elif scaled_nm[j] < 0.0:
+            s = min(s, max((-limit_nm[j] - kept_nm[j]) / scaled_nm[j], 0.0))
+    return s
+
+
+@kernel(inline=True)
+def prioritised_torque(
+    kept_nm: np.ndarray, motion_nm: np.ndarray, posture_nm: np.ndarray, limit_nm: np.ndarray
+) -> tuple[np.ndarray, float]:
+    """Torques within the limits that give up the least important part first: the null-space
+    posture, then the motion axes' (tool x, y and about z: the speed along the surface), and
+    never the kept part (the bias forces, the force and moment axes: the normal force and the
+    pad's tilt). Each part is scaled by the largest fraction in [0, 1] that fits
+    (``largest_fraction``); the torques, and the fraction of the motion part kept."""
+    full_nm = kept_nm + motion_nm
+    if within_limits(full_nm, limit_nm):
+        return full_nm + largest_fraction(full_nm, posture_nm, limit_nm) * posture_nm, 1.0
+    motion_scale = largest_fraction(kept_nm, motion_nm, limit_nm)
+    return kept_nm + motion_scale * motion_nm, motion_scale

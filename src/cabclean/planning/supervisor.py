@@ -29,6 +29,8 @@ from cabclean.prior import PriorKnowledge, ReferencePlane
 UNFILTERED = "(F/T, unfiltered)"  # the force limits' signal: the log's sensor_raw_* columns
 NO_CONTACT_TRAVEL_M = 0.25  # approach this far past the expected surface before giving up
 SATURATION_LIMIT_S = 0.05  # torques pinned at their limits this long: the arm is overwhelmed
+TORQUE_SLOW_RATE = 0.5  # the raster's pace while the torques give up speed (torque_priority) ...
+TORQUE_SLOW_HOLD_S = 0.5  # ... and this long after they last did
 JOINT_LIMIT_MARGIN_RAD = 0.02
 RETRACT_DURATION_S = 0.6
 # An abort's retract first lets go of the surface: its line starts this far back along the tool
@@ -74,6 +76,7 @@ class Observation(NamedTuple):
     joint_range_rad: np.ndarray  # (n, 2)
     tau_nm: np.ndarray  # (n,) the torques the last step commanded, clipped to their limits
     torque_limit_nm: np.ndarray  # (n,) the limits they are held to
+    motion_scale: float = 1.0  # the fraction of the motion axes' torques the last step kept
 
 
 class ArmLimits(NamedTuple):
@@ -233,6 +236,7 @@ class Supervisor:
         self._limits = safety_limits(prior, task, safety, arm, pad_width_m)
         self.clock = RasterClock(0.0, task)  # the raster's time, from the sweep's start
         self._target_rate = 1.0
+        self._torque_slow_until_s = -math.inf  # the raster slowed for the torques until then
         self.slowed_s = 0.0  # sweep time spent below the plan's speed
 
     def request_abort(self, reason: str, obs: Observation) -> None:
@@ -361,6 +365,12 @@ class Supervisor:
         sample = self.clock.paced(self.plan.sample(plan_t_s))
         if self.edges is not None:
             self._target_rate = self.edges.rate(sample, self.clock.rate, obs.t_s)
+        if obs.motion_scale < 1.0:  # the torques gave up speed (control.torque_priority)
+            self._torque_slow_until_s = obs.t_s + TORQUE_SLOW_HOLD_S
+        if obs.t_s < self._torque_slow_until_s:
+            self._target_rate = min(self._target_rate, TORQUE_SLOW_RATE)
+        elif self.edges is None:
+            self._target_rate = 1.0
         if self.clock.rate < 1.0:
             self.slowed_s += dt
         if sample.finished:

@@ -496,12 +496,12 @@ def _sweep_steps(
             fuse_felt(count, point_sum, normal_sum, last_seen_s, lag_s, map_origin_0, R_0M,
                        u0_m, v0_m, map_cell_m, p_0S, R_0S, measured_n, c[_FORCE_N],
                        c[_STIFFNESS_N_M], t_s, lag)  # fmt: skip
-        tau, saturated = hybrid_law(
+        tau, saturated, _ = hybrid_law(
             p_0S, R_0S, J_tool, Jdot_qdot_tool, twist_tool, M, bias_q, q_rad, qdot_rad_s,
             target_p_0, target_v_0, target_a_0, target_R_0, True, wrench_S, force_set_n, zero2,
             kp, ki_dt, kd, integral_limit, integral, not s[_WAS_SATURATED] > 0.0,
             c[_POSITION_KD], c[_DAMPING], posture_q, c[_POSTURE_KP], c[_POSTURE_KD],
-            torque_limit,
+            torque_limit, False,
         )  # fmt: skip
         last_wrench_S[:] = wrench_S
         s[_LAST_T_S], s[_SATURATED_S] = t_s, saturated_s
