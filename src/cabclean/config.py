@@ -90,8 +90,21 @@ class RobotConfig(_Section):
 
     mjcf: Path | None = Field(None, description="MJCF file of the arm; null = built-in UR10e")
     flange: str = Field("flange", description="site or body of the arm's flange (frame N)")
-    base_pos_m: tuple[float, float, float] = Field(
-        (-0.80, 0.62, 1.02), description="world position of the arm's base (on its pedestal)"
+    base_pos_m: tuple[float, float, float] | Literal["auto"] = Field(
+        (-0.80, 0.62, 1.02),
+        description="world position of the arm's base (on its pedestal); auto (task.scope: "
+        "patch, no rail): the place in the box base_search_min_m to base_search_max_m from which "
+        "the arm reaches the patch with the largest joint margins, holding the contact wrench "
+        "with half of each torque limit to spare where it can (the run says which)",
+    )
+    base_search_min_m: tuple[float, float, float] = Field(
+        (-1.0, 0.62, 0.2), description="base_pos_m auto: the box's low corner (world)"
+    )
+    base_search_max_m: tuple[float, float, float] = Field(
+        (-0.4, 0.62, 1.1), description="base_pos_m auto: the box's high corner (world)"
+    )
+    base_search_step_m: float = Field(
+        0.1, gt=0, description="base_pos_m auto: the grid's spacing in the box"
     )
     base_yaw_deg: float = Field(
         180.0, description="rotation of the base about world z (UR arms reach along base -x)"
@@ -109,7 +122,12 @@ class RobotConfig(_Section):
 
     @model_validator(mode="after")
     def _base_on_rail(self) -> RobotConfig:
-        if self.rail is not None:
+        box = zip(self.base_search_min_m, self.base_search_max_m, strict=True)
+        if any(low > high for low, high in box):
+            raise ValueError("base_search_min_m lies above base_search_max_m on some axis")
+        if self.rail is not None and self.base_pos_m == "auto":
+            raise ValueError("base_pos_m auto places a fixed base: give the rail's start instead")
+        if self.rail is not None and isinstance(self.base_pos_m, tuple):
             off_m = distance_from_rail_m(self.rail, self.base_pos_m)
             if off_m > RAIL_TOLERANCE_M:
                 raise ValueError(

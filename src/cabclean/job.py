@@ -63,6 +63,7 @@ class JobPlan(NamedTuple):
     estimate: PlanTimes | None = None  # the planner's time for the job; None: not estimated
     gap_u_m: tuple[float, ...] = ()  # panel gaps known before the job, on the cab's plane
     gap_v_m: tuple[float, ...] = ()
+    base_placed: str | None = None  # how ``robot.base_pos_m: auto`` placed the base, if it did
 
     @property
     def stations(self) -> int:

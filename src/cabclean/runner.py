@@ -62,7 +62,12 @@ def run_trial(
         (out_dir / CONFIG_FILE).write_text(dump_config(config))
         with _warming_up(progress):  # before the cell: a touch map's planning uses kernels
             jit_warmup_s = warm_up()
-            trial = TrialRun(config, *plan_job(config), out_dir, start)
+            cell_config, job = plan_job(config)
+            if job.base_placed is not None:  # the folder's configuration: the base as placed
+                (out_dir / CONFIG_FILE).write_text(dump_config(cell_config))
+                if progress:
+                    print(job.base_placed, flush=True)
+            trial = TrialRun(config, cell_config, job, out_dir, start)
             jit_warmup_s += trial.warmup_s  # the compiled sweep's kernel, compiled or loaded
         if config.prior.scan is not None:
             save_scan_truth(

@@ -105,6 +105,20 @@ def start_configuration(
     ``MIN_JOINT_MARGIN_RAD`` from its limits: otherwise the placement is at fault, and the
     PlacementError says where and which joint.
     """
+    placement = patch_placement(model, arm, tool, patch, config)
+    check_placement(placement)
+    return placement.start.q_rad
+
+
+def patch_placement(
+    model: mujoco.MjModel,
+    arm: ArmIndex,
+    tool: ToolModel,
+    patch: PatchJob,
+    config: TrialConfig,
+) -> Placement:
+    """The best start pose for the first patch and its walk along the patch's raster, as
+    ``start_configuration`` searches it, unchecked (PlacementError when no seed converges)."""
     prior = patch.prior
     pose = ToolPose(tool.p_NS(config.task.force_n), facing_orientation(prior.plane))
     raster_uv_m = patch.raster.vertices_uv_m
@@ -113,9 +127,7 @@ def start_configuration(
     start_uvd_m = (start_u_m, start_v_m, approach_depth_m - READY_BACKOFF_M)
     seeds = start_seeds_rad(model, arm, home_q(model, arm, config))
     depths_m = (approach_depth_m, *contact_depths_m(prior.nearest_depth_m))
-    placement = place_arm(model, arm, pose, prior.plane, raster_uv_m, depths_m, start_uvd_m, seeds)
-    check_placement(placement)
-    return placement.start.q_rad
+    return place_arm(model, arm, pose, prior.plane, raster_uv_m, depths_m, start_uvd_m, seeds)
 
 
 def reach_patch(

@@ -192,6 +192,8 @@ def _run_real(config: TrialConfig, host: str, out: Path, rail: str | None) -> Ru
     from cabclean.drivers.ur import BuiltinFT, RTDEPacer, URArm, URConfig, URStopError, connect
     from cabclean.hardware import check_rail, run_on_robot
 
+    if config.robot.base_pos_m == "auto":
+        raise ConfigError("robot.base_pos_m: auto places a simulated base; give the real one's")
     rail_driver = None if rail is None else connect_rail(rail)
     check_rail(config, rail_driver)
     try:

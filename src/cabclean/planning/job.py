@@ -11,6 +11,7 @@ from __future__ import annotations
 
 from typing import NamedTuple
 
+from cabclean.arm.base_search import place_base
 from cabclean.config import RailConfig, TrialConfig
 from cabclean.job import JobPlan, PatchJob, PlanTimes
 from cabclean.planning.learned_surface import LearnedSurface, load_learned_surface, surface_ahead
@@ -37,8 +38,9 @@ class PlannedJob(NamedTuple):
 def plan_job(config: TrialConfig) -> PlannedJob:
     """The job of ``task.scope`` and the configuration its cell starts from.
 
-    ``patch``: ``task.region`` on the reference plane from the configured base, the surface
-    expected at ``prior.expected_nearest_depth_m``. ``front``: the station plan of the whole
+    ``patch``: ``task.region`` on the reference plane from the configured base (or the one
+    ``robot.base_pos_m: auto`` places: ``arm.base_search``), the surface expected at
+    ``prior.expected_nearest_depth_m``. ``front``: the station plan of the whole
     front (``front_plan``) on ``robot.rail`` or the default rail, the base starting at the first
     station, from the coarse shape of ``prior.*`` or of ``prior.scan`` (``front_shape``).
     """
@@ -50,7 +52,13 @@ def plan_job(config: TrialConfig) -> PlannedJob:
         raster = plan_for_task(config.task, config.tool.pad_width_m)
         estimate = PlanTimes(raster.duration_s, transition_s(config.task), 0.0, 0.0)
         job = single_patch_job(prior, raster)._replace(estimate=estimate)
-        return PlannedJob(config, _with_known_gaps(_with_touch_map(job, config), config))
+        job = _with_known_gaps(_with_touch_map(job, config), config)
+        if config.robot.base_pos_m != "auto":
+            return PlannedJob(config, job)
+        base = place_base(config, job.patches[0])
+        robot = config.robot.model_copy(update={"base_pos_m": tuple(base.base_m.tolist())})
+        job = job._replace(base_placed=base.sentence())
+        return PlannedJob(config.model_copy(update={"robot": robot}), job)
     rail = job_rail(config)
     front = front_shape(config)
     plan = front_plan(config, front)
