@@ -64,6 +64,7 @@ class JobPlan(NamedTuple):
     gap_u_m: tuple[float, ...] = ()  # panel gaps known before the job, on the cab's plane
     gap_v_m: tuple[float, ...] = ()
     gap_width_m: float = 0.0  # their width: strips excluded from the target
+    base_placed: str | None = None  # how ``robot.base_pos_m: auto`` placed the base, if it did
 
     @property
     def stations(self) -> int:
