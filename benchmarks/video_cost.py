@@ -27,9 +27,13 @@ PATCH = Path(__file__).resolve().parents[1] / "configs" / "patch.yaml"
 
 
 def loop_wall_s(out_dir: Path, overrides: list[str]) -> float:
+    """The loop's wall time (``metrics.json``); a trial that does not complete ends the run."""
     config = load_config(PATCH, [*overrides, "output.report=false", "output.images=false"])
     run_trial(config, out_dir, progress=False)
-    return float(json.loads((out_dir / "metrics.json").read_text())["timing"]["wall_time_s"])
+    metrics = json.loads((out_dir / "metrics.json").read_text())
+    if metrics["status"] != "completed":
+        raise SystemExit(f"{out_dir.name}: {metrics['status']}: {metrics.get('abort_reason')}")
+    return float(metrics["timing"]["wall_time_s"])
 
 
 def main() -> None:
