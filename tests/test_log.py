@@ -12,8 +12,8 @@ from cabclean.log import log_columns, log_reference
 
 DOC = Path(__file__).parents[1] / "docs" / "log.md"
 
-# The columns as the log wrote them before they were explained beside their names: a change
-# here changes every log.
+# The columns as the log wrote them before they were explained beside their names, with
+# ``true_link_force_n`` since (issue 30): a change here changes every log.
 COLUMNS_OF_TWO_JOINTS = (
     "t_s", "phase", "patch_index", "pass_index", "setpoint_n",
     "sensor_fx_n", "sensor_fy_n", "sensor_fz_n", "sensor_mx_nm", "sensor_my_nm", "sensor_mz_nm",
@@ -22,7 +22,7 @@ COLUMNS_OF_TWO_JOINTS = (
     "ref_u_m", "ref_v_m", "pos_u_m", "pos_v_m", "pos_depth_m",
     "true_force_n", "true_nx", "true_ny", "true_nz", "true_fx_n", "true_fy_n", "true_fz_n",
     "true_pad_nx", "true_pad_ny", "true_pad_nz", "true_depth_m", "true_pad_depth_m",
-    "true_contact_top_m", "q0_rad", "q1_rad", "tau0_nm", "tau1_nm",
+    "true_contact_top_m", "true_link_force_n", "q0_rad", "q1_rad", "tau0_nm", "tau1_nm",
 )  # fmt: skip
 
 

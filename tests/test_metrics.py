@@ -625,3 +625,26 @@ def test_safety_block_takes_the_magnitude_of_the_net_contact_force() -> None:
     assert safety["normal"]["max_n"] == 16.0
     assert safety["normal"]["over_limit_s"] == 0.0
     assert safety["sensor"]["max_n"] == 16.0
+
+
+def test_a_link_on_the_vehicle_fails_the_verdict_while_the_tool_feels_nothing() -> None:
+    link_n = np.r_[np.zeros(400), np.full(100, 45.0), np.zeros(500)]
+    log = make_log(1000, true_link_force_n=link_n, true_fx_n=np.zeros(1000),
+                   true_fy_n=np.zeros(1000), true_fz_n=np.zeros(1000))  # fmt: skip
+    metrics = score_trial(log, status="completed", abort_reason=None, wall_time_s=1.0)
+    links = metrics["safety"]["links_on_vehicle"]
+    assert links == {"max_n": 45.0, "touching_s": pytest.approx(100 * DT_S)}
+    judged = {row.criterion: row.passed for row in verdict(metrics)}
+    assert judged["safety.links_on_vehicle.max_n"] is False
+    assert judged["safety.total.max_n"] is True
+
+
+def test_no_link_on_the_vehicle_passes_and_a_log_without_the_column_is_not_judged() -> None:
+    clear = make_log(1000, true_link_force_n=np.zeros(1000))
+    metrics = score_trial(clear, status="completed", abort_reason=None, wall_time_s=1.0)
+    assert {r.criterion: r.passed for r in verdict(metrics)}["safety.links_on_vehicle.max_n"]
+    older = make_log(1000)
+    del older.columns["true_link_force_n"]
+    metrics = score_trial(older, status="completed", abort_reason=None, wall_time_s=1.0)
+    assert metrics["safety"]["links_on_vehicle"] is None
+    assert "safety.links_on_vehicle" in {entry["figure"] for entry in metrics["missing"]}

@@ -99,6 +99,10 @@ BASE_COLUMNS_EXPLAINED: tuple[ColumnGroup, ...] = (
     ColumnGroup(("true_contact_top_m",), "m", "0 (world z)",
         "ground truth: height of the highest face corner of a sponge cell whose touch sensor "
         "reads a force in the step's last physics step; NaN when none touches"),
+    ColumnGroup(("true_link_force_n",), "N", "-",
+        "ground truth: magnitude of the net contact force on the surface of the arm's links "
+        "(every colliding arm body but the tool's, the `*_on_surface` contact sensors) in the "
+        "step's last physics step: a link on the vehicle, which `true_f*` does not see"),
 )  # fmt: skip
 
 # Per joint, ``{i}`` its index in ``meta.joint_names``: all angles, then all torques.

@@ -312,7 +312,8 @@ def force_limit_n(log: TrialLog) -> float:
 
 
 def safety_block(log: TrialLog) -> tuple[Block, list[Missing]]:
-    """Peaks of the true total and normal contact force, and the sensor's, against the limit.
+    """Peaks of the true total and normal contact force, and the sensor's, against the limit;
+    the arm's links on the vehicle (``links_on_vehicle``).
 
     Over the whole trial. ``total``: the magnitude of the tool's net contact force, what a
     snag loads the panel with; ``normal``: its part along the true normal under the pad
@@ -342,7 +343,25 @@ def safety_block(log: TrialLog) -> tuple[Block, list[Missing]]:
         block[name] = None if stats is None else stats._asdict()
         if stats is None:
             missing.append(_missing(f"safety.{name}", reasons[name]))
+    block["links_on_vehicle"] = links_on_vehicle(log)
+    if block["links_on_vehicle"] is None:
+        reason = "no ground-truth force of the arm's links on the surface (true_link_force_n)"
+        missing.append(_missing("safety.links_on_vehicle", reason))
     return block, missing
+
+
+def links_on_vehicle(log: TrialLog) -> Block | None:
+    """The arm's links (the tool's aside) on the vehicle, over the whole trial: the peak of
+    their net contact force (``true_link_force_n``) and the time any touches; None without
+    that column."""
+    force = _ground_truth(log, ("true_link_force_n",), np.ones(len(log), dtype=bool))
+    if force is None or not np.isfinite(force).any():
+        return None
+    force_n = force[:, 0]
+    return {
+        "max_n": float(np.nanmax(force_n)),
+        "touching_s": float(np.sum(force_n > 0.0)) * sample_s(log),
+    }
 
 
 def _region(log: TrialLog) -> RegionConfig | None:

@@ -31,6 +31,7 @@ class Tolerances:
     widest_gap_m: float = 0.005  # the widest strip left uncovered (a seam between patches)
     touch_rms_error_m: float = 0.001  # the touch map's surface against the true surface
     touch_max_error_m: float = 0.003
+    link_force_n: float = 1.0  # the arm's links (the tool's aside) on the vehicle: none
 
 
 DEFAULT_TOLERANCES = Tolerances()
@@ -75,6 +76,7 @@ CRITERION_LABELS: dict[str, str] = {
     "cleanliness.removed_fraction": "soil removed (cleanliness)",
     "safety.total.max_n": "peak true total contact force (the limit)",
     "safety.normal.max_n": "peak true normal contact force (the limit)",
+    "safety.links_on_vehicle.max_n": "peak true force of the arm's links on the vehicle",
     "coverage.widest_gap_m": "widest strip left uncovered",
     "touch_map.rms_error_m": "touch map depth error RMS (true surface)",
     "touch_map.max_error_m": "touch map max depth error (smooth true surface)",
@@ -138,6 +140,7 @@ def verdict(
         "cleanliness.removed_fraction": tol.removed_fraction,
         "safety.total.max_n": figure(metrics, "safety.limit_n"),
         "safety.normal.max_n": figure(metrics, "safety.limit_n"),
+        "safety.links_on_vehicle.max_n": tol.link_force_n,
     }
     bounds["coverage.widest_gap_m"] = tol.widest_gap_m
     bounds["touch_map.rms_error_m"] = tol.touch_rms_error_m

@@ -350,3 +350,15 @@ def contact_top_m(
         )
         top_m = max(top_m, corner_m)
     return top_m if top_m > -math.inf else math.nan
+
+
+@kernel(args(VEC, "int64[::1]"), inline=True)
+def links_force_n(sensordata: np.ndarray, link_adr: np.ndarray) -> float:
+    """Magnitude of the net force of the arm's links on the surface: the sum of the contact
+    sensors' net forces (3 each, world frame) at ``link_adr`` in ``sensordata``."""
+    fx = fy = fz = 0.0
+    for adr in link_adr:
+        fx += sensordata[adr]
+        fy += sensordata[adr + 1]
+        fz += sensordata[adr + 2]
+    return math.sqrt(fx * fx + fy * fy + fz * fz)

@@ -50,7 +50,7 @@ from cabclean.planning.supervisor import Breach, Phase, first_breach, pad_top_m,
 from cabclean.planning.touch_map import fuse_felt
 from cabclean.prior import ReferencePlane
 from cabclean.sim.arm import MujocoArm, mujoco_reading
-from cabclean.sim.contact import contact_top_m, tangent_planes
+from cabclean.sim.contact import contact_top_m, links_force_n, tangent_planes
 from cabclean.sim.soil import SOIL_EVERY, SoilMap, distances_m, sites_on_plane_uv, wipe
 from cabclean.stack import CleaningStack, SteadyStep, fill_row
 
@@ -99,6 +99,7 @@ class LoopState(NamedTuple):
     first_pass_index: int  # the patch's first pass's index in the job
     true_force_column: int  # the log's ``true_fx_n``
     true_top_column: int  # the log's ``true_contact_top_m``
+    true_link_column: int  # the log's ``true_link_force_n``
     row_width: int  # the log's columns
 
 
@@ -133,7 +134,8 @@ _LAST_T_S, _SATURATED_S, _WAS_SATURATED, _STEPS, _PHYSICS_STEPS, _PLAN_T_S, _TIM
  _CELL_SIDE_M, _LOG_EVERY, _FIRST_PASS, _PATCH, _FORCE_N, _SOIL_EVERY, _POSITION_KD, _DAMPING,
  _POSTURE_KP, _POSTURE_KD, _SOIL_CELL_M, _SOIL_THRESHOLD_PA, _SOIL_REMOVAL,
  _PLAN_DURATION_S, _TIMESTEP_S, _TRUE_F_COLUMN, _CONTACT_RADIUS_M,
- _TRUE_TOP_COLUMN, _TOOL_MASS_KG, _CONTROL_DT_S, _PAD_HALF_WIDTH_M) = range(40)  # fmt: skip
+ _TRUE_TOP_COLUMN, _TOOL_MASS_KG, _CONTROL_DT_S, _PAD_HALF_WIDTH_M,
+ _TRUE_LINK_COLUMN) = range(41)  # fmt: skip
 _SWEEP = int(Phase.SWEEP)
 
 
@@ -234,10 +236,12 @@ class FastSweep:
             soil.pressure_threshold_pa, soil.removal_per_pa_m, plan.duration_s,
             m.opt.timestep, world.true_force_column, cell.pad.contact_radius_m,
             world.true_top_column, est.mass_kg, est.dt_s, sup.pad_half_width_m,
+            world.true_link_column,
         ])  # fmt: skip
         world_io = (
             *planes.arrays(d), d.sensordata, cell.force_adr, cell.torque_adr, d.warning.number,
             self._bad_warnings, cell.contact_force_adr, d.site_xpos, d.site_xmat,
+            cell.link_force_adr,
         )  # fmt: skip
         arm = (
             d.qpos, d.qvel, d.ctrl, self._dofs, self._qpos_adr, self._actuators,
@@ -315,6 +319,7 @@ def _sweep_steps(
         contact_force_adr,
         all_site_xpos,
         all_site_xmat,
+        link_force_adr,
     ) = world
     qpos, qvel, ctrl, dofs, qpos_adr, actuators, joint_range_rad = arm
     (
@@ -541,6 +546,7 @@ def _sweep_steps(
                 all_site_xpos, all_site_xmat, touch_sites, sensordata, touch_adr,
                 c[_CONTACT_RADIUS_M], 0.5 * c[_CELL_SIDE_M],
             )  # fmt: skip
+            row[int(c[_TRUE_LINK_COLUMN])] = links_force_n(sensordata, link_force_adr)
             rows_out[rows] = row
             rows += 1
     return steps, rows, begun

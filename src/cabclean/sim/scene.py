@@ -50,6 +50,7 @@ from cabclean.sim.tool import (
 FRONT_CAMERA = "front"  # looks along the plane normal at the region: before/after images
 OVERVIEW_CAMERA = "overview"
 CONTACT_SENSOR = "tool_on_surface"  # net contact force of the tool on the surface, world frame
+LINK_SENSOR_SUFFIX = "_on_surface"  # after an arm link's body name: its net force on the surface
 CONTACT_DATA_FORCE = 1 << int(mujoco.mjtConDataField.mjCONDATA_FORCE)
 CONTACT_REDUCE_NETFORCE = 3  # MJCF reduce="netforce"
 PEDESTAL_RGBA = (0.3, 0.32, 0.35, 1.0)
@@ -72,6 +73,8 @@ class Cell:
     touch_adr: np.ndarray  # (cells,) sensordata addresses of the per-cell touch sensors
     touch_site_ids: np.ndarray  # (cells,) sites at the cells' contact spheres
     contact_force_adr: int  # sensordata address of the tool's net contact force (3,)
+    link_force_adr: np.ndarray  # (links,) int64 addresses of each link's net force on the
+    # surface (3,): every arm body with a colliding geom outside the tool (``add_link_sensors``)
     cell_planes: CellPlanes | None  # the cells' tangent planes (``sim.cell_contact``), if any
     start_q_rad: np.ndarray  # the arm's starting configuration
     soil_texture: SoilTexture
@@ -174,8 +177,31 @@ def build_spec(config: TrialConfig, job: JobPlan, soil_texture: bool = True) -> 
         objtype=mujoco.mjtObj.mjOBJ_XBODY, objname=ARM_PREFIX + TOOL_BODY,
         intprm=[CONTACT_DATA_FORCE, CONTACT_REDUCE_NETFORCE, 1],
     )  # fmt: skip
+    add_link_sensors(spec)
     _add_surroundings(spec, region)
     return _Built(spec, surface, job, pad, texture)
+
+
+def add_link_sensors(spec: mujoco.MjSpec) -> list[str]:
+    """A contact sensor of the net force on the surface (world frame) of each arm body with a
+    colliding geom but the tool's (the F/T housing's and the links'): ground truth for a link
+    on the vehicle, which the tool's own sensor (``CONTACT_SENSOR``) cannot see. Their names."""
+    tool = spec.body(ARM_PREFIX + TOOL_BODY)
+    tool_bodies = {tool.name} | {body.name for body in tool.find_all(mujoco.mjtObj.mjOBJ_BODY)}
+    names = []
+    for body in spec.bodies:
+        if not body.name.startswith(ARM_PREFIX) or body.name in tool_bodies:
+            continue
+        if not any(geom.contype or geom.conaffinity for geom in body.geoms):
+            continue
+        names.append(body.name + LINK_SENSOR_SUFFIX)
+        spec.add_sensor(
+            name=names[-1], type=mujoco.mjtSensor.mjSENS_CONTACT,
+            objtype=mujoco.mjtObj.mjOBJ_BODY, objname=body.name,
+            reftype=mujoco.mjtObj.mjOBJ_GEOM, refname=SURFACE_GEOM,
+            intprm=[CONTACT_DATA_FORCE, CONTACT_REDUCE_NETFORCE, 1],
+        )  # fmt: skip
+    return names
 
 
 def add_joint_friction(arm_spec: mujoco.MjSpec, faults: FaultConfig, timestep_s: float) -> None:
@@ -287,6 +313,10 @@ def build_cell(config: TrialConfig, job: JobPlan) -> Cell:
     }
     cells = range(len(pad.centres_xy_m))
     touch_adr = np.array([sensor[ARM_PREFIX + touch_sensor_name(i)] for i in cells])
+    link_adr = np.array(
+        [adr for name, adr in sensor.items()
+         if name.startswith(ARM_PREFIX) and name.endswith(LINK_SENSOR_SUFFIX)], dtype=np.int64,
+    )  # fmt: skip
     touch_sites = np.array(
         [
             mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, f"{ARM_PREFIX}{cell_name(i)}_touch")
@@ -303,7 +333,8 @@ def build_cell(config: TrialConfig, job: JobPlan) -> Cell:
     return Cell(
         model, config, surface, arm, tool, pad, int(sensor[ARM_PREFIX + force]),
         int(sensor[ARM_PREFIX + torque]), touch_adr, touch_sites,
-        int(sensor[CONTACT_SENSOR]), planes, start_q, texture, RailIndex.from_model(model), job,
+        int(sensor[CONTACT_SENSOR]), link_adr, planes, start_q, texture,
+        RailIndex.from_model(model), job,
     )  # fmt: skip
 
 

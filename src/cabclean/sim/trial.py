@@ -45,7 +45,7 @@ from cabclean.sim.checkpoint import (
     restore_maps,
     write_checkpoint,
 )
-from cabclean.sim.contact import contact_top_m
+from cabclean.sim.contact import contact_top_m, links_force_n
 from cabclean.sim.fast_sweep import CHUNK_STEPS, FastSweep, LoopState
 from cabclean.sim.faults import Delay, RtdeLink, SensorFaults
 from cabclean.sim.ft_sensor import SENSORS
@@ -161,7 +161,7 @@ class TrialLoop:
         c = self._col
         return LoopState(
             self._cells_uv_prev, self._touch_sites, self._cell_area_m2, plane, first_pass,
-            c["true_fx_n"], c["true_contact_top_m"], len(self._rows.row),
+            c["true_fx_n"], c["true_contact_top_m"], c["true_link_force_n"], len(self._rows.row),
         )  # fmt: skip
 
     def step(self, interrupt: bool, begun: bool = False) -> np.ndarray:
@@ -285,6 +285,7 @@ class TrialLoop:
             d.site_xpos, d.site_xmat, self._touch_sites, d.sensordata, self._touch_adr,
             pad.contact_radius_m, 0.5 * pad.cell_side_m,
         )  # fmt: skip
+        row[c["true_link_force_n"]] = links_force_n(d.sensordata, self.cell.link_force_adr)
         return row
 
     def ground_truth(self, block: np.ndarray) -> None:
