@@ -599,5 +599,7 @@ def test_plan_writes_its_files_and_the_table(tmp_path: Path) -> None:
     assert len(tree["stations"]) == 5
     assert tree["covered_fraction"] == 1.0
     assert tree.pop("reach") == []  # not walked
+    assert tree.pop("link_clearance") == []
+    assert tree.pop("warnings") == []
     assert plan_to_dict(plan_from_dict(tree)) == tree
     assert (out / "plan.png").read_bytes().startswith(b"\x89PNG")

@@ -426,6 +426,13 @@ class SafetyConfig(_Section):
     max_duration_s: float = Field(
         300.0, gt=0, description="sim-time budget of each patch (its move, transitions, sweep)"
     )
+    link_clearance_m: float | None = Field(
+        None,
+        ge=0,
+        description="warn of a station and row where an arm link comes within this of the "
+        "prior's shape along the planned postures: `cabclean plan` always (3 cm when null), "
+        "`cabclean run` of the whole front only when set (the walk takes a minute or more)",
+    )
 
 
 class SensorConfig(_Section):

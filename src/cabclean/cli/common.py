@@ -440,10 +440,38 @@ def simulated_trial(
             if viewer:
                 _check_display()
             console.print(assumed_line(config), soft_wrap=True)
+            if not resume and config.safety.link_clearance_m is not None:
+                print_warnings(link_clearance_warnings(config))
             result = run_trial(config, out, progress=True, viewer=viewer, resume=resume, live=live)
         judge_and_exit(result, requests)
     except KeyboardInterrupt:
         exit_interrupted(where_interrupted(out))
+
+
+def link_clearance_warnings(config: TrialConfig) -> list[str]:
+    """The whole front's plan walked on the arm, and a line for each station and row where a
+    link comes within ``safety.link_clearance_m`` (3 cm if null) of the prior's shape; none for
+    a single patch."""
+    from cabclean.arm.clearance import LINK_CLEARANCE_M, clearance_warning, plan_clearances
+    from cabclean.arm.reach import reach_plan
+    from cabclean.planning.job import front_plan
+    from cabclean.prior_scan import front_shape
+
+    if config.task.scope != "front":
+        return []
+    within_m = config.safety.link_clearance_m
+    within_m = LINK_CLEARANCE_M if within_m is None else within_m
+    front = front_shape(config)
+    plan = front_plan(config, front)
+    with console.status(f"walking the rasters of {len(plan.patches)} patches for link clearance"):
+        links = plan_clearances(config, plan, front, reach_plan(config, plan))
+    return [line for link in links if (line := clearance_warning(link, within_m)) is not None]
+
+
+def print_warnings(lines: Sequence[str]) -> None:
+    """Each line as a warning."""
+    for line in lines:
+        console.print(f"[yellow]warning:[/yellow] {escape(line)}", soft_wrap=True)
 
 
 def _check_display() -> None:

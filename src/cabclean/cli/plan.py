@@ -20,6 +20,7 @@ from cabclean.cli.common import (
     fail,
     invalid_input_exits,
     load_trial_config,
+    print_warnings,
 )
 from cabclean.config import TrialConfig
 
@@ -90,11 +91,19 @@ def plan(
     per column of patches, washed top to bottom. Writes plan.json and plan.png (a front view) and
     prints the stations and the estimated job time at task.speed_m_s. Then it walks every
     patch's raster on the arm's model from its station (one IK branch, every joint at least
-    0.2 rad from its limits) and gives each station's least margin. Exit status: 0 planned,
+    0.2 rad from its limits) and gives each station's least margin, and warns of each station
+    and row where an arm link comes within safety.link_clearance_m (3 cm) of the prior's shape
+    (plan.json's "warnings"; "link_clearance" per patch). Exit status: 0 planned,
     2 invalid input, a target area the plan cannot cover or a patch the arm cannot reach (the
     line names the key, the patch and a rail that would reach it, if one 5 to 30 cm nearer or
     5 to 20 cm farther does; plan.json and plan.png are written first).
     """
+    from cabclean.arm.clearance import (
+        LINK_CLEARANCE_M,
+        clearance_to_dict,
+        clearance_warning,
+        plan_clearances,
+    )
     from cabclean.arm.reach import reach_problem, reach_to_dict, reaching_rail_hint
     from cabclean.planning.job import front_plan
     from cabclean.planning.stations import plan_to_dict
@@ -109,8 +118,15 @@ def plan(
         job = front_plan(trial, front)  # a fixed base plans on the default rail
     with invalid_input_exits():
         reaches = [] if skip_reach else _reach_with_progress(trial, job)
+        links = plan_clearances(trial, job, front, reaches)
+    within_m = trial.safety.link_clearance_m
+    within_m = LINK_CLEARANCE_M if within_m is None else within_m
+    warnings = [line for link in links if (line := clearance_warning(link, within_m)) is not None]
     out_dir.mkdir(parents=True, exist_ok=True)
-    tree = {**plan_to_dict(job), "reach": [reach_to_dict(reach) for reach in reaches]}
+    tree = {
+        **plan_to_dict(job), "reach": [reach_to_dict(reach) for reach in reaches],
+        "link_clearance": [clearance_to_dict(link) for link in links], "warnings": warnings,
+    }  # fmt: skip
     (out_dir / PLAN_JSON).write_text(json.dumps(tree, indent=1) + "\n")
     (out_dir / PLAN_PNG).write_bytes(png_bytes(plan_figure(job, front)))
     console.print(plan_table(job, reaches))
@@ -120,6 +136,7 @@ def plan(
         f"{target.u_max_m - target.u_min_m:.2f} m x {target.v_max_m - target.v_min_m:.2f} m; "
         f"job {job.times.total_s / 60:.1f} min; in {escape(str(out_dir))}"
     )
+    print_warnings(warnings)
     problems = [(reach, line) for reach in reaches if (line := reach_problem(reach)) is not None]
     if problems:
         reach, line = problems[0]
