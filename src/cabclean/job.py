@@ -45,6 +45,8 @@ class PatchJob(NamedTuple):
     area: RegionConfig  # what it cleans, on the cab's reference plane (the soil map's)
     rail_position_m: float | None  # where its station is on the rail; None: a fixed base
     ahead: SurfaceAhead | None = None  # the learned surface's motion along its raster, if any
+    reconfigure_q_rad: np.ndarray | None = None  # (k, n) postures of a joint-space move onto
+    # another IK branch before it (``arm.branches``), from the parked posture; None: none
 
 
 class JobPlan(NamedTuple):
@@ -65,6 +67,7 @@ class JobPlan(NamedTuple):
     gap_v_m: tuple[float, ...] = ()
     gap_width_m: float = 0.0  # their width: strips excluded from the target
     base_placed: str | None = None  # how ``robot.base_pos_m: auto`` placed the base, if it did
+    start_q_rad: np.ndarray | None = None  # the first patch's start pose, if planned by branch
 
     @property
     def stations(self) -> int:

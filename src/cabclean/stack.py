@@ -32,6 +32,7 @@ from cabclean.planning.identification import PayloadIdentification
 from cabclean.planning.learned_surface import SurfaceAhead
 from cabclean.planning.pace import EdgeWatch, felt_lag_s
 from cabclean.planning.raster import RasterPlan
+from cabclean.planning.reconfigure import JointMove
 from cabclean.planning.recovery import (
     Action,
     Place,
@@ -114,22 +115,27 @@ class PatchCounts(NamedTuple):
 
 
 class _Transfer:
-    """The way from one station's last patch to the next station's first, in three stages.
+    """The way from one station's last patch to the next station's first, in three stages, or
+    to a patch on another IK branch (``PatchJob.reconfigure_q_rad``).
 
     ``park``: a free move straight back along the cab's normal to the job's transfer depth, in
     front of the whole coarse shape; ``rail``: the tool held there relative to the base while
-    the base rides the rail, until in position for ``RAIL_SETTLE_S``; ``traverse``: a free move
-    at the transfer depth to the point in front of the next patch's approach start, from where
-    that patch's own move goes straight in along the normal.
+    the base rides the rail, until in position for ``RAIL_SETTLE_S`` (none when ``rail_to_m``
+    is None); ``traverse``: a free move at the transfer depth to the point in front of the next
+    patch's approach start, from where that patch's own move goes straight in along the normal.
+    With ``reconfigure_q_rad`` a joint-space move there onto the new branch (``joint``) takes
+    the traverse's place.
     """
 
     def __init__(
-        self, job: JobPlan, obs: Observation, rail_to_m: float, next_start_0: np.ndarray,
-        move_speed_m_s: float,
+        self, job: JobPlan, obs: Observation, rail_to_m: float | None, next_start_0: np.ndarray,
+        move_speed_m_s: float, reconfigure_q_rad: np.ndarray | None = None,
     ) -> None:  # fmt: skip
         self.job = job
         self.rail_to_m = rail_to_m
         self.move_speed_m_s = move_speed_m_s
+        self.reconfigure_q_rad = reconfigure_q_rad
+        self.joint_move: JointMove | None = None
         self.R_hold_0 = obs.R_0S.copy()
         self.stage = "park"
         depth_m = job.transfer_depth_m
@@ -143,26 +149,58 @@ class _Transfer:
         duration_s = move_duration_s(distance_m, self.move_speed_m_s)
         return MinimumJerkLine(start_0.copy(), end_0, t_s, duration_s)
 
-    def step(self, obs: Observation, rail_position_m: float, dt_s: float) -> tuple[Command, bool]:
+    def step(
+        self, obs: Observation, rail_position_m: float | None, dt_s: float
+    ) -> tuple[Command, bool]:
         """The command of this step, and whether the transfer has ended."""
         zero = np.zeros(3)
+        if self.stage == "joint":
+            assert self.joint_move is not None, "a joint stage has its move"
+            done = self.joint_move.at(obs.t_s)[3]
+            target = MotionTarget(obs.p_0S.copy(), zero, zero, obs.R_0S.copy())
+            return Command(Phase.MOVE, target, None, -1, _NO_REFERENCE), done
         if self.stage == "rail":
+            assert rail_position_m is not None, "a rail stage has a rail"
             axis_0 = self.job.rail_axis_0
             assert axis_0 is not None, "a job with stations has a rail axis"
             p_0 = self.line.end_0 + (rail_position_m - self.rail_from_m) * axis_0
             near = abs(rail_position_m - self.rail_to_m) < RAIL_IN_POSITION_M
             self.in_position_s = self.in_position_s + dt_s if near else 0.0
             if self.in_position_s >= RAIL_SETTLE_S:
-                self.stage = "traverse"
-                self.line = self._line(p_0, self.front_0, obs.t_s)
+                self._after_rail(obs._replace(p_0S=p_0))
             target = MotionTarget(p_0, zero, zero, self.R_hold_0)
             return Command(Phase.RAIL, target, None, -1, _NO_REFERENCE), False
         p_0, v_0, a_0, done = self.line.at(obs.t_s)
         ended = done and self.stage == "traverse"
         if done and self.stage == "park":
-            self.stage, self.rail_from_m = "rail", rail_position_m
+            self._parked(obs, rail_position_m)
         target = MotionTarget(p_0, v_0, a_0, self.R_hold_0)
         return Command(Phase.MOVE, target, None, -1, _NO_REFERENCE), ended
+
+    def _parked(self, obs: Observation, rail_position_m: float | None) -> None:
+        """Parked: the rail move next, else the joint move or the traverse."""
+        if self.rail_to_m is not None:
+            self.stage, self.rail_from_m = (
+                "rail",
+                0.0 if rail_position_m is None else rail_position_m,
+            )
+        else:
+            self._after_rail(obs)
+
+    def _after_rail(self, obs: Observation) -> None:
+        if self.reconfigure_q_rad is None:
+            self.stage = "traverse"
+            self.line = self._line(obs.p_0S, self.front_0, obs.t_s)
+            return
+        self.stage = "joint"
+        self.joint_move = JointMove(self.reconfigure_q_rad, obs.q_rad, obs.t_s)
+
+    def joint_reference(self, t_s: float) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+        """The joint move's posture, rates and accelerations at ``t_s``; None out of it."""
+        if self.stage != "joint" or self.joint_move is None:
+            return None
+        q, qd, qdd, _ = self.joint_move.at(t_s)
+        return q, qd, qdd
 
 
 class CleaningStack:
@@ -216,6 +254,7 @@ class CleaningStack:
         self.force_n = 0.0  # the set point commanded last: it places S (the pad's squash)
         self._last_force_n: float | None = None  # None: the last law was pure motion
         self._transfer: _Transfer | None = None
+        self._moving: _Transfer | None = None
         self._next: Supervisor | None = None  # the next station's first patch, during a transfer
         self._abort_reason: str | None = None
         self._earlier_patches = PatchCounts(0, 0.0, 0.0)
@@ -353,6 +392,7 @@ class CleaningStack:
 
         ``rail_position_m`` is the rail's measured coordinate (None without a rail).
         """
+        self._moving = None  # the transfer whose joint move this step follows, if any
         wrench_S = self.estimator(state.reading_F, dyn.R_0N, self.force_n, state.reading_t_s)
         force_S = self.estimator.contact_force_S(dyn.J_0N, state.qdot_rad_s, dyn.R_0N)
         kin = self.controller.contact_kinematics(state, dyn, self.force_n)
@@ -368,6 +408,7 @@ class CleaningStack:
         if self._identify:
             command = self._identification_step(obs, state.reading_F, dyn.R_0N)
         elif self._transfer is not None:
+            self._moving = self._transfer
             command = self._transfer_step(obs, abort_reason, rail_position_m)
         else:
             if abort_reason is not None:
@@ -383,10 +424,14 @@ class CleaningStack:
         if (force_n is None) != (self._last_force_n is None):
             self.controller.reset_integrators()  # a change of law starts its loops afresh
         self._last_force_n = force_n
-        output = self.controller.torque(
-            state, dyn, kin, command.target, None if force_n is None else wrench_S,
-            0.0 if force_n is None else force_n, self.estimator.unfiltered_S,
-        )  # fmt: skip
+        joint = None if self._moving is None else self._moving.joint_reference(state.t_s)
+        if joint is not None:
+            output = self.controller.joint_torque(state, dyn, *joint)
+        else:
+            output = self.controller.torque(
+                state, dyn, kin, command.target, None if force_n is None else wrench_S,
+                0.0 if force_n is None else force_n, self.estimator.unfiltered_S,
+            )  # fmt: skip
         self.force_n = 0.0 if force_n is None else force_n
         transfer = self._transfer
         on_rail = transfer is not None and transfer.stage == "rail"
@@ -442,16 +487,18 @@ class CleaningStack:
         if not self.supervisor.finished or self.supervisor.phase != Phase.DONE or self.finished:
             return
         here, there = self.job.patches[self.patch_index : self.patch_index + 2]
-        if there.station == here.station or there.rail_position_m is None:
+        same_base = there.station == here.station or there.rail_position_m is None
+        if same_base and there.reconfigure_q_rad is None:
             self._start_patch(self.patch_index + 1, obs.t_s)
             return
-        if rail_position_m is None:
+        if not same_base and rail_position_m is None:
             self._abort_reason = "the job needs a rail, and the robot reports none"
             return
         self._next = self._supervisor(self.patch_index + 1)
         self._transfer = _Transfer(
-            self.job, obs, there.rail_position_m, self._next.p_start_0, self.task.move_speed_m_s
-        )
+            self.job, obs, None if same_base else there.rail_position_m, self._next.p_start_0,
+            self.task.move_speed_m_s, there.reconfigure_q_rad,
+        )  # fmt: skip
 
     def _recover(self) -> None:
         """Go on with the patch after its supervisor's stop, as ``planning.recovery`` answers
@@ -551,7 +598,7 @@ class CleaningStack:
     ) -> Command:
         """One step of the transfer between stations; a force on the tool stops the job."""
         transfer = self._transfer
-        assert transfer is not None and rail_position_m is not None, "a transfer needs a rail"
+        assert transfer is not None, "in a transfer"
         command, ended = transfer.step(obs, rail_position_m, self.dt_s)
         limit_n = self.safety.force_limit_factor * self.task.force_n
         reason = abort_reason or free_motion_contact(obs, limit_n)
@@ -700,12 +747,26 @@ def log_meta(
     }
     if len(job.patches) == 1:
         meta["raster_uv_m"] = job.patches[0].raster.vertices_uv_m.tolist()
+    switches = [_switch_meta(i, patch) for i, patch in enumerate(job.patches)]
+    if any(switches):
+        meta["branch_switches"] = [switch for switch in switches if switch]
     if job.gap_u_m or job.gap_v_m:
         meta["excluded"] = {
             "panel_gap_u_m": list(job.gap_u_m), "panel_gap_v_m": list(job.gap_v_m),
             "panel_gap_width_m": job.gap_width_m,
         }  # fmt: skip
     return meta
+
+
+def _switch_meta(index: int, patch: PatchJob) -> dict[str, Any]:
+    """The reconfiguration move before patch ``index`` (``arm.branches``); {} when none."""
+    path_q_rad = patch.reconfigure_q_rad
+    if path_q_rad is None:
+        return {}
+    return {
+        "patch": index, "station": patch.station, "row": patch.row,
+        "path_q_rad": np.asarray(path_q_rad).round(6).tolist(),
+    }  # fmt: skip
 
 
 def _patch_meta(index: int, patch: PatchJob, first_pass_index: int) -> dict[str, Any]:

@@ -228,11 +228,11 @@ def start_seeds_rad(model: mujoco.MjModel, index: ArmIndex, home_q_rad: np.ndarr
     keyframes = [model.key_qpos[k][index.qpos_adr] for k in range(model.nkey)]
     low = np.maximum(index.joint_range_rad[:, 0], -SPREAD_SPAN_RAD)
     high = np.minimum(index.joint_range_rad[:, 1], SPREAD_SPAN_RAD)
-    spread = low + _halton(SPREAD_SEEDS, len(low)) * (high - low)
+    spread = low + halton(SPREAD_SEEDS, len(low)) * (high - low)
     return np.vstack([np.asarray(home_q_rad, dtype=float), *keyframes, spread])
 
 
-def _halton(count: int, dimensions: int) -> np.ndarray:
+def halton(count: int, dimensions: int) -> np.ndarray:
     """The first ``count`` points (from the second) of the Halton sequence in [0, 1)^dimensions."""
     primes = [p for p in range(2, 100) if all(p % d for d in range(2, p))][:dimensions]
     points = np.zeros((count, dimensions))

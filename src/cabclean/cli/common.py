@@ -460,11 +460,11 @@ def simulated_trial(
 
 
 def link_clearance_warnings(config: TrialConfig) -> list[str]:
-    """The whole front's plan walked on the arm, and a line for each station and row where a
-    link comes within ``safety.link_clearance_m`` (3 cm if null) of the prior's shape; none for
-    a single patch."""
-    from cabclean.arm.clearance import LINK_CLEARANCE_M, clearance_warning, plan_clearances
-    from cabclean.arm.reach import reach_plan
+    """The whole front's plan walked on the arm, each patch on the branch the run takes
+    (``arm.branches``), and a line for each station and row where a link still comes within
+    ``safety.link_clearance_m`` (3 cm if null) of the prior's shape; none for a single patch."""
+    from cabclean.arm.branches import plan_branches
+    from cabclean.arm.clearance import LINK_CLEARANCE_M, clearance_warning
     from cabclean.planning.job import front_plan
     from cabclean.prior_scan import front_shape
 
@@ -475,7 +475,7 @@ def link_clearance_warnings(config: TrialConfig) -> list[str]:
     front = front_shape(config)
     plan = front_plan(config, front)
     with console.status(f"walking the rasters of {len(plan.patches)} patches for link clearance"):
-        links = plan_clearances(config, plan, front, reach_plan(config, plan))
+        links = plan_branches(config, plan, front, within_m).links
     return [line for link in links if (line := clearance_warning(link, within_m)) is not None]
 
 

@@ -38,6 +38,8 @@ FORCE_AXIS = 2  # tool z: the normal force's loop; 3:5, about tool x and y, the 
 MAP_AGREEMENT_S = 0.3
 MAP_AGREES_RAD = math.radians(2.0)
 MAP_DISAGREES_RAD = math.radians(4.0)
+JOINT_KP = 400.0  # 1/s^2: a joint-space move's position loop (20 rad/s, critically damped) ...
+JOINT_KD = 40.0  # 1/s: ... and its rate loop
 
 
 def motion_selection(R_0N: np.ndarray) -> np.ndarray:
@@ -249,6 +251,28 @@ class HybridController:
         """Start the loops afresh: their integrals, and the learned surface's agreement."""
         self._integral[:] = 0.0
         self._map_disagreement_rad2 = 0.0
+
+    def joint_torque(
+        self, state: RobotState, dyn: ArmDynamics, q_rad: np.ndarray, qdot_rad_s: np.ndarray,
+        qddot_rad_s2: np.ndarray,
+    ) -> ControlOutput:  # fmt: skip
+        """Joint torques following a joint-space reference (a reconfiguration move): Eq. 1 with
+        the reference's acceleration and PD loops on every joint (``JOINT_KP``, ``JOINT_KD``),
+        ``tau = M (qdd_ref + kp (q_ref - q) + kd (qd_ref - qd)) + C + g``, clipped. The
+        operational-space loops start afresh after it; a redundant arm's posture target
+        becomes the reference's (the new branch's posture)."""
+        accel = (
+            qddot_rad_s2 + JOINT_KP * (q_rad - state.q_rad)
+            + JOINT_KD * (qdot_rad_s - state.qdot_rad_s)
+        )  # fmt: skip
+        tau = dyn.M @ accel + dyn.bias_q
+        saturated = bool(np.any(np.abs(tau) > self.torque_limit_nm))
+        tau = np.clip(tau, -self.torque_limit_nm, self.torque_limit_nm)
+        self.reset_integrators()
+        self.posture_q_rad = np.array(q_rad, dtype=float)
+        self._was_saturated, self.motion_scale = saturated, 1.0
+        self.last_tau_nm[:] = tau
+        return ControlOutput(tau, saturated)
 
     def contact_kinematics(
         self, state: RobotState, dyn: ArmDynamics, force_n: float

@@ -138,6 +138,8 @@ def job_block(
     ``time_estimate`` is the planner's time by phase (``meta["estimate_s"]``; None when the log
     has none), its ``sweep_s`` the passes and their turns together, as it plans them.
 
+    ``branch_switches`` (``branch_switches``) only when the job plans reconfiguration moves.
+
     The area cleaned is the covered fraction of the target area (``meta["region"]``) times its
     cleanable area, the features excluded from it (``metrics.excluded``) left out; the rate
     divides it by the whole job's robot time, rail moves and transitions in.
@@ -157,7 +159,7 @@ def job_block(
     minutes = times["total_s"] / 60.0
     rate = None if cleaned_m2 is None or minutes <= 0 else cleaned_m2 / minutes
     highest_m, height_source = max_contact_height(log)
-    return {
+    block: dict[str, Any] = {
         "patches": len(patches),
         "patches_completed": sum(patch["status"] == "completed" for patch in patches),
         "stations": int(log.meta.get("stations", 1)),
@@ -171,6 +173,21 @@ def job_block(
         "max_contact_height_source": height_source,
         "worst": worst_patch_figures(patches),
     }
+    if "branch_switches" in log.meta:
+        block["branch_switches"] = branch_switches(log)
+    return block
+
+
+def branch_switches(log: TrialLog) -> dict[str, Any]:
+    """The job's reconfiguration moves onto another IK branch (``meta["branch_switches"]``):
+    how many were planned, how many the job made (it reached their patch), and before which
+    patches, 0 first."""
+    planned = [int(switch["patch"]) for switch in log.meta["branch_switches"]]
+    reached = int(np.max(log.columns["patch_index"])) if len(log) else -1
+    return {
+        "planned": len(planned), "made": sum(p <= reached for p in planned),
+        "before_patches": planned,
+    }  # fmt: skip
 
 
 def max_contact_height(log: TrialLog) -> tuple[float | None, str | None]:

@@ -12,6 +12,7 @@ from __future__ import annotations
 from typing import NamedTuple
 
 from cabclean.arm.base_search import place_base
+from cabclean.arm.branches import BranchPlan, plan_branches
 from cabclean.config import RailConfig, TrialConfig
 from cabclean.job import JobPlan, PatchJob, PlanTimes
 from cabclean.planning.learned_surface import LearnedSurface, load_learned_surface, surface_ahead
@@ -42,7 +43,9 @@ def plan_job(config: TrialConfig) -> PlannedJob:
     ``robot.base_pos_m: auto`` places: ``arm.base_search``), the surface expected at
     ``prior.expected_nearest_depth_m``. ``front``: the station plan of the whole
     front (``front_plan``) on ``robot.rail`` or the default rail, the base starting at the first
-    station, from the coarse shape of ``prior.*`` or of ``prior.scan`` (``front_shape``).
+    station, from the coarse shape of ``prior.*`` or of ``prior.scan`` (``front_shape``); with
+    ``safety.link_clearance_m`` set, each patch on the IK branch that keeps every link that far
+    off the shape, switched by reconfiguration moves (``arm.branches``).
     """
     if config.task.scope == "patch":
         prior = PriorKnowledge(
@@ -67,7 +70,17 @@ def plan_job(config: TrialConfig) -> PlannedJob:
     )
     cell_config = config.model_copy(update={"robot": robot})
     job = front_job(plan, front, rail)
+    if config.safety.link_clearance_m is not None:
+        job = with_branches(job, plan_branches(config, plan, front, config.safety.link_clearance_m))
     return PlannedJob(cell_config, _with_known_gaps(_with_touch_map(job, config), config))
+
+
+def with_branches(job: JobPlan, branches: BranchPlan) -> JobPlan:
+    """The job started on the branch plan's start pose, with its reconfiguration moves."""
+    patches = list(job.patches)
+    for switch in branches.switches:
+        patches[switch.patch] = patches[switch.patch]._replace(reconfigure_q_rad=switch.path_q_rad)
+    return job._replace(patches=tuple(patches), start_q_rad=branches.start_q_rad)
 
 
 def _with_known_gaps(job: JobPlan, config: TrialConfig) -> JobPlan:

@@ -323,7 +323,11 @@ def build_cell(config: TrialConfig, job: JobPlan) -> Cell:
             for i in cells
         ]
     )
-    start_q = start_configuration(model, arm, tool, job.patches[0], config)
+    start_q = (
+        start_configuration(model, arm, tool, job.patches[0], config)
+        if job.start_q_rad is None
+        else job.start_q_rad
+    )
     has_planes = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, plane_name(0)) >= 0
     planes = CellPlanes(model, cell_contact_geoms(pad), SURFACE_GEOM) if has_planes else None
     force, torque = (
