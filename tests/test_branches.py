@@ -34,7 +34,7 @@ WITHIN_M = 0.03
 DEEP_NARROW = [
     "prior.plan_radius_m=3.0", "prior.slope_deg=15", "prior.slope_start_m=1.3",
     "prior.width_m=0.7", "robot.rail.start_m=[-0.65,-1.5,1.02]",
-    "robot.rail.end_m=[-0.65,1.5,1.02]",
+    "robot.rail.end_m=[-0.65,1.5,1.02]", "robot.base_pos_m=[-0.65,0.62,1.02]",
 ]  # fmt: skip
 
 

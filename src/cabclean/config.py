@@ -476,7 +476,9 @@ class SafetyConfig(_Section):
         ge=0,
         description="warn of a station and row where an arm link comes within this of the "
         "prior's shape along the planned postures: `cabclean plan` always (3 cm when null), "
-        "`cabclean run` of the whole front only when set (the walk takes a minute or more)",
+        "`cabclean run` of the whole front only when set (the walk takes a minute or more); "
+        "when set, the whole front is also planned patch by patch on IK branches that keep "
+        "this clearance, with joint-space reconfiguration moves between them (`arm.branches`)",
     )
 
 

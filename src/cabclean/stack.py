@@ -160,7 +160,7 @@ class _Transfer:
             target = MotionTarget(obs.p_0S.copy(), zero, zero, obs.R_0S.copy())
             return Command(Phase.MOVE, target, None, -1, _NO_REFERENCE), done
         if self.stage == "rail":
-            assert rail_position_m is not None, "a rail stage has a rail"
+            assert rail_position_m is not None and self.rail_to_m is not None, "on a rail"
             axis_0 = self.job.rail_axis_0
             assert axis_0 is not None, "a job with stations has a rail axis"
             p_0 = self.line.end_0 + (rail_position_m - self.rail_from_m) * axis_0

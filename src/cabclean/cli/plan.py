@@ -25,8 +25,10 @@ from cabclean.cli.common import (
 from cabclean.config import TrialConfig
 
 if TYPE_CHECKING:
+    from cabclean.arm.branches import BranchPlan
     from cabclean.arm.reach import PatchReach
     from cabclean.planning.stations import StationPlan
+    from cabclean.prior import CoarseShape
 
 PLAN_JSON = "plan.json"
 PLAN_PNG = "plan.png"
@@ -98,6 +100,7 @@ def plan(
     line names the key, the patch and a rail that would reach it, if one 5 to 30 cm nearer or
     5 to 20 cm farther does; plan.json and plan.png are written first).
     """
+    from cabclean.arm.branches import switch_to_dict
     from cabclean.arm.clearance import (
         LINK_CLEARANCE_M,
         clearance_to_dict,
@@ -119,14 +122,19 @@ def plan(
     with invalid_input_exits():
         reaches = [] if skip_reach else _reach_with_progress(trial, job)
         links = plan_clearances(trial, job, front, reaches)
+        branches = None if skip_reach else _branches_with_progress(trial, job, front)
     within_m = trial.safety.link_clearance_m
     within_m = LINK_CLEARANCE_M if within_m is None else within_m
+    links = links if branches is None else list(branches.links)
     warnings = [line for link in links if (line := clearance_warning(link, within_m)) is not None]
     out_dir.mkdir(parents=True, exist_ok=True)
     tree = {
         **plan_to_dict(job), "reach": [reach_to_dict(reach) for reach in reaches],
         "link_clearance": [clearance_to_dict(link) for link in links], "warnings": warnings,
     }  # fmt: skip
+    if branches is not None:
+        names = reaches[0].placement.reach.joint_names if reaches else ()
+        tree["branch_switches"] = [switch_to_dict(s, names) for s in branches.switches]
     (out_dir / PLAN_JSON).write_text(json.dumps(tree, indent=1) + "\n")
     (out_dir / PLAN_PNG).write_bytes(png_bytes(plan_figure(job, front)))
     console.print(plan_table(job, reaches))
@@ -143,6 +151,20 @@ def plan(
         with invalid_input_exits(), console.status("looking for a rail that reaches it"):
             hint = reaching_rail_hint(trial, job, reach)
         fail(line + hint)
+
+
+def _branches_with_progress(
+    trial: TrialConfig, job: StationPlan, front: CoarseShape
+) -> BranchPlan | None:
+    """With ``safety.link_clearance_m`` set, each patch's IK branch as ``cabclean run`` takes
+    it (``arm.branches``); else None."""
+    from cabclean.arm.branches import plan_branches
+
+    within_m = trial.safety.link_clearance_m
+    if within_m is None:
+        return None
+    with console.status(f"choosing the IK branch of {len(job.patches)} patches by clearance"):
+        return plan_branches(trial, job, front, within_m)
 
 
 def _reach_with_progress(trial: TrialConfig, job: StationPlan) -> list[PatchReach]:

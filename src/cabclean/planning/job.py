@@ -17,6 +17,7 @@ from cabclean.config import RailConfig, TrialConfig
 from cabclean.job import JobPlan, PatchJob, PlanTimes
 from cabclean.planning.learned_surface import LearnedSurface, load_learned_surface, surface_ahead
 from cabclean.planning.raster import RasterPlan, plan_for_task
+from cabclean.planning.reconfigure import JointMove
 from cabclean.planning.stations import (
     TRANSFER_CLEARANCE_M,
     Rail,
@@ -76,11 +77,18 @@ def plan_job(config: TrialConfig) -> PlannedJob:
 
 
 def with_branches(job: JobPlan, branches: BranchPlan) -> JobPlan:
-    """The job started on the branch plan's start pose, with its reconfiguration moves."""
+    """The job started on the branch plan's start pose, with its reconfiguration moves, their
+    time (``planning.reconfigure.JointMove``) in the estimate's free moves."""
     patches = list(job.patches)
     for switch in branches.switches:
         patches[switch.patch] = patches[switch.patch]._replace(reconfigure_q_rad=switch.path_q_rad)
-    return job._replace(patches=tuple(patches), start_q_rad=branches.start_q_rad)
+    path_s = sum(
+        JointMove(s.path_q_rad, s.path_q_rad[0], 0.0).duration_s for s in branches.switches
+    )
+    estimate = job.estimate
+    if estimate is not None:
+        estimate = estimate._replace(move_s=estimate.move_s + path_s)
+    return job._replace(patches=tuple(patches), start_q_rad=branches.start_q_rad, estimate=estimate)
 
 
 def _with_known_gaps(job: JobPlan, config: TrialConfig) -> JobPlan:

@@ -26,8 +26,8 @@ class JointMove:
         self.durations_s = np.array(durations_s)
 
     @property
-    def end_q_rad(self) -> np.ndarray:
-        return self.postures_q_rad[-1]
+    def duration_s(self) -> float:
+        return float(np.sum(self.durations_s))
 
     def at(self, t_s: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, bool]:
         """The reference's posture, rates and accelerations at ``t_s``, and whether it ended."""
