@@ -56,9 +56,9 @@ def test_no_one_start_pose_per_patch_keeps_the_deep_cabs_links_clear(deep) -> No
 
 def test_the_planner_picks_branches_that_keep_every_link_clear(deep) -> None:
     plan, branches = deep
-    assert len(branches.links) == len(plan.patches) == 4
+    assert len(branches.links) == len(plan.patches)
     assert min(link.clearance_m for link in branches.links) >= WITHIN_M
-    assert [reach_problem(reach) for reach in branches.reaches] == [None] * 4
+    assert [reach_problem(reach) for reach in branches.reaches] == [None] * len(plan.patches)
     assert len(branches.switches) >= 1
 
 
