@@ -22,12 +22,15 @@ from cabclean.arm.reach import arm_on_base, reach_plan, reach_problem
 from cabclean.config import ControlConfig, ToolConfig, load_config
 from cabclean.control.hybrid import HybridController
 from cabclean.control.tool import ToolModel
+from cabclean.log import TrialLog
+from cabclean.metrics.job import branch_switches
 from cabclean.planning.job import front_plan, plan_job
 from cabclean.planning.reconfigure import JOINT_MOVE_RATE_RAD_S, JointMove
 from cabclean.planning.stations import StationPlan
 from cabclean.planning.supervisor import facing_orientation
 from cabclean.prior import CoarsePoint, ReferencePlane, front_prior, vertical_plane
 from cabclean.robot import ArmDynamics, RobotState
+from cabclean.stack import log_meta
 
 WITHIN_M = 0.03
 # The deeper cab of issue 30 as the prior knows it, one station wide, on the rail 15 cm nearer.
@@ -196,3 +199,25 @@ def test_the_default_job_is_planned_on_one_branch_as_before() -> None:
     job = plan_job(load_config(None, [])).job
     assert job.start_q_rad is None
     assert all(patch.reconfigure_q_rad is None for patch in job.patches)
+
+
+def test_the_logs_meta_and_the_metrics_count_the_switches_planned_and_made(deep) -> None:
+    # The deep front's job with its switches: the meta lists each with its postures; a log
+    # that reached only the patch before the last switch counts every switch but that one.
+    _, branches = deep
+    planned = plan_job(load_config(None, [*DEEP_NARROW, f"safety.link_clearance_m={WITHIN_M}"]))
+    meta = log_meta(planned.config, planned.job, ("j",) * 6)
+    listed = meta["branch_switches"]
+    before = [entry["patch"] for entry in listed]
+    assert before == [switch.patch for switch in branches.switches]
+    last = branches.switches[-1].path_q_rad
+    np.testing.assert_allclose(listed[-1]["path_q_rad"], last, atol=1e-6)
+    reached = before[-1] - 1
+    columns = {"patch_index": np.array([0.0, reached]), "phase": np.zeros(2), "t_s": np.zeros(2)}
+    counted = branch_switches(TrialLog(columns, meta))
+    assert counted == {"planned": len(before), "made": len(before) - 1, "before_patches": before}
+
+
+def test_the_default_jobs_meta_lists_no_switches() -> None:
+    planned = plan_job(load_config(None, []))
+    assert "branch_switches" not in log_meta(planned.config, planned.job, ("j",) * 6)
