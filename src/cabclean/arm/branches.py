@@ -4,12 +4,12 @@ A six-joint arm under operational-space control keeps the branch of its start po
 of the tool is continuous, and so are the joints. Near a deep cab no one branch may keep every
 link off the vehicle (the elbow of one meets the upper rows, the other's the lower rows), so
 the planner walks the job patch by patch on the branch carried from the patch before
-(``arm.reach.reach_patch`` seeded from its last posture) and, where that walk comes within the
-clearance asked of the prior's coarse shape (``arm.clearance``) or out of reach, looks for a
-start pose on another branch whose walk keeps it. The arm gets there by a reconfiguration
-move: parked at the job's transfer depth, a joint-space move from its posture to the new
-branch's posture in front of the patch's approach start, checked link by link (the tool's
-parts with them) against the coarse shape at samples along its whole path.
+(``arm.reach.reach_patch`` seeded from the posture parked after it) and, where that walk comes
+within the clearance asked of the prior's coarse shape (``arm.clearance``) or out of reach,
+looks for a start pose on another branch whose walk keeps it. The arm gets there by a
+reconfiguration move: parked at the job's transfer depth, a joint-space move from its posture
+to the new branch's posture in front of the patch's approach start, checked link by link (the
+tool's parts with them) against the coarse shape at samples along its whole path.
 """
 
 from __future__ import annotations
