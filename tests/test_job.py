@@ -211,18 +211,16 @@ def test_the_time_split_adds_up_to_the_job_and_the_rate_to_its_area(cab_job: Tri
 
 def test_the_job_takes_the_time_its_plan_estimates_phase_by_phase(cab_job: TrialResult) -> None:
     """The planner's estimate (the station plan's times, recorded in the log) against the time
-    the log measured: passes with their turns, transitions, free moves, rail moves, each within
-    3 % (and 0.1 s); the whole job within 0.5 % (measured 2026-12-20: 36.39 s against 36.40)."""
+    the log measured: passes, turns, transitions, free moves, rail moves, each within 3 % (and
+    0.1 s); the whole job within 0.5 % (measured 2026-12-20: 36.39 s against 36.40)."""
     plan = front_plan(load_config(None, REDUCED_FRONT)).times
     estimate = cab_job.metrics["job"]["time_estimate"]
     assert estimate["total_s"] == pytest.approx(plan.total_s, rel=1e-12)
     times = cab_job.metrics["job"]["time"]
-    measured = {
-        "sweep_s": times["sweep_s"] + times["turn_s"], "transition_s": times["transition_s"],
-        "move_s": times["move_s"], "rail_s": times["rail_s"],
-    }  # fmt: skip
-    for phase, measured_s in measured.items():
-        assert measured_s == pytest.approx(estimate[phase], rel=0.03, abs=0.1), phase
+    over = cab_job.metrics["job"]["time_over_estimate_s"]
+    for phase in ("sweep_s", "turn_s", "transition_s", "move_s", "rail_s"):
+        assert times[phase] == pytest.approx(estimate[phase], rel=0.03, abs=0.1), phase
+        assert over[phase] == pytest.approx(times[phase] - estimate[phase]), phase
     assert times["total_s"] == pytest.approx(estimate["total_s"], rel=0.005)
 
 

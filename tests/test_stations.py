@@ -185,7 +185,11 @@ def test_every_raster_starts_nearer_the_centre_line_and_runs_outward(
 def test_the_job_time_adds_up(cab_plan: StationPlan) -> None:
     times = cab_plan.times
     patches = cab_plan.patches
-    assert times.sweep_s == pytest.approx(sum(patch.raster.duration_s for patch in patches))
+    swept_s = times.sweep_s + times.turn_s
+    assert swept_s == pytest.approx(sum(patch.raster.duration_s for patch in patches))
+    steps_s = [patch.raster.segment_duration_s[1::2].sum() for patch in patches]  # odd: steps
+    assert times.turn_s == pytest.approx(sum(steps_s))
+    assert 0.0 < times.turn_s < times.sweep_s
     # approach 0.4 + 0.2 / 2 + 0.05 / 0.04, debounce 0.005, ramp 0.6, settle 0.4, lift-off 0.6
     assert times.transition_s == pytest.approx(len(patches) * 3.355)
     # 0.516 m between stations: 0.516 / 0.25 + 0.25 / 0.25 = 3.064 s, four moves

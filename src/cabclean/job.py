@@ -21,17 +21,19 @@ from cabclean.prior import PriorKnowledge, ReferencePlane
 
 
 class PlanTimes(NamedTuple):
-    """The job's estimated robot time, split by what the arm does: passes with their turns,
-    transitions (approach, contact, force ramp, settle, lift-off), free moves, rail moves."""
+    """The job's estimated robot time, split by what the arm does as ``metrics.job`` measures
+    it: passes, turns (the steps between passes), transitions (approach, contact, force ramp,
+    settle, lift-off), free moves, rail moves."""
 
-    sweep_s: float
+    sweep_s: float  # the passes
+    turn_s: float  # the steps between them
     transition_s: float
     move_s: float
     rail_move_s: float
 
     @property
     def total_s(self) -> float:
-        return self.sweep_s + self.transition_s + self.move_s + self.rail_move_s
+        return self.sweep_s + self.turn_s + self.transition_s + self.move_s + self.rail_move_s
 
 
 class PatchJob(NamedTuple):

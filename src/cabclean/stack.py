@@ -648,10 +648,11 @@ def control_period_s(config: TrialConfig) -> float:
 
 
 def _estimate_dict(times: PlanTimes) -> dict[str, float]:
-    """The planner's time by phase as ``metrics.job`` reads it (``rail_s``, ``total_s``)."""
+    """The planner's time by phase under ``metrics.job.time_split_s``'s keys (``rail_s``,
+    ``total_s``)."""
     return {
-        "sweep_s": times.sweep_s, "transition_s": times.transition_s, "move_s": times.move_s,
-        "rail_s": times.rail_move_s, "total_s": times.total_s,
+        "sweep_s": times.sweep_s, "turn_s": times.turn_s, "transition_s": times.transition_s,
+        "move_s": times.move_s, "rail_s": times.rail_move_s, "total_s": times.total_s,
     }  # fmt: skip
 
 

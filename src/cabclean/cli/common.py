@@ -327,6 +327,34 @@ def information_table(metrics: dict[str, Any], criteria: Sequence[Criterion]) ->
     return table
 
 
+TIME_PHASES = {  # the job's robot time by phase (``metrics.job.time_split_s``)
+    "sweep_s": "passes",
+    "turn_s": "turns between passes",
+    "transition_s": "transitions",
+    "move_s": "free moves",
+    "rail_s": "rail moves",
+    "total_s": "whole job",
+}
+
+
+def time_table(metrics: dict[str, Any]) -> Table | None:
+    """The job's robot time by phase, measured against the planner's estimate (None: the log
+    has no estimate)."""
+    job = metrics.get("job") or {}
+    estimate, over = job.get("time_estimate"), job.get("time_over_estimate_s")
+    if not estimate or not over:
+        return None
+    times = job["time"]
+    table = compact_table("robot time", ("phase", "measured", "planned", "over"))
+    for key, label in TIME_PHASES.items():
+        if key in estimate:
+            table.add_row(
+                label, *(readable("sim_time_s", value) for value in (times[key], estimate[key])),
+                f"{over[key]:+.1f} s",
+            )  # fmt: skip
+    return table
+
+
 def missing_line(criteria: Sequence[Criterion]) -> str | None:
     """The criteria not judged because the trial has no figure for them (e.g. images off)."""
     from cabclean.metrics.verdict import CRITERION_LABELS, SHOWN_NOT_JUDGED
@@ -418,6 +446,9 @@ def judge_and_exit(result: RunResult, requests: StopRequests) -> None:
     interrupted = requests.count > 0
     console.print(criteria_table(criteria))
     console.print(information_table(result.metrics, criteria))
+    times = time_table(result.metrics)
+    if times is not None:
+        console.print(times)
     missing = missing_line(criteria)
     if missing is not None:
         console.print(escape(missing))

@@ -40,22 +40,23 @@ def plan_table(plan: StationPlan, reaches: Sequence[PatchReach] = ()) -> Table:
     """
     title = f"plan at {plan.speed_m_s} m/s: n patches per station, times in s, margins in rad"
     table = Table(title=title, box=box.SIMPLE, pad_edge=False, collapse_padding=True)
-    headers: tuple[str, ...] = ("station", "u m", "n", "w x h m", "sweep", "trans.", "moves")
+    headers: tuple[str, ...] = ("station", "u m", "n", "w x h m", "passes", "turns", "trans.")
+    headers += ("moves",)
     headers += ("rail", "total", "margin") if reaches else ("rail", "total")
     for header in headers:
         table.add_column(header, justify="right", no_wrap=True, min_width=len(header))
     for number, station in enumerate(plan.stations, 1):
         widths = [patch.region.u_max_m - patch.region.u_min_m for patch in station.patches]
         heights = [patch.region.v_max_m - patch.region.v_min_m for patch in station.patches]
-        sweep_s = sum(patch.sweep_s for patch in station.patches)
-        transition_s = sum(patch.transition_s for patch in station.patches)
-        move_s = sum(patch.move_s for patch in station.patches)
-        total_s = sweep_s + transition_s + move_s + station.rail_move_s
+        phases_s = [
+            sum(getattr(patch, phase) for patch in station.patches)
+            for phase in ("sweep_s", "turn_s", "transition_s", "move_s")
+        ]
+        phases_s.append(station.rail_move_s)
         table.add_row(
             f"S{number}", f"{station.base_m[1]:.2f}", str(len(station.patches)),
             f"{max(widths):.2f}x{max(heights):.2f}",
-            *(f"{value:.0f}" for value in (sweep_s, transition_s, move_s, station.rail_move_s,
-                                           total_s)),
+            *(f"{value:.0f}" for value in (*phases_s, sum(phases_s))),
             *_station_margin(reaches, number - 1),
         )  # fmt: skip
     times = plan.times

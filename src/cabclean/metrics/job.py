@@ -136,7 +136,8 @@ def job_block(
     highest contact against the wash line and each figure's worst patch (``worst``).
 
     ``time_estimate`` is the planner's time by phase (``meta["estimate_s"]``; None when the log
-    has none), its ``sweep_s`` the passes and their turns together, as it plans them.
+    has none), under ``time``'s keys; ``time_over_estimate_s`` each phase's measured time less
+    the estimate (``over_estimate_s``).
 
     The area cleaned is the covered fraction of the target area (``meta["region"]``) times its
     cleanable area, the features excluded from it (``metrics.excluded``) left out; the rate
@@ -163,6 +164,7 @@ def job_block(
         "stations": int(log.meta.get("stations", 1)),
         "time": times,
         "time_estimate": log.meta.get("estimate_s"),
+        "time_over_estimate_s": over_estimate_s(times, log.meta.get("estimate_s")),
         "target_area_m2": area_m2,
         "cleaned_area_m2": cleaned_m2,
         "area_rate_m2_per_min": rate,
@@ -171,6 +173,22 @@ def job_block(
         "max_contact_height_source": height_source,
         "worst": worst_patch_figures(patches),
     }
+
+
+def over_estimate_s(
+    times: Mapping[str, float], estimate: Mapping[str, float] | None
+) -> dict[str, float] | None:
+    """Each phase's measured time less the planner's estimate of it, seconds (None: no estimate).
+
+    An older log's estimate plans the passes and their turns as one ``sweep_s`` (it has no
+    ``turn_s``): there the measured turns are counted with the passes.
+    """
+    if estimate is None:
+        return None
+    measured = dict(times)
+    if "turn_s" not in estimate:
+        measured["sweep_s"] += measured.pop("turn_s")
+    return {key: measured[key] - estimate[key] for key in measured if key in estimate}
 
 
 def max_contact_height(log: TrialLog) -> tuple[float | None, str | None]:

@@ -285,6 +285,7 @@ _JOB_REASONS = {
     "max_contact_height_m": "no contact or sweep phase in the log",
     "max_contact_height_source": "no contact or sweep phase in the log",
     "time_estimate": "the log records no planner's estimate (meta.estimate_s)",
+    "time_over_estimate_s": "the log records no planner's estimate (meta.estimate_s)",
 }
 
 

@@ -50,7 +50,9 @@ def plan_job(config: TrialConfig) -> PlannedJob:
             expected_nearest_depth_m(config),
         )  # fmt: skip
         raster = plan_for_task(config.task, config.tool.pad_width_m)
-        estimate = PlanTimes(raster.duration_s, transition_s(config.task), 0.0, 0.0)
+        estimate = PlanTimes(
+            raster.duration_s - raster.turn_s, raster.turn_s, transition_s(config.task), 0.0, 0.0
+        )
         job = single_patch_job(prior, raster)._replace(estimate=estimate)
         job = _with_known_gaps(_with_touch_map(job, config), config)
         if config.robot.base_pos_m != "auto":

@@ -84,6 +84,12 @@ class RasterPlan:
         return float(self.segment_start_s[-1] + self.segment_duration_s[-1])
 
     @property
+    def turn_s(self) -> float:
+        """The time on the steps between passes: its odd segments, as passes and steps
+        alternate (``metrics.job.turning_rows`` counts the same)."""
+        return float(self.segment_duration_s[1::2].sum())
+
+    @property
     def passes(self) -> int:
         return int(self.segment_pass.max()) + 1
 

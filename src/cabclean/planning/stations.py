@@ -110,7 +110,13 @@ class Patch(NamedTuple):
 
     @property
     def sweep_s(self) -> float:
-        return self.raster.duration_s
+        """Its raster's passes."""
+        return self.raster.duration_s - self.raster.turn_s
+
+    @property
+    def turn_s(self) -> float:
+        """Its raster's steps between passes."""
+        return self.raster.turn_s
 
 
 class Station(NamedTuple):
@@ -427,6 +433,7 @@ def plan_stations(
     all_patches = [patch for station in stations for patch in station.patches]
     times = PlanTimes(
         sweep_s=sum(patch.sweep_s for patch in all_patches),
+        turn_s=sum(patch.turn_s for patch in all_patches),
         transition_s=sum(patch.transition_s for patch in all_patches),
         move_s=sum(patch.move_s for patch in all_patches),
         rail_move_s=sum(station.rail_move_s for station in stations),
@@ -579,7 +586,7 @@ def _patch_to_dict(patch: Patch) -> dict[str, Any]:
         "raster": {name: getattr(patch.raster, name).tolist() for name in _RASTER_ARRAYS},
         "start_depth_m": patch.start_depth_m,
         "times_s": {"move_s": patch.move_s, "transition_s": patch.transition_s,
-                    "sweep_s": patch.sweep_s},
+                    "sweep_s": patch.sweep_s, "turn_s": patch.turn_s},
     }  # fmt: skip
 
 

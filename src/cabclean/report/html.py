@@ -313,8 +313,9 @@ def patch_drill_down(
 
 
 def _job_times(metrics: Mapping[str, Any]) -> str:
-    """The job's robot time by what the arm did, beside the planner's estimate where it plans
-    that phase (passes and their turns as one), and the area cleaned per minute."""
+    """The job's robot time by what the arm did, beside the planner's estimate of each phase
+    (an older log's plans the passes and their turns as one), and the area cleaned per
+    minute."""
     job = metrics.get("job") or {}
     times = job.get("time") or {}
     estimate = job.get("time_estimate") or {}
@@ -322,19 +323,12 @@ def _job_times(metrics: Mapping[str, Any]) -> str:
     def seconds(value: float | None) -> str:
         return readable("sim_time_s", value)
 
-    swept_s = None
-    if times.get("sweep_s") is not None and times.get("turn_s") is not None:
-        swept_s = times["sweep_s"] + times["turn_s"]
-    rows = [
-        ["sweeping passes", seconds(times.get("sweep_s")), ""],
-        ["turning between passes", seconds(times.get("turn_s")), ""],
-        ["passes and turns", seconds(swept_s), seconds(estimate.get("sweep_s"))],
-    ]
     labels = (
+        ("sweeping passes", "sweep_s"), ("turning between passes", "turn_s"),
         ("transitions (approach, contact, lift-off)", "transition_s"), ("free moves", "move_s"),
         ("rail moves", "rail_s"), ("whole job", "total_s"),
     )  # fmt: skip
-    rows += [[label, seconds(times.get(key)), seconds(estimate.get(key))] for label, key in labels]
+    rows = [[label, seconds(times.get(key)), seconds(estimate.get(key))] for label, key in labels]
     rate = readable("area_rate_m2_per_min", job.get("area_rate_m2_per_min"))
     rows.append(["area cleaned per minute", rate, ""])
     rows.append(["stations, patches", f"{job.get('stations')}, {job.get('patches')}", ""])

@@ -48,10 +48,10 @@ def plan_figure(plan: StationPlan, front: CoarseShape) -> Figure:
     times = plan.times
     axes.set_title(
         f"{len(plan.stations)} stations, {len(plan.patches)} patches; job "
-        f"{times.total_s / 60:.1f} min at {plan.speed_m_s} m/s\n(sweeping "
-        f"{times.sweep_s / 60:.1f}, transitions {times.transition_s / 60:.1f}, moves "
-        f"{times.move_s / 60:.1f}, rail {times.rail_move_s / 60:.1f} min); covered "
-        f"{100 * plan.covered_fraction:.1f} %",
+        f"{times.total_s / 60:.1f} min at {plan.speed_m_s} m/s\n(passes "
+        f"{times.sweep_s / 60:.1f}, turns {times.turn_s / 60:.1f}, transitions "
+        f"{times.transition_s / 60:.1f}, moves {times.move_s / 60:.1f}, rail "
+        f"{times.rail_move_s / 60:.1f} min); covered {100 * plan.covered_fraction:.1f} %",
         fontsize=10,
     )
     handles = [
