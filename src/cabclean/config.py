@@ -296,6 +296,18 @@ class TaskConfig(_Section):
     move_speed_m_s: float = Field(
         0.8, gt=0, le=1.0, description="peak speed of the free moves (to a patch, between them)"
     )
+    free_motion: Literal["minimum_jerk", "ruckig"] = Field(
+        "minimum_jerk",
+        description="the free moves' and lift-offs' profile along their lines: minimum_jerk, "
+        "at a peak of move_speed_m_s (a lift-off in 0.6 s); ruckig, jerk-limited time-optimal "
+        "within move_speed_m_s, move_accel_m_s2 and move_jerk_m_s3",
+    )
+    move_accel_m_s2: float = Field(
+        4.0, gt=0, le=20.0, description="acceleration bound of the ruckig free moves"
+    )
+    move_jerk_m_s3: float = Field(
+        40.0, gt=0, le=400.0, description="jerk bound of the ruckig free moves"
+    )
     retract_m: float = Field(0.08, gt=0, description="lift-off distance along -n")
     recovery: RecoveryConfig = Field(
         RecoveryConfig(), description="re-approach or skip after a stop in contact"

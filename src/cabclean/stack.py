@@ -28,6 +28,7 @@ from cabclean.jit import MAT, VEC, args, kernel
 from cabclean.job import JobPlan, PatchJob, PlanTimes
 from cabclean.linalg import mat_vec
 from cabclean.log import BASE_COLUMNS, PHASES, log_columns
+from cabclean.planning.free_motion import FreeLine, free_line
 from cabclean.planning.identification import PayloadIdentification
 from cabclean.planning.learned_surface import SurfaceAhead
 from cabclean.planning.pace import EdgeWatch, felt_lag_s
@@ -45,14 +46,12 @@ from cabclean.planning.stations import RAIL_SETTLE_S, at_depth
 from cabclean.planning.supervisor import (
     ArmLimits,
     Command,
-    MinimumJerkLine,
     Observation,
     Phase,
     SteadySweep,
     StopPoint,
     Supervisor,
     free_motion_contact,
-    move_duration_s,
     pad_top_m,
 )
 from cabclean.planning.touch_map import TouchGrids, TouchMap
@@ -125,11 +124,11 @@ class _Transfer:
 
     def __init__(
         self, job: JobPlan, obs: Observation, rail_to_m: float, next_start_0: np.ndarray,
-        move_speed_m_s: float,
+        task: TaskConfig,
     ) -> None:  # fmt: skip
         self.job = job
         self.rail_to_m = rail_to_m
-        self.move_speed_m_s = move_speed_m_s
+        self.task = task
         self.R_hold_0 = obs.R_0S.copy()
         self.stage = "park"
         depth_m = job.transfer_depth_m
@@ -138,10 +137,8 @@ class _Transfer:
         self.rail_from_m = 0.0
         self.in_position_s = 0.0
 
-    def _line(self, start_0: np.ndarray, end_0: np.ndarray, t_s: float) -> MinimumJerkLine:
-        distance_m = float(np.linalg.norm(end_0 - start_0))
-        duration_s = move_duration_s(distance_m, self.move_speed_m_s)
-        return MinimumJerkLine(start_0.copy(), end_0, t_s, duration_s)
+    def _line(self, start_0: np.ndarray, end_0: np.ndarray, t_s: float) -> FreeLine:
+        return free_line(start_0, end_0, t_s, self.task)
 
     def step(self, obs: Observation, rail_position_m: float, dt_s: float) -> tuple[Command, bool]:
         """The command of this step, and whether the transfer has ended."""
@@ -450,7 +447,7 @@ class CleaningStack:
             return
         self._next = self._supervisor(self.patch_index + 1)
         self._transfer = _Transfer(
-            self.job, obs, there.rail_position_m, self._next.p_start_0, self.task.move_speed_m_s
+            self.job, obs, there.rail_position_m, self._next.p_start_0, self.task
         )
 
     def _recover(self) -> None:

@@ -16,7 +16,7 @@ import numpy as np
 
 from cabclean.control.hybrid import MotionTarget
 from cabclean.control.identification import PayloadEstimate, fit_payload
-from cabclean.planning.supervisor import MINIMUM_JERK_PEAK, minimum_jerk
+from cabclean.planning.free_motion import MINIMUM_JERK_PEAK, minimum_jerk
 
 ROLLS_DEG = (0.0, 90.0, -90.0)  # the poses' roll about the tool axis from the start pose
 ROLL_RATE_RAD_S = 1.2  # a roll's peak rate

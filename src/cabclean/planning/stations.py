@@ -46,13 +46,9 @@ import numpy as np
 
 from cabclean.config import ConfigError, RegionConfig, TaskConfig
 from cabclean.job import PlanTimes
+from cabclean.planning.free_motion import free_move_s, retract_s
 from cabclean.planning.raster import RasterPlan, plan_for_task
-from cabclean.planning.supervisor import (
-    APPROACH_HOLD_S,
-    APPROACH_RAMP_S,
-    RETRACT_DURATION_S,
-    move_duration_s,
-)
+from cabclean.planning.supervisor import APPROACH_HOLD_S, APPROACH_RAMP_S
 from cabclean.prior import CoarseShape, ReferencePlane
 from cabclean.rail import TrapezoidMove
 
@@ -302,7 +298,7 @@ def transition_s(task: TaskConfig) -> float:
     """
     approach_s = APPROACH_HOLD_S + 0.5 * APPROACH_RAMP_S + task.standoff_m / task.approach_speed_m_s
     contact_s = task.contact_debounce_s + task.force_ramp_s + task.settle_s
-    return approach_s + contact_s + RETRACT_DURATION_S
+    return approach_s + contact_s + retract_s(task)
 
 
 def _check_reach(
@@ -418,7 +414,7 @@ def plan_stations(
                 ]
             else:
                 moves_m = [_distance(approach_start, previous[1])]
-            move_s = sum(move_duration_s(m, task.move_speed_m_s) for m in moves_m)
+            move_s = sum(free_move_s(m, task) for m in moves_m)
             patch = Patch(
                 row, col, area, plane, region, raster, start_depth, move_s, transition_s(task)
             )

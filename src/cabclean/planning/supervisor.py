@@ -20,6 +20,12 @@ from cabclean.control.frames import cross
 from cabclean.control.hybrid import MotionTarget, SurfaceMotion
 from cabclean.jit import MAT, VEC, args, kernel
 from cabclean.linalg import dot, mat_vec
+from cabclean.planning.free_motion import (
+    FreeLine,
+    free_line,
+    retract_line,
+    rotation_angle_rad,
+)
 from cabclean.planning.learned_surface import SurfaceAhead
 from cabclean.planning.pace import EdgeWatch, RasterClock
 from cabclean.planning.projection import project_reference
@@ -32,7 +38,6 @@ SATURATION_LIMIT_S = 0.05  # torques pinned at their limits this long: the arm i
 TORQUE_SLOW_RATE = 0.5  # the raster's pace while the torques give up speed (torque_priority) ...
 TORQUE_SLOW_HOLD_S = 0.5  # ... and this long after they last did
 JOINT_LIMIT_MARGIN_RAD = 0.02
-RETRACT_DURATION_S = 0.6
 # An abort's retract first lets go of the surface: its line starts this far back along the tool
 # axis, a step the motion loop closes at once (position_kp x 1 cm = 16 m/s^2) where the line's
 # own start is gentle. The true force then falls under 1 N in 30-54 ms rather than 59-124 ms
@@ -43,8 +48,6 @@ APPROACH_HOLD_S = 0.4  # the approach first holds the tool still, so the sensor 
 APPROACH_RAMP_S = 0.2  # then ramps up to the approach speed
 TARE_AT_S = 0.35  # zero the sensor this far into the hold, once the move's transient is gone
 SEARCH_DEPTH_M = 0.03  # a lost contact is searched for this far past where it was lost
-MIN_MOVE_S = 0.5  # the shortest free move
-MINIMUM_JERK_PEAK = 1.875  # peak over mean speed of a minimum-jerk line
 
 
 class Phase(IntEnum):
@@ -103,44 +106,9 @@ class Command(NamedTuple):
     tare: bool = False  # zero the F/T estimate now (the tool is at rest, facing the surface)
 
 
-def move_duration_s(distance_m: float, move_speed_m_s: float) -> float:
-    """Duration of a free minimum-jerk move whose peak speed is ``move_speed_m_s``."""
-    return max(MINIMUM_JERK_PEAK * distance_m / move_speed_m_s, MIN_MOVE_S)
-
-
 def smoothstep(x: float) -> float:
     x = min(max(x, 0.0), 1.0)
     return x * x * (3.0 - 2.0 * x)
-
-
-def minimum_jerk(x: float) -> tuple[float, float, float]:
-    """Position, rate and acceleration of the 0 -> 1 minimum-jerk profile at phase ``x``."""
-    x = min(max(x, 0.0), 1.0)
-    return (
-        10 * x**3 - 15 * x**4 + 6 * x**5,
-        30 * x**2 - 60 * x**3 + 30 * x**4,
-        60 * x - 180 * x**2 + 120 * x**3,
-    )
-
-
-class MinimumJerkLine(NamedTuple):
-    """A straight minimum-jerk move of S from ``start`` to ``end`` beginning at ``t0_s``."""
-
-    start_0: np.ndarray
-    end_0: np.ndarray
-    t0_s: float
-    duration_s: float
-
-    def at(self, t_s: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, bool]:
-        x = (t_s - self.t0_s) / self.duration_s
-        s, s_dot, s_ddot = minimum_jerk(x)
-        delta = self.end_0 - self.start_0
-        return (
-            self.start_0 + s * delta,
-            s_dot / self.duration_s * delta,
-            s_ddot / self.duration_s**2 * delta,
-            x >= 1.0,
-        )
 
 
 def _slerp(R_a: np.ndarray, R_b: np.ndarray, s: float) -> np.ndarray:
@@ -234,7 +202,7 @@ class Supervisor:
         self.start_uv_m = start_uv.copy()
         approach_depth_m = prior.expected_start_depth_m - task.standoff_m
         self.p_start_0 = prior.plane.to_world(start_uv[0], start_uv[1], approach_depth_m)
-        self._line: MinimumJerkLine | None = None
+        self._line: FreeLine | None = None
         self._R_from = self.R_work
         self._phase_t0_s = 0.0
         self._above_threshold_s = 0.0
@@ -320,13 +288,11 @@ class Supervisor:
 
     def _move(self, obs: Observation) -> Command:
         if self._line is None:
-            distance_m = float(np.linalg.norm(self.p_start_0 - obs.p_0S))
-            duration_s = move_duration_s(distance_m, self.task.move_speed_m_s)
-            self._line = MinimumJerkLine(obs.p_0S.copy(), self.p_start_0, obs.t_s, duration_s)
+            turn_rad = rotation_angle_rad(obs.R_0S, self.R_work)
+            self._line = free_line(obs.p_0S, self.p_start_0, obs.t_s, self.task, turn_rad)
             self._R_from = obs.R_0S.copy()
         p, v, a, done = self._line.at(obs.t_s)
-        s, _, _ = minimum_jerk((obs.t_s - self._line.t0_s) / self._line.duration_s)
-        R = _slerp(self._R_from, self.R_work, s)
+        R = _slerp(self._R_from, self.R_work, self._line.fraction(obs.t_s))
         if done:
             self._enter(Phase.APPROACH, obs.t_s)
         return Command(Phase.MOVE, MotionTarget(p, v, a, R), None, -1, self.start_uv_m)
@@ -456,14 +422,14 @@ class Supervisor:
         )
 
     def _start_retract(self, obs: Observation, phase: Phase) -> None:
-        """A minimum-jerk line off the surface along the plane's normal, at the orientation
-        held; an abort's starts ``ABORT_RELEASE_M`` back along the tool axis."""
+        """A line off the surface along the plane's normal (``free_motion.retract_line``), at
+        the orientation held; an abort's starts ``ABORT_RELEASE_M`` back along the tool axis."""
         self.phase = phase
         start = obs.p_0S.copy()
         if phase == Phase.ABORT:
             start -= ABORT_RELEASE_M * obs.R_0S[:, 2]
         end = start - self.task.retract_m * self.prior.plane.normal
-        self._line = MinimumJerkLine(start, end, obs.t_s, RETRACT_DURATION_S)
+        self._line = retract_line(start, end, obs.t_s, self.task)
         self._R_from = obs.R_0S.copy()
 
     def _projected(self, sample: RasterSample, obs: Observation) -> MotionTarget:
