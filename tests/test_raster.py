@@ -303,3 +303,34 @@ def test_pad_never_rises_above_top_of_region_lower_than_pad(passes: str) -> None
     region = RegionConfig(u_min_m=0.3, u_max_m=0.9, v_min_m=1.24, v_max_m=1.30)
     p = plan(region, PAD, 0.2, passes)
     assert p.vertices_uv_m[:, 1].max() <= region.v_max_m - 0.5 * PAD + 1e-12
+
+
+def test_steps_keep_their_own_bounds_and_the_passes_theirs() -> None:
+    """``step_bounds`` (here 4x the passes' acceleration and jerk) times the steps between
+    passes alone: the passes keep their durations and bounds, the steps get shorter within
+    theirs."""
+    step_accel, step_jerk = 4 * ACCEL, 4 * JERK
+    base = plan(speed=0.2)
+    quick = plan_raster(DEFAULT, PAD, 0.2, "horizontal", 0.2, ACCEL, JERK, False,
+                        (step_accel, step_jerk))  # fmt: skip
+    np.testing.assert_array_equal(quick.vertices_uv_m, base.vertices_uv_m)
+    np.testing.assert_array_equal(quick.segment_duration_s[::2], base.segment_duration_s[::2])
+    assert np.all(quick.segment_duration_s[1::2] < 0.75 * base.segment_duration_s[1::2])
+    times_s = np.arange(0.0, quick.duration_s + DT, DT)
+    segment = np.searchsorted(quick.segment_start_s, times_s, side="right") - 1
+    _, _, uv_ddot = sampled(quick)
+    accel = np.linalg.norm(uv_ddot, axis=1)
+    jerk = np.linalg.norm(np.diff(uv_ddot, axis=0), axis=1) / DT
+    on_pass = segment % 2 == 0
+    assert accel[on_pass].max() <= ACCEL * (1 + 1e-9)
+    assert 1.5 * ACCEL < accel[~on_pass].max() <= step_accel * (1 + 1e-9)
+    assert jerk.max() <= step_jerk * (1 + 1e-6)
+
+
+def test_a_slower_first_pass_slows_that_pass_alone() -> None:
+    base = plan(speed=0.3)
+    slow = plan_raster(DEFAULT, PAD, 0.2, "horizontal", 0.3, ACCEL, JERK, first_pass_speed_m_s=0.1)
+    assert slow.segment_speed_m_s[0] == 0.1 and base.segment_speed_m_s[0] == 0.3
+    np.testing.assert_array_equal(slow.segment_duration_s[1:], base.segment_duration_s[1:])
+    pass_m = float(np.linalg.norm(np.diff(base.vertices_uv_m[:2], axis=0)))
+    assert slow.segment_duration_s[0] == pytest.approx(pass_m / 0.1 + ramp_s(0.1))

@@ -266,10 +266,23 @@ class TaskConfig(_Section):
     overlap: float = Field(0.2, ge=0, lt=0.9, description="fraction of pad width shared")
     max_accel_m_s2: float = Field(0.5, gt=0, description="raster acceleration bound")
     max_jerk_m_s3: float = Field(5.0, gt=0, description="raster jerk bound")
+    step_accel_m_s2: float | None = Field(
+        None, gt=0, description="acceleration bound of the raster's steps between passes; "
+        "null: max_accel_m_s2",
+    )  # fmt: skip
+    step_jerk_m_s3: float | None = Field(
+        None, gt=0, description="jerk bound of the raster's steps between passes; null: "
+        "max_jerk_m_s3",
+    )  # fmt: skip
     edge_speed_m_s: float = Field(
         0.1, gt=0, le=1.0,
         description="speed where a pass nears an edge felt on an earlier pass (edge_lag_s); "
         "at or above speed_m_s the passes never slow",
+    )  # fmt: skip
+    first_pass_speed_m_s: float | None = Field(
+        None, gt=0, le=1.0,
+        description="speed of the first pass of each patch in the whole front's top row, which "
+        "no pass felt before (edge_speed_m_s slows the others near felt edges); null: speed_m_s",
     )  # fmt: skip
     edge_lag_s: float = Field(
         0.025, gt=0,

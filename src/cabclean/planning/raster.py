@@ -155,12 +155,16 @@ def plan_raster(
     max_accel_m_s2: float,
     max_jerk_m_s3: float,
     start_at_high_u: bool = False,
+    step_bounds: tuple[float, float] | None = None,
+    first_pass_speed_m_s: float | None = None,
 ) -> RasterPlan:
     """The boustrophedon over ``region`` for a square pad of side ``pad_width_m``.
 
     Horizontal passes start at the top (nearest the wash line) and work down, as one washes;
     vertical passes start at the left. ``start_at_high_u`` mirrors the plan across u: the
     first horizontal pass runs towards low u, the first vertical pass is the rightmost.
+    ``step_bounds``: the acceleration and jerk bounds of the steps between passes (None: the
+    passes' own); ``first_pass_speed_m_s``: the first pass's speed, if lower than the others'.
     """
     half = 0.5 * pad_width_m
     if passes == "horizontal":
@@ -171,7 +175,11 @@ def plan_raster(
         levels = pass_levels_m(region.u_min_m, region.u_max_m, pad_width_m, overlap)
         along = _span(region.v_min_m, region.v_max_m, half, lone_at_high=True)
         vertices = _zigzag(levels if start_at_high_u else levels[::-1], along, horizontal=False)
-    return _timed(vertices, speed_m_s, max_accel_m_s2, max_jerk_m_s3, passes == "horizontal")
+    speeds_m_s = np.full(max(len(vertices) - 1, 0), speed_m_s)
+    if first_pass_speed_m_s is not None and len(speeds_m_s):
+        speeds_m_s[0] = min(speed_m_s, first_pass_speed_m_s)
+    horizontal = passes == "horizontal"
+    return _timed(vertices, speeds_m_s, max_accel_m_s2, max_jerk_m_s3, horizontal, step_bounds)
 
 
 def _span(
@@ -205,16 +213,18 @@ def _pass_indices(steps_uv_m: np.ndarray, horizontal: bool) -> np.ndarray:
 
 def _timed(
     vertices_uv_m: np.ndarray,
-    speed_m_s: float,
+    speeds_m_s: np.ndarray,
     max_accel_m_s2: float,
     max_jerk_m_s3: float,
     horizontal: bool,
+    step_bounds: tuple[float, float] | None,
 ) -> RasterPlan:
     if len(vertices_uv_m) < 2:
         raise ValueError("task.region: the region leaves no path for the pad to travel")
     pass_of_segment = _pass_indices(np.diff(vertices_uv_m, axis=0), horizontal)
-    speeds_m_s = np.full(len(vertices_uv_m) - 1, speed_m_s)
-    return timed_raster(vertices_uv_m, pass_of_segment, speeds_m_s, max_accel_m_s2, max_jerk_m_s3)
+    return timed_raster(
+        vertices_uv_m, pass_of_segment, speeds_m_s, max_accel_m_s2, max_jerk_m_s3, step_bounds
+    )
 
 
 def timed_raster(
@@ -223,25 +233,42 @@ def timed_raster(
     speeds_m_s: np.ndarray,
     max_accel_m_s2: float,
     max_jerk_m_s3: float,
+    step_bounds: tuple[float, float] | None = None,
 ) -> RasterPlan:
     """The polyline ``vertices_uv_m`` travelled rest to rest segment by segment, each at up to
-    its speed of ``speeds_m_s`` within the bounds; ``segment_pass`` numbers their passes."""
+    its speed of ``speeds_m_s`` within the bounds; ``segment_pass`` numbers their passes. A
+    step between passes (a segment of the pass before it) keeps ``step_bounds``' acceleration
+    and jerk bounds instead, when given."""
     lengths_m = np.linalg.norm(np.diff(vertices_uv_m, axis=0), axis=1)
+    accels = np.full(len(lengths_m), max_accel_m_s2)
+    jerks = np.full(len(lengths_m), max_jerk_m_s3)
+    if step_bounds is not None:
+        steps = np.concatenate([[False], segment_pass[1:] == segment_pass[:-1]])
+        accels[steps], jerks[steps] = step_bounds
+    bounds = list(zip(accels.tolist(), jerks.tolist(), strict=True))
     speeds = np.array([
-        segment_speed_m_s(L, v, max_accel_m_s2, max_jerk_m_s3)
-        for L, v in zip(lengths_m, speeds_m_s.tolist(), strict=True)
+        segment_speed_m_s(L, v, a, j)
+        for L, v, (a, j) in zip(lengths_m, speeds_m_s.tolist(), bounds, strict=True)
     ])  # fmt: skip
-    ramps = np.array([ramp_time_s(v, max_accel_m_s2, max_jerk_m_s3) for v in speeds])
+    ramps = np.array([ramp_time_s(v, a, j) for v, (a, j) in zip(speeds, bounds, strict=True)])
     durations = 2 * ramps + (lengths_m - speeds * ramps) / speeds
     starts = np.concatenate([[0.0], np.cumsum(durations)[:-1]])
     return RasterPlan(vertices_uv_m, segment_pass, starts, durations, speeds, ramps)
 
 
 def plan_for_task(
-    task: TaskConfig, pad_width_m: float, start_at_high_u: bool = False
+    task: TaskConfig, pad_width_m: float, start_at_high_u: bool = False, top_row: bool = False
 ) -> RasterPlan:
-    """The raster a task configuration asks for (``plan_raster`` with its keys)."""
+    """The raster a task configuration asks for (``plan_raster`` with its keys); a ``top_row``
+    patch's first pass, under no pass felt before, at ``task.first_pass_speed_m_s``."""
+    step_bounds = None
+    if task.step_accel_m_s2 is not None or task.step_jerk_m_s3 is not None:
+        step_bounds = (
+            task.step_accel_m_s2 or task.max_accel_m_s2,
+            task.step_jerk_m_s3 or task.max_jerk_m_s3,
+        )
     return plan_raster(
         task.region, pad_width_m, task.overlap, task.passes, task.speed_m_s,
-        task.max_accel_m_s2, task.max_jerk_m_s3, start_at_high_u,
+        task.max_accel_m_s2, task.max_jerk_m_s3, start_at_high_u, step_bounds,
+        task.first_pass_speed_m_s if top_row else None,
     )  # fmt: skip

@@ -393,7 +393,7 @@ def plan_stations(
                 continue
             outward = 0.5 * (area.u_min_m + area.u_max_m) < 0.0  # left of the centre line
             raster = plan_for_task(
-                task.model_copy(update={"region": region}), pad_width_m, start_at_high_u=outward
+                task.model_copy(update={"region": region}), pad_width_m, outward, row == 0
             )
             start_depth = _approach_under_wash_line(
                 coarse_depth_m(front, plane, raster.vertices_uv_m[0]) - front.clearance_m,
