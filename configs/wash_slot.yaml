@@ -1,0 +1,23 @@
+# The whole front inside a wash slot (issue 33): the default job (configs/cab_front.yaml) at
+# the fastest settings found that meet every bound of the default job on the default cab.
+# Measured 2026-12-21: 381.4 s of robot time (6.4 min, 0.609 m2/min), 28 of 28 criteria met;
+# the issue's 279 s is not reached (BENCHMARKS.md, the wash slot).
+#
+#   cabclean run configs/wash_slot.yaml
+#
+# Every key not given here keeps its default (docs/configuration.md).
+surface:
+  kind: cab_front
+task:
+  scope: front
+  speed_m_s: 0.3  # the passes (the pace slows them to edge_speed_m_s near felt edges)
+  first_pass_speed_m_s: 0.1  # the top row's first passes: nothing above them was felt
+  max_accel_m_s2: 0.75  # the raster's ramps (1.0 / 10 tilts the pad 3.53 deg)
+  max_jerk_m_s3: 7.5
+  step_accel_m_s2: 1.0  # the steps between passes
+  step_jerk_m_s3: 10.0
+  free_motion: ruckig  # free moves, transfers and lift-offs time-optimal (0.8 m/s, 4 m/s2, 40 m/s3)
+  approach_speed_m_s: 0.08
+  standoff_m: 0.04
+  force_ramp_s: 0.5  # 0.4 overshoots 10.2 %
+  settle_s: 0.1
