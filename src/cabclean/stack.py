@@ -28,6 +28,7 @@ from cabclean.jit import MAT, VEC, args, kernel
 from cabclean.job import JobPlan, PatchJob, PlanTimes
 from cabclean.linalg import mat_vec
 from cabclean.log import BASE_COLUMNS, PHASES, log_columns
+from cabclean.planning.free_motion import FreeLine, free_line
 from cabclean.planning.identification import PayloadIdentification
 from cabclean.planning.learned_surface import SurfaceAhead
 from cabclean.planning.pace import EdgeWatch, felt_lag_s
@@ -46,14 +47,12 @@ from cabclean.planning.stations import RAIL_SETTLE_S, at_depth
 from cabclean.planning.supervisor import (
     ArmLimits,
     Command,
-    MinimumJerkLine,
     Observation,
     Phase,
     SteadySweep,
     StopPoint,
     Supervisor,
     free_motion_contact,
-    move_duration_s,
     pad_top_m,
 )
 from cabclean.planning.touch_map import TouchGrids, TouchMap
@@ -129,11 +128,11 @@ class _Transfer:
 
     def __init__(
         self, job: JobPlan, obs: Observation, rail_to_m: float | None, next_start_0: np.ndarray,
-        move_speed_m_s: float, reconfigure_q_rad: np.ndarray | None = None,
+        task: TaskConfig, reconfigure_q_rad: np.ndarray | None = None,
     ) -> None:  # fmt: skip
         self.job = job
         self.rail_to_m = rail_to_m
-        self.move_speed_m_s = move_speed_m_s
+        self.task = task
         self.reconfigure_q_rad = reconfigure_q_rad
         self.joint_move: JointMove | None = None
         self.R_hold_0 = obs.R_0S.copy()
@@ -144,10 +143,8 @@ class _Transfer:
         self.rail_from_m = 0.0
         self.in_position_s = 0.0
 
-    def _line(self, start_0: np.ndarray, end_0: np.ndarray, t_s: float) -> MinimumJerkLine:
-        distance_m = float(np.linalg.norm(end_0 - start_0))
-        duration_s = move_duration_s(distance_m, self.move_speed_m_s)
-        return MinimumJerkLine(start_0.copy(), end_0, t_s, duration_s)
+    def _line(self, start_0: np.ndarray, end_0: np.ndarray, t_s: float) -> FreeLine:
+        return free_line(start_0, end_0, t_s, self.task)
 
     def step(
         self, obs: Observation, rail_position_m: float | None, dt_s: float
@@ -497,7 +494,7 @@ class CleaningStack:
         self._next = self._supervisor(self.patch_index + 1)
         self._transfer = _Transfer(
             self.job, obs, None if same_base else there.rail_position_m, self._next.p_start_0,
-            self.task.move_speed_m_s, there.reconfigure_q_rad,
+            self.task, there.reconfigure_q_rad,
         )  # fmt: skip
 
     def _recover(self) -> None:
@@ -695,10 +692,11 @@ def control_period_s(config: TrialConfig) -> float:
 
 
 def _estimate_dict(times: PlanTimes) -> dict[str, float]:
-    """The planner's time by phase as ``metrics.job`` reads it (``rail_s``, ``total_s``)."""
+    """The planner's time by phase under ``metrics.job.time_split_s``'s keys (``rail_s``,
+    ``total_s``)."""
     return {
-        "sweep_s": times.sweep_s, "transition_s": times.transition_s, "move_s": times.move_s,
-        "rail_s": times.rail_move_s, "total_s": times.total_s,
+        "sweep_s": times.sweep_s, "turn_s": times.turn_s, "transition_s": times.transition_s,
+        "move_s": times.move_s, "rail_s": times.rail_move_s, "total_s": times.total_s,
     }  # fmt: skip
 
 

@@ -46,13 +46,9 @@ import numpy as np
 
 from cabclean.config import ConfigError, RegionConfig, TaskConfig
 from cabclean.job import PlanTimes
+from cabclean.planning.free_motion import free_move_s, retract_s
 from cabclean.planning.raster import RasterPlan, plan_for_task
-from cabclean.planning.supervisor import (
-    APPROACH_HOLD_S,
-    APPROACH_RAMP_S,
-    RETRACT_DURATION_S,
-    move_duration_s,
-)
+from cabclean.planning.supervisor import APPROACH_HOLD_S, APPROACH_RAMP_S
 from cabclean.prior import CoarseShape, ReferencePlane
 from cabclean.rail import TrapezoidMove
 
@@ -110,7 +106,13 @@ class Patch(NamedTuple):
 
     @property
     def sweep_s(self) -> float:
-        return self.raster.duration_s
+        """Its raster's passes."""
+        return self.raster.duration_s - self.raster.turn_s
+
+    @property
+    def turn_s(self) -> float:
+        """Its raster's steps between passes."""
+        return self.raster.turn_s
 
 
 class Station(NamedTuple):
@@ -296,7 +298,7 @@ def transition_s(task: TaskConfig) -> float:
     """
     approach_s = APPROACH_HOLD_S + 0.5 * APPROACH_RAMP_S + task.standoff_m / task.approach_speed_m_s
     contact_s = task.contact_debounce_s + task.force_ramp_s + task.settle_s
-    return approach_s + contact_s + RETRACT_DURATION_S
+    return approach_s + contact_s + retract_s(task)
 
 
 def _check_reach(
@@ -391,7 +393,7 @@ def plan_stations(
                 continue
             outward = 0.5 * (area.u_min_m + area.u_max_m) < 0.0  # left of the centre line
             raster = plan_for_task(
-                task.model_copy(update={"region": region}), pad_width_m, start_at_high_u=outward
+                task.model_copy(update={"region": region}), pad_width_m, outward, row == 0
             )
             start_depth = _approach_under_wash_line(
                 coarse_depth_m(front, plane, raster.vertices_uv_m[0]) - front.clearance_m,
@@ -412,7 +414,7 @@ def plan_stations(
                 ]
             else:
                 moves_m = [_distance(approach_start, previous[1])]
-            move_s = sum(move_duration_s(m, task.move_speed_m_s) for m in moves_m)
+            move_s = sum(free_move_s(m, task) for m in moves_m)
             patch = Patch(
                 row, col, area, plane, region, raster, start_depth, move_s, transition_s(task)
             )
@@ -427,6 +429,7 @@ def plan_stations(
     all_patches = [patch for station in stations for patch in station.patches]
     times = PlanTimes(
         sweep_s=sum(patch.sweep_s for patch in all_patches),
+        turn_s=sum(patch.turn_s for patch in all_patches),
         transition_s=sum(patch.transition_s for patch in all_patches),
         move_s=sum(patch.move_s for patch in all_patches),
         rail_move_s=sum(station.rail_move_s for station in stations),
@@ -579,7 +582,7 @@ def _patch_to_dict(patch: Patch) -> dict[str, Any]:
         "raster": {name: getattr(patch.raster, name).tolist() for name in _RASTER_ARRAYS},
         "start_depth_m": patch.start_depth_m,
         "times_s": {"move_s": patch.move_s, "transition_s": patch.transition_s,
-                    "sweep_s": patch.sweep_s},
+                    "sweep_s": patch.sweep_s, "turn_s": patch.turn_s},
     }  # fmt: skip
 
 
