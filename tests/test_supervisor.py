@@ -13,6 +13,7 @@ from cabclean.planning.supervisor import (
     Observation,
     Phase,
     Supervisor,
+    deeper_for_top_m,
     facing_orientation,
     pad_top_m,
 )
@@ -179,6 +180,86 @@ def test_the_pads_upper_edge_follows_its_tilt() -> None:
         1.0 + 0.05 * np.sqrt(2)
     )
     assert pad_top_m(p_0S, face_up, 0.05) == pytest.approx(1.0)
+
+
+LEAN = np.radians(12.0)
+ACROSS = np.radians(4.0)
+# The coarse shape under the first vertex: leaning back 12 deg (its normal, into the surface
+# along +x, points down; in the vertical plane x-z it is 12 deg off x) and turned across, +y.
+SHAPE_NORMAL = np.array([np.cos(LEAN), np.sin(ACROSS), -np.sin(LEAN)])
+SHAPE_NORMAL /= np.linalg.norm(SHAPE_NORMAL)
+
+
+def _approach_orientation(facing: str) -> np.ndarray:
+    """The target orientation of the first approach step, the prior knowing SHAPE_NORMAL."""
+    task = TASK.model_copy(update={"approach_facing": facing})
+    prior = PriorKnowledge(vertical_plane(), TASK.region, 2.0, 0.0, start_normal_0=SHAPE_NORMAL)
+    supervisor = Supervisor(prior, plan_for_task(task, PAD_M), task, SafetyConfig(), ARM, PAD_M)
+    t = 0.0
+    while True:
+        command = supervisor.step(_observation(t, 0.0, supervisor.p_start_0))
+        if command.phase == Phase.APPROACH:
+            return command.target.R_0
+        t += DT
+
+
+def test_by_default_the_approach_faces_the_plane_whatever_the_shape() -> None:
+    R_0 = _approach_orientation("plane")
+    assert np.allclose(R_0, facing_orientation(vertical_plane()), atol=1e-12)
+
+
+def test_the_approach_faces_the_coarse_lean_level_across() -> None:
+    # Only the lean: the tool axis leans 12 deg back from the plane's normal in the vertical
+    # plane through it, and the tool's y stays level, along the plane's u (world y).
+    R_0 = _approach_orientation("lean")
+    assert np.allclose(R_0[:, 2], [np.cos(LEAN), 0.0, -np.sin(LEAN)], atol=1e-12)
+    assert np.allclose(R_0[:, 1], [0.0, 1.0, 0.0], atol=1e-12)
+    assert np.allclose(R_0.T @ R_0, np.eye(3), atol=1e-12)
+
+
+def test_the_approach_faces_the_whole_coarse_normal() -> None:
+    R_0 = _approach_orientation("normal")
+    assert np.allclose(R_0[:, 2], SHAPE_NORMAL, atol=1e-12)
+    assert np.linalg.det(R_0) == pytest.approx(1.0, abs=1e-12)
+
+
+def test_a_pad_turned_for_the_approach_starts_deeper_so_its_corner_stays_at_its_height() -> None:
+    # On a plane leaning back 12 deg, a pad turned 4 deg across (about the line up the plane)
+    # lifts a corner; the approach starts deeper along n by as much as brings that corner back
+    # to where the plan put it.
+    R_plan, plane_normal = _facing_a_lean(LEAN)
+    axis = -R_plan[:, 0]  # up the plane
+    K = np.array([[0.0, -axis[2], axis[1]], [axis[2], 0.0, -axis[0]], [-axis[1], axis[0], 0.0]])
+    turn = np.eye(3) + np.sin(ACROSS) * K + (1.0 - np.cos(ACROSS)) * K @ K
+    R_turned = np.ascontiguousarray(turn @ R_plan)
+    p_0S = np.array([0.0, 0.0, 1.9])
+    deeper_m = deeper_for_top_m(R_plan, R_turned, plane_normal, 0.05)
+    assert pad_top_m(p_0S, R_turned, 0.05) > pad_top_m(p_0S, R_plan, 0.05)
+    moved_0 = p_0S + deeper_m * plane_normal
+    assert pad_top_m(moved_0, R_turned, 0.05) == pytest.approx(pad_top_m(p_0S, R_plan, 0.05))
+
+
+def _facing_a_lean(lean_rad: float) -> tuple[np.ndarray, np.ndarray]:
+    """The tool axes facing a plane leaning back ``lean_rad`` (x down it), and its normal."""
+    normal = np.array([np.cos(lean_rad), 0.0, -np.sin(lean_rad)])
+    up_the_plane = np.array([np.sin(lean_rad), 0.0, np.cos(lean_rad)])
+    return np.column_stack([-up_the_plane, [0.0, 1.0, 0.0], normal]), normal
+
+
+def test_a_pad_turned_lower_starts_where_planned() -> None:
+    # Facing a 20 deg lean rather than the plane's 12: its upper corners lie lower.
+    R_plan, normal = _facing_a_lean(LEAN)
+    R_further, _ = _facing_a_lean(np.radians(20.0))
+    assert deeper_for_top_m(R_plan, R_further, normal, 0.05) == 0.0
+
+
+def test_on_an_upright_plane_the_approach_starts_where_planned() -> None:
+    # Depth along a level normal does not change S's height: no depth brings a corner down.
+    R_plan = facing_orientation(vertical_plane())
+    c, s = np.cos(np.radians(45.0)), np.sin(np.radians(45.0))
+    R_turned = np.ascontiguousarray(R_plan @ np.array([[c, -s, 0.0], [s, c, 0.0], [0, 0, 1]]))
+    assert pad_top_m(np.zeros(3), R_turned, 0.05) > pad_top_m(np.zeros(3), R_plan, 0.05)
+    assert deeper_for_top_m(R_plan, R_turned, np.array([1.0, 0.0, 0.0]), 0.05) == 0.0
 
 
 def test_crossing_the_wash_line_aborts(sweeping) -> None:

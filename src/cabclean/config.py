@@ -289,6 +289,13 @@ class TaskConfig(_Section):
     )
     standoff_m: float = Field(0.05, gt=0, description="approach starts this far off the surface")
     approach_speed_m_s: float = Field(0.04, gt=0, le=0.2, description="approach speed along n")
+    approach_facing: Literal["plane", "lean", "normal"] = Field(
+        "plane",
+        description="the pad's tilt on the approach: facing the patch's plane; or the coarse "
+        "shape's normal under the raster's first vertex, so that it lands flat where the shape "
+        "curves within the patch: its lean alone (turned about the level tool y) or wholly "
+        "(the whole front; a single patch faces its plane)",
+    )
     contact_threshold_n: float = Field(2.0, gt=0, description="filtered force that is contact")
     contact_debounce_s: float = Field(0.005, ge=0, description="threshold must hold this long")
     force_ramp_s: float = Field(0.6, gt=0, description="set point ramp after contact")

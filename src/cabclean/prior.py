@@ -60,6 +60,7 @@ class PriorKnowledge:
     wash_line_m: float  # height above the rail (world z) the contact must stay under
     nearest_depth_m: float  # the surface is known to start no nearer than this along n
     start_depth_m: float | None = None  # where it is expected under the raster's first vertex
+    start_normal_0: np.ndarray | None = None  # the coarse shape's unit normal there (world)
 
     @property
     def expected_start_depth_m(self) -> float:

@@ -487,7 +487,10 @@ class CleaningStack:
         self._origin_m, self._backwards = origin_m, backwards
         if raster is None:
             return
-        prior = replace(self.job.patches[self.patch_index].prior, start_depth_m=self._depth_m)
+        prior = replace(
+            self.job.patches[self.patch_index].prior, start_depth_m=self._depth_m,
+            start_normal_0=None,
+        )  # fmt: skip  # a re-approach mid-raster faces the plane
         self._earlier_patches = self.patch_counts
         self.supervisor = self._supervisor_of(prior, raster, gentle_task(self.task), None)
 

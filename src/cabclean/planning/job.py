@@ -20,6 +20,7 @@ from cabclean.planning.stations import (
     TRANSFER_CLEARANCE_M,
     Rail,
     StationPlan,
+    coarse_normal_0,
     plan_stations,
     transition_s,
 )
@@ -117,14 +118,16 @@ def front_job(plan: StationPlan, front: CoarseShape, rail: RailConfig) -> JobPla
     Every patch's plane has the coarse shape behind it by the shape's clearance, so the surface
     is expected to start at depth 0 or beyond along its normal (``stations`` module docstring),
     and under the raster's first vertex where the coarse shape less its clearance lies there
-    (``Patch.start_depth_m``).
+    (``Patch.start_depth_m``), with the coarse shape's normal there (``coarse_normal_0``).
     """
     patches = []
     for index, station in enumerate(plan.stations):
         for patch in station.patches:
+            start_normal_0 = coarse_normal_0(front, patch.plane, patch.raster.vertices_uv_m[0])
             prior = PriorKnowledge(
-                patch.plane, patch.region, front.wash_line_m, 0.0, patch.start_depth_m
-            )
+                patch.plane, patch.region, front.wash_line_m, 0.0, patch.start_depth_m,
+                start_normal_0,
+            )  # fmt: skip
             rail_m = station.rail_position_m
             patches.append(
                 PatchJob(index, patch.row, patch.column, prior, patch.raster, patch.area, rail_m)

@@ -460,6 +460,14 @@ def coarse_depth_m(front: CoarseShape, plane: ReferencePlane, uv_m: np.ndarray) 
     return float((coarse_0 - point_0) @ plane.normal)
 
 
+def coarse_normal_0(front: CoarseShape, plane: ReferencePlane, uv_m: np.ndarray) -> np.ndarray:
+    """The coarse shape's unit normal (world, into the surface) under plane coordinates
+    ``uv_m``, at the same point as ``coarse_depth_m``'s."""
+    point_0 = plane.to_world(float(uv_m[0]), float(uv_m[1]))
+    cab_uv_m = front.plane.to_plane(point_0)[:2]
+    return np.asarray(front.point(cab_uv_m[0], cab_uv_m[1]).normal_0, dtype=float)
+
+
 def _approach_under_wash_line(
     start_depth_m: float, plane: ReferencePlane, uv_m: np.ndarray, front: CoarseShape,
     standoff_m: float, pad_width_m: float,

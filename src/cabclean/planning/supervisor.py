@@ -153,7 +153,7 @@ def _slerp(R_a: np.ndarray, R_b: np.ndarray, s: float) -> np.ndarray:
         [R_rel[2, 1] - R_rel[1, 2], R_rel[0, 2] - R_rel[2, 0], R_rel[1, 0] - R_rel[0, 1]]
     )
     axis /= np.linalg.norm(axis)
-    K = np.array([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]], [-axis[1], axis[0], 0]])
+    K = _skew(axis)
     a = s * angle
     return (np.eye(3) + np.sin(a) * K + (1 - np.cos(a)) * K @ K) @ R_a
 
@@ -171,6 +171,50 @@ def facing_orientation(plane: ReferencePlane) -> np.ndarray:
     """Tool axes facing a reference plane: z along n, x down the plane, y across."""
     R = plane.R_0P
     return np.column_stack([-R[:, 1], R[:, 0], R[:, 2]])
+
+
+def facing_normal(R_0: np.ndarray, normal_0: np.ndarray) -> np.ndarray:
+    """``R_0`` turned the least way (about ``z x normal``) so its z is the unit ``normal_0``."""
+    z_0 = R_0[:, 2]
+    axis = np.cross(z_0, normal_0)
+    sin_a, cos_a = float(np.linalg.norm(axis)), float(z_0 @ normal_0)
+    if sin_a < 1e-12:
+        return R_0.copy()
+    K = _skew(axis / sin_a)
+    return (np.eye(3) + sin_a * K + (1.0 - cos_a) * K @ K) @ R_0
+
+
+def approach_orientation(
+    R_work: np.ndarray, normal_0: np.ndarray | None, facing: str
+) -> np.ndarray:
+    """The pad's orientation on the approach (``task.approach_facing``): ``R_work`` facing the
+    plane; or turned to face the coarse shape's normal ``normal_0`` under the first vertex,
+    wholly (``normal``) or only its lean, its part in the plane of the tool's x and z axes
+    (``lean``: turned about the tool's y, level across the front). No normal: ``R_work``."""
+    if facing == "plane" or normal_0 is None:
+        return R_work
+    if facing == "lean":
+        normal_0 = normal_0 - float(normal_0 @ R_work[:, 1]) * R_work[:, 1]
+        normal_0 = normal_0 / np.linalg.norm(normal_0)
+    return facing_normal(R_work, normal_0)
+
+
+def deeper_for_top_m(
+    R_plan: np.ndarray, R_0: np.ndarray, normal_0: np.ndarray, half_width_m: float
+) -> float:
+    """How much deeper along ``normal_0`` S must be for the pad's highest corner
+    (``pad_top_m``) at the orientation ``R_0`` to be no higher than at ``R_plan``, the one the
+    plan kept under the wash line: the corner's rise over the fall of S per metre of depth;
+    0 where it does not rise or the normal does not point down (a front leaning back)."""
+    rise_m = half_width_m * (
+        abs(R_0[2, 0]) + abs(R_0[2, 1]) - abs(R_plan[2, 0]) - abs(R_plan[2, 1])
+    )
+    fall = -float(normal_0[2])
+    return rise_m / fall if rise_m > 0.0 and fall > 0.0 else 0.0
+
+
+def _skew(w: np.ndarray) -> np.ndarray:
+    return np.array([[0.0, -w[2], w[1]], [w[2], 0.0, -w[0]], [-w[1], w[0], 0.0]])
 
 
 class SteadySweep(NamedTuple):
@@ -230,9 +274,16 @@ class Supervisor:
         self._search: tuple[float, float, np.ndarray] | None = None  # depth, start, orientation
         self._ramp_t0_s = -np.inf  # a re-acquired contact ramps its set point up from here
         self.R_work = facing_orientation(prior.plane)
+        self.R_approach = approach_orientation(
+            self.R_work, prior.start_normal_0, task.approach_facing
+        )  # the pad's orientation on the free move and the approach
         start_uv = plan.vertices_uv_m[0]
         self.start_uv_m = start_uv.copy()
-        approach_depth_m = prior.expected_start_depth_m - task.standoff_m
+        approach_depth_m = (
+            prior.expected_start_depth_m
+            - task.standoff_m
+            + deeper_for_top_m(self.R_work, self.R_approach, prior.plane.normal, 0.5 * pad_width_m)
+        )
         self.p_start_0 = prior.plane.to_world(start_uv[0], start_uv[1], approach_depth_m)
         self._line: MinimumJerkLine | None = None
         self._R_from = self.R_work
@@ -326,7 +377,7 @@ class Supervisor:
             self._R_from = obs.R_0S.copy()
         p, v, a, done = self._line.at(obs.t_s)
         s, _, _ = minimum_jerk((obs.t_s - self._line.t0_s) / self._line.duration_s)
-        R = _slerp(self._R_from, self.R_work, s)
+        R = _slerp(self._R_from, self.R_approach, s)
         if done:
             self._enter(Phase.APPROACH, obs.t_s)
         return Command(Phase.MOVE, MotionTarget(p, v, a, R), None, -1, self.start_uv_m)
@@ -357,7 +408,7 @@ class Supervisor:
             self._hold_0 = obs.p_0S.copy()
             self._enter(Phase.CONTACT, obs.t_s)
             return self._contact(obs)
-        target = MotionTarget(p, speed * n, np.zeros(3), self.R_work)
+        target = MotionTarget(p, speed * n, np.zeros(3), self.R_approach)
         tare = not self._tared and elapsed_s >= TARE_AT_S
         self._tared = self._tared or tare
         return Command(Phase.APPROACH, target, None, -1, self.start_uv_m, tare)
