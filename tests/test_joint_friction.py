@@ -10,7 +10,7 @@ import pytest
 from cabclean.arm.mjcf import load_arm_spec
 from cabclean.config import ConfigError, FaultConfig, ToolConfig, load_config
 from cabclean.control.friction import FrictionCompensation
-from cabclean.control.hybrid import HybridController
+from cabclean.control.hybrid import HybridController, MotionTarget
 from cabclean.control.tool import ToolModel
 from cabclean.robot import ArmDynamics, RobotState
 from cabclean.sim.scene import add_joint_friction
@@ -127,3 +127,55 @@ def test_behind_a_one_step_actuation_delay_the_observer_that_assumes_it_finds_th
         assert late_error_nm < within_nm
     else:
         assert late_error_nm > 0.5
+
+
+def test_the_feed_forward_at_a_reference_rate_frees_a_joint_that_coulomb_friction_holds() -> None:
+    """A 0.5 N m push alone leaves a joint with 5 N m of friction at rest; with the model's
+    feed-forward at a reference rate of 0.05 rad/s added (5 N m tanh(5)) it turns."""
+    compensation = FrictionCompensation(np.full(6, 5.0), np.zeros(6), 0.0, TIMESTEP_S)
+    feedforward_nm = compensation.feedforward_nm(np.array([0.0, 0, 0, 0, 0, 0.05]))[5]
+    turned_rad = []
+    for extra_nm in (0.0, feedforward_nm):
+        model, data = arm(FaultConfig(joint_friction_nm=5.0))
+        data.qfrc_applied[5] = 0.5 + extra_nm
+        for _ in range(500):
+            mujoco.mj_step(model, data)
+        turned_rad.append(abs(float(data.qpos[5])))
+    assert turned_rad[0] < 1e-4 < 1e-2 < turned_rad[1]
+
+
+def _feedforward_rates(keys: list[str], set_points_n: list[float]) -> tuple[np.ndarray, np.ndarray]:
+    """The reference joint rates the friction feed-forward is given on the last of hybrid steps
+    at ``set_points_n`` (one per 2 ms control step), and the tool Jacobian of S there."""
+    dt_s = 0.002
+    state = RobotState(0.0, np.zeros(6), np.zeros(6), np.zeros(6))
+    dyn = ArmDynamics(np.eye(6), np.zeros(6), np.zeros(3), np.eye(3), np.eye(6), np.zeros(6))
+    controller = HybridController(
+        load_config(None, ["control.friction_comp_nm=2", *keys]).control,
+        ToolModel.from_config(ToolConfig()), np.full(6, 100.0), np.zeros(6), dt_s,
+    )  # fmt: skip
+    given: list[np.ndarray] = []
+    feedforward_nm = controller.friction.feedforward_nm
+
+    def spy(qdot_rad_s: np.ndarray) -> np.ndarray:
+        given.append(qdot_rad_s)
+        return feedforward_nm(qdot_rad_s)
+
+    controller.friction.feedforward_nm = spy  # type: ignore[method-assign]
+    target = MotionTarget(np.zeros(3), np.zeros(3), np.zeros(3), np.eye(3))
+    for force_n in set_points_n:
+        kin = controller.contact_kinematics(state, dyn, force_n)
+        controller.torque(state, dyn, kin, target, np.zeros(6), force_n)
+    return given[-1], kin.J_tool
+
+
+def test_the_force_axis_is_fed_forward_at_the_rate_the_ramp_squashes_the_pad() -> None:
+    # 0.3 N more in 2 ms on a 3000 N/m pad: the flange closes in at 0.05 m/s along tool z.
+    rates, J_tool = _feedforward_rates(["control.friction_force_axis=true"], [10.0, 10.3])
+    pad_n_m = ToolConfig().pad_stiffness_n_m
+    assert J_tool @ rates == pytest.approx([0, 0, 0.3 / 0.002 / pad_n_m, 0, 0, 0], abs=1e-12)
+
+
+def test_by_default_the_force_axis_has_no_reference_rate() -> None:
+    rates, _ = _feedforward_rates([], [10.0, 10.3])
+    assert rates == pytest.approx(np.zeros(6), abs=1e-15)

@@ -436,6 +436,12 @@ class ControlConfig(_Section):
         description="joint friction feed-forward: viscous torque per rad/s (a scalar, or one "
         "per joint); 0: none",
     )
+    friction_force_axis: bool = Field(
+        False,
+        description="the friction feed-forward also moves the force axis (tool z) at the rate "
+        "the set point squashes the pad (its change over tool.pad_stiffness_n_m), so that the "
+        "joints do not stick while the force ramps; false: the force axis has no reference rate",
+    )
     disturbance_observer_hz: float = Field(
         0.0, ge=0, le=200,
         description="bandwidth of a momentum observer of the joint torques the model lacks "

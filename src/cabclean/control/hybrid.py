@@ -209,6 +209,8 @@ class HybridController:
             gains.disturbance_observer_hz, dt_s, round(gains.disturbance_observer_delay_s / dt_s),
         )  # fmt: skip
         self._p_NS_at = (math.nan, np.zeros(3))  # (load, S on the flange there): loads hold long
+        self._dt_s = dt_s
+        self._last_set_n: float | None = None  # the last hybrid step's set point (None: motion)
 
     @property
     def saturated(self) -> bool:
@@ -284,10 +286,12 @@ class HybridController:
             contact_tau_nm = (
                 np.zeros(bias_q.size) if contact_S is None else -(kin.J_tool.T @ contact_S)
             )
+            rates = _reference_joint_rates(
+                kin, target, hybrid, self._squash_rate_m_s(force_n, hybrid)
+            )
             bias_q = bias_q + self.friction.torque_nm(
-                dyn.M, dyn.bias_q, state.qdot_rad_s, _reference_joint_rates(kin, target, hybrid),
-                self.last_tau_nm, contact_tau_nm,
-            )  # fmt: skip
+                dyn.M, dyn.bias_q, state.qdot_rad_s, rates, self.last_tau_nm, contact_tau_nm
+            )
         gains = self._hybrid_gains if hybrid else self._motion_gains
         if self.motion_scale < 1.0:  # anti-windup: the motion axes' torques were scaled down
             gains = gains._replace(ki_dt=gains.ki_dt * (1.0 - SIGMA_MOTION) if hybrid else _NONE)
@@ -307,6 +311,15 @@ class HybridController:
         )  # fmt: skip
         self.last_tau_nm[:] = tau
         return ControlOutput(tau, self._was_saturated)
+
+    def _squash_rate_m_s(self, force_n: float, hybrid: bool) -> float:
+        """The rate along tool z at which the set point's change since the last hybrid step
+        squashes the pad, ``dF/dt / k`` (``control.friction_force_axis``; else, and on the
+        first hybrid step, 0)."""
+        last_n, self._last_set_n = self._last_set_n, (force_n if hybrid else None)
+        if not self.gains.friction_force_axis or last_n is None or not hybrid:
+            return 0.0
+        return (force_n - last_n) / (self._dt_s * self.tool.pad_stiffness_n_m)
 
     def _moment_feedforward(self, surface: SurfaceMotion, R_0S: np.ndarray) -> np.ndarray:
         """About tool x and y: ``alpha + kd w`` of the surface's turn, what the moment axes need
@@ -333,14 +346,16 @@ class HybridController:
         return trust * turn
 
 
-def _reference_joint_rates(kin: PointKinematics, target: MotionTarget, hybrid: bool) -> np.ndarray:
+def _reference_joint_rates(
+    kin: PointKinematics, target: MotionTarget, hybrid: bool, force_axis_m_s: float = 0.0
+) -> np.ndarray:
     """The joint rates that move S at the target's velocity on its motion axes (all three
-    linear ones in free motion, tool x and y in contact), turning it not: the least-norm
-    solution of ``J_tool qdot = v``."""
+    linear ones in free motion, tool x and y in contact, and ``force_axis_m_s`` along tool z),
+    turning it not: the least-norm solution of ``J_tool qdot = v``."""
     twist_tool = np.zeros(6)
     twist_tool[:3] = kin.R_0.T @ target.v_0
     if hybrid:
-        twist_tool[FORCE_AXIS] = 0.0
+        twist_tool[FORCE_AXIS] = force_axis_m_s
     return np.linalg.lstsq(kin.J_tool, twist_tool, rcond=None)[0]
 
 
