@@ -144,9 +144,12 @@ def test_the_feed_forward_at_a_reference_rate_frees_a_joint_that_coulomb_frictio
     assert turned_rad[0] < 1e-4 < 1e-2 < turned_rad[1]
 
 
-def _feedforward_rates(keys: list[str], set_points_n: list[float]) -> tuple[np.ndarray, np.ndarray]:
+def _feedforward_rates(
+    keys: list[str], set_points_n: list[float], sensed_n: float = 0.0
+) -> tuple[np.ndarray, np.ndarray]:
     """The reference joint rates the friction feed-forward is given on the last of hybrid steps
-    at ``set_points_n`` (one per 2 ms control step), and the tool Jacobian of S there."""
+    at ``set_points_n`` (one per 2 ms control step), ``sensed_n`` the normal force sensed, and
+    the tool Jacobian of S there."""
     dt_s = 0.002
     state = RobotState(0.0, np.zeros(6), np.zeros(6), np.zeros(6))
     dyn = ArmDynamics(np.eye(6), np.zeros(6), np.zeros(3), np.eye(3), np.eye(6), np.zeros(6))
@@ -165,13 +168,14 @@ def _feedforward_rates(keys: list[str], set_points_n: list[float]) -> tuple[np.n
     target = MotionTarget(np.zeros(3), np.zeros(3), np.zeros(3), np.eye(3))
     for force_n in set_points_n:
         kin = controller.contact_kinematics(state, dyn, force_n)
-        controller.torque(state, dyn, kin, target, np.zeros(6), force_n)
+        wrench_S = np.array([0.0, 0.0, sensed_n, 0.0, 0.0, 0.0])
+        controller.torque(state, dyn, kin, target, wrench_S, force_n)
     return given[-1], kin.J_tool
 
 
 def test_the_force_axis_is_fed_forward_at_the_rate_the_ramp_squashes_the_pad() -> None:
     # 0.3 N more in 2 ms on a 3000 N/m pad: the flange closes in at 0.05 m/s along tool z.
-    rates, J_tool = _feedforward_rates(["control.friction_force_axis=true"], [10.0, 10.3])
+    rates, J_tool = _feedforward_rates(["control.friction_force_axis=ramp"], [10.0, 10.3], 10.3)
     pad_n_m = ToolConfig().pad_stiffness_n_m
     assert J_tool @ rates == pytest.approx([0, 0, 0.3 / 0.002 / pad_n_m, 0, 0, 0], abs=1e-12)
 
@@ -179,3 +183,10 @@ def test_the_force_axis_is_fed_forward_at_the_rate_the_ramp_squashes_the_pad() -
 def test_by_default_the_force_axis_has_no_reference_rate() -> None:
     rates, _ = _feedforward_rates([], [10.0, 10.3])
     assert rates == pytest.approx(np.zeros(6), abs=1e-15)
+
+
+def test_the_force_loop_asks_for_its_drive_over_its_damping() -> None:
+    # 2 N short of a steady 10 N set point: 0.3 m/s^2 per N over a 20 /s damping, 0.03 m/s.
+    keys = ["control.friction_force_axis=loop", "control.force_kp=0.3", "control.force_kd=20"]
+    rates, J_tool = _feedforward_rates(keys, [10.0, 10.0], 8.0)
+    assert J_tool @ rates == pytest.approx([0, 0, 0.3 * 2.0 / 20.0, 0, 0, 0], abs=1e-12)

@@ -436,11 +436,12 @@ class ControlConfig(_Section):
         description="joint friction feed-forward: viscous torque per rad/s (a scalar, or one "
         "per joint); 0: none",
     )
-    friction_force_axis: bool = Field(
-        False,
-        description="the friction feed-forward also moves the force axis (tool z) at the rate "
-        "the set point squashes the pad (its change over tool.pad_stiffness_n_m), so that the "
-        "joints do not stick while the force ramps; false: the force axis has no reference rate",
+    friction_force_axis: Literal["none", "ramp", "loop"] = Field(
+        "none",
+        description="the force axis's (tool z) rate in the friction feed-forward: none; ramp: "
+        "the rate the set point squashes the pad (its change over tool.pad_stiffness_n_m), so "
+        "that the joints do not stick while the force ramps; loop: that and the rate the force "
+        "loop asks for, its proportional drive over its damping (force_kp x error / force_kd)",
     )
     disturbance_observer_hz: float = Field(
         0.0, ge=0, le=200,

@@ -287,7 +287,7 @@ class HybridController:
                 np.zeros(bias_q.size) if contact_S is None else -(kin.J_tool.T @ contact_S)
             )
             rates = _reference_joint_rates(
-                kin, target, hybrid, self._squash_rate_m_s(force_n, hybrid)
+                kin, target, hybrid, self._force_axis_rate_m_s(force_n, wrench_S)
             )
             bias_q = bias_q + self.friction.torque_nm(
                 dyn.M, dyn.bias_q, state.qdot_rad_s, rates, self.last_tau_nm, contact_tau_nm
@@ -312,14 +312,24 @@ class HybridController:
         self.last_tau_nm[:] = tau
         return ControlOutput(tau, self._was_saturated)
 
-    def _squash_rate_m_s(self, force_n: float, hybrid: bool) -> float:
-        """The rate along tool z at which the set point's change since the last hybrid step
-        squashes the pad, ``dF/dt / k`` (``control.friction_force_axis``; else, and on the
-        first hybrid step, 0)."""
-        last_n, self._last_set_n = self._last_set_n, (force_n if hybrid else None)
-        if not self.gains.friction_force_axis or last_n is None or not hybrid:
+    def _force_axis_rate_m_s(self, force_n: float, wrench_S: np.ndarray | None) -> float:
+        """The force axis's rate along tool z for the friction feed-forward
+        (``control.friction_force_axis``): the rate at which the set point's change since the
+        last hybrid step squashes the pad, ``dF/dt / k`` (0 on the first), and with ``loop``
+        the rate at which the force loop's damping would balance its proportional drive,
+        ``kp (F_d - F) / kd``; 0 with ``none`` or out of contact (``wrench_S`` None)."""
+        mode = self.gains.friction_force_axis
+        last_n, self._last_set_n = self._last_set_n, (None if wrench_S is None else force_n)
+        if mode == "none" or wrench_S is None:
             return 0.0
-        return (force_n - last_n) / (self._dt_s * self.tool.pad_stiffness_n_m)
+        rate_m_s = 0.0
+        if last_n is not None:
+            rate_m_s = (force_n - last_n) / (self._dt_s * self.tool.pad_stiffness_n_m)
+        g = self._hybrid_gains
+        if mode == "loop" and g.kd[FORCE_AXIS] > 0.0:
+            error_n = force_n - float(wrench_S[FORCE_AXIS])
+            rate_m_s += g.kp[FORCE_AXIS] * error_n / g.kd[FORCE_AXIS]
+        return rate_m_s
 
     def _moment_feedforward(self, surface: SurfaceMotion, R_0S: np.ndarray) -> np.ndarray:
         """About tool x and y: ``alpha + kd w`` of the surface's turn, what the moment axes need
