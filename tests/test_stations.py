@@ -9,7 +9,8 @@ import math
 import numpy as np
 import pytest
 
-from cabclean.config import ConfigError, TaskConfig, TrialConfig
+from cabclean.config import ConfigError, RailConfig, TaskConfig, TrialConfig
+from cabclean.planning.job import front_job
 from cabclean.planning.stations import (
     RAIL_SETTLE_S,
     Patch,
@@ -218,3 +219,23 @@ def test_the_plan_round_trips_through_json(cab_plan: StationPlan) -> None:
 def test_an_uncoverable_target_names_the_key(front: FrontPrior, rail: Rail, key: str) -> None:
     with pytest.raises(ConfigError, match=key):
         plan_stations(front, rail, TASK, PAD_M)
+
+
+def test_each_patch_of_the_front_knows_the_coarse_shapes_normal_under_its_first_vertex(
+    cab_plan: StationPlan,
+) -> None:
+    # The normal is perpendicular to the shape's own tangents there (its points 1 mm either
+    # side across and up), and the second row's, above the 12 deg lean-back, leans 12 deg.
+    job = front_job(cab_plan, CAB, RailConfig())
+    for patch in job.patches:
+        first_0 = patch.prior.plane.to_world(*patch.raster.vertices_uv_m[0])
+        u, v = CAB.plane.to_plane(first_0)[:2]
+        normal_0 = patch.prior.start_normal_0
+        assert normal_0 is not None
+        across = CAB.point(u + 1e-3, v).point_0 - CAB.point(u - 1e-3, v).point_0
+        up = CAB.point(u, v + 1e-3).point_0 - CAB.point(u, v - 1e-3).point_0
+        assert abs(normal_0 @ across) < 1e-6 * np.linalg.norm(across)
+        assert abs(normal_0 @ up) < 1e-6 * np.linalg.norm(up)
+        assert np.linalg.norm(normal_0) == pytest.approx(1.0)
+        if patch.row == 1:
+            assert math.degrees(math.asin(-normal_0[2])) == pytest.approx(CAB.slope_deg, abs=0.5)
