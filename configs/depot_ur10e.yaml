@@ -10,6 +10,13 @@ surface:
   kind: cab_front
 task:
   scope: front
+  # Land the pad on the coarse shape's lean under each raster's first vertex: the second row
+  # starts above the front's lean-back, 11 deg off its patch's plane, and turning the pad flat
+  # there under the lowered moment loop overshot the force by 17-20 % (BENCHMARKS.md).
+  approach_facing: lean
+  # The raster's turns and its start eased (default 5 m/s^3): the joints start and reverse
+  # more gently against their friction; at the sweep's start the force spiked to 22.7 N.
+  max_jerk_m_s3: 1.0
 sim:
   controller_model: own  # its own copy of the arm and tool (arm/model.py), as on a real arm
 sensor:
@@ -20,6 +27,10 @@ control:
   # Friction feed-forward at the world's figures (below): what an identification would give.
   friction_comp_nm: [8, 8, 6, 2, 2, 2]
   friction_viscous_comp_nm_s: [10, 10, 6, 2, 2, 2]
+  # ... and along the force axis at the rate the force loop asks for (its drive over its
+  # damping) and the set point's ramp squashes the pad: the reference's own rate there is 0,
+  # and the joints stuck and slipped through the force ramp (BENCHMARKS.md, "Depot profile").
+  friction_force_axis: loop
   # A momentum observer of what the feed-forward misses (stiction at a joint's reversal). It
   # must assume the whole loop's delay: the state it reads is 2 ms old and the torque it sent
   # acts 2 ms later over one 2 ms control step (2 + 2 + 2 ms); assuming 2 ms, it aborts at

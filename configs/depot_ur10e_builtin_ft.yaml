@@ -8,6 +8,8 @@ surface:
   kind: cab_front
 task:
   scope: front
+  approach_facing: lean  # land flat on the lean-back (configs/depot_ur10e.yaml)
+  max_jerk_m_s3: 1.0  # eased turns (configs/depot_ur10e.yaml)
 sim:
   controller_model: own  # its own copy of the arm and tool (arm/model.py), as on a real arm
 sensor:
@@ -18,6 +20,7 @@ control:
   # Friction feed-forward at the world's figures (below): what an identification would give.
   friction_comp_nm: [8, 8, 6, 2, 2, 2]
   friction_viscous_comp_nm_s: [10, 10, 6, 2, 2, 2]
+  friction_force_axis: loop  # and along the force axis (configs/depot_ur10e.yaml)
   # A momentum observer of what the feed-forward misses (stiction at a joint's reversal). It
   # must assume the whole loop's delay: the state it reads is 2 ms old and the torque it sent
   # acts 2 ms later over one 2 ms control step (2 + 2 + 2 ms); assuming 2 ms, it aborts at
