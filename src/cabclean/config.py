@@ -302,6 +302,13 @@ class TaskConfig(_Section):
     )
     standoff_m: float = Field(0.05, gt=0, description="approach starts this far off the surface")
     approach_speed_m_s: float = Field(0.04, gt=0, le=0.2, description="approach speed along n")
+    approach_facing: Literal["plane", "lean", "normal"] = Field(
+        "plane",
+        description="the pad's tilt on the approach: facing the patch's plane; or the coarse "
+        "shape's normal under the raster's first vertex, so that it lands flat where the shape "
+        "curves within the patch: its lean alone (turned about the level tool y) or wholly "
+        "(the whole front; a single patch faces its plane)",
+    )
     contact_threshold_n: float = Field(2.0, gt=0, description="filtered force that is contact")
     contact_debounce_s: float = Field(0.005, ge=0, description="threshold must hold this long")
     force_ramp_s: float = Field(0.6, gt=0, description="set point ramp after contact")
@@ -453,6 +460,13 @@ class ControlConfig(_Section):
         0.0,
         description="joint friction feed-forward: viscous torque per rad/s (a scalar, or one "
         "per joint); 0: none",
+    )
+    friction_force_axis: Literal["none", "ramp", "loop"] = Field(
+        "none",
+        description="the force axis's (tool z) rate in the friction feed-forward: none; ramp: "
+        "the rate the set point squashes the pad (its change over tool.pad_stiffness_n_m), so "
+        "that the joints do not stick while the force ramps; loop: that and the rate the force "
+        "loop asks for, its proportional drive over its damping (force_kp x error / force_kd)",
     )
     disturbance_observer_hz: float = Field(
         0.0, ge=0, le=200,
