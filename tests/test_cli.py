@@ -22,6 +22,7 @@ from click.testing import Result
 from rich.console import Console
 from typer.testing import CliRunner
 
+from cabclean import runner
 from cabclean.cli import app
 from cabclean.cli.common import (
     criteria_table,
@@ -31,6 +32,7 @@ from cabclean.cli.common import (
     verdict_line,
 )
 from cabclean.config import load_config
+from cabclean.jit import compile_processes, loop_kernels
 from cabclean.log import PHASES, read_log
 from cabclean.metrics.verdict import CRITERION_LABELS, Criterion, verdict
 from cabclean.planning.stations import plan_from_dict, plan_to_dict
@@ -237,6 +239,35 @@ def test_a_run_says_when_its_kernels_start_loading_and_how_long_they_took(
     printed_s = float(re.fullmatch(r"kernels ready in (\d+\.\d) s", lines[ready])[1])
     metrics = json.loads((out / "metrics.json").read_text())
     assert printed_s == round(metrics["timing"]["jit_warmup_s"], 1)
+
+
+def test_a_first_run_says_its_kernels_compile_in_how_many_processes_and_for_how_long(
+    files: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """On a cache the warm-up has not filled: a line before (how many kernels, in how many
+    processes, the compiled sweep's after them) and one after (the seconds of each)."""
+    warmed_up_in: list[int] = []
+
+    def warm_up(processes: int) -> float:
+        warmed_up_in.append(processes)
+        return 12.3
+
+    monkeypatch.setattr(runner, "cache_filled", lambda: False)
+    monkeypatch.setattr(runner, "compile_processes", lambda: 3)
+    monkeypatch.setattr(runner, "warm_up", warm_up)  # the kernels load as they are called
+    result = invoke("run", files / "tiny.yaml", "--out", tmp_path / "run")
+    assert result.exit_code == 0, result.output
+    assert warmed_up_in == [3]
+    lines = result.stdout.splitlines()
+    n = loop_kernels()
+    start = lines.index(
+        f"compiling {n} kernels in 3 processes, then the compiled sweep's (once, on a first run)"
+    )
+    end = next(i for i, line in enumerate(lines) if line.startswith("compiled: "))
+    assert start < end < next(i for i, line in enumerate(lines) if line.startswith("kernels ready"))
+    assert re.fullmatch(
+        rf"compiled: the {n} kernels in 12.3 s, the compiled sweep's in \d+\.\d s", lines[end]
+    )
 
 
 def test_run_completes_and_writes_its_folder(
@@ -550,6 +581,20 @@ def ignore_sigint() -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
+def processes_with(cache: str) -> list[int]:
+    """The processes whose environment names ``cache`` as NUMBA_CACHE_DIR: a run and its
+    compiling workers (Linux's /proc)."""
+    found = []
+    for environ in Path("/proc").glob("[0-9]*/environ"):
+        try:
+            variables = environ.read_bytes().split(b"\0")
+        except OSError:  # another user's, or ended meanwhile
+            continue
+        if f"NUMBA_CACHE_DIR={cache}".encode() in variables:
+            found.append(int(environ.parent.name))
+    return found
+
+
 @pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
 def test_a_background_run_signalled_while_its_kernels_compile_exits_130(
     signum: signal.Signals, files: Path, tmp_path: Path
@@ -557,17 +602,22 @@ def test_a_background_run_signalled_while_its_kernels_compile_exits_130(
     """An empty kernel cache (NUMBA_CACHE_DIR) keeps the run compiling for minutes: the signal
     lands before the loop, and the run stops as soon as the compiler hands back (a kernel's
     machine code is made in one call to LLVM, which took over a minute on a loaded machine),
-    its folder saying so."""
+    its folder saying so. With more than one core the signal lands once a worker compiles
+    too (``jit.compile_processes``), and the run leaves none behind."""
     out = tmp_path / "run"
-    env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / "cache"), PYTHONUNBUFFERED="1")
+    cache = str(tmp_path / "cache")
+    env = dict(os.environ, NUMBA_CACHE_DIR=cache, PYTHONUNBUFFERED="1")
     command = [sys.executable, "-m", "cabclean.cli", "run", str(files / "tiny.yaml")]
     process = subprocess.Popen(
         [*command, "--out", str(out)], env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
         text=True, preexec_fn=ignore_sigint,
     )  # fmt: skip
     wait_for((out / "config.yaml").exists, process, timeout_s=60)
+    if compile_processes() > 1:
+        wait_for(lambda: len(processes_with(cache)) > 1, process, timeout_s=60)
     process.send_signal(signum)
     stdout, stderr = process.communicate(timeout=240)
+    assert processes_with(cache) == []
     assert process.returncode == 130, stdout + stderr
     assert not (out / "trial.parquet").exists()  # stopped before the loop
     metrics = json.loads((out / "metrics.json").read_text())

@@ -119,3 +119,61 @@ def test_an_edit_to_a_called_kernel_reaches_its_callers_cache(tmp_path: Path) ->
     frames.write_text(edited)
     np.testing.assert_allclose(before, [-1.0, -2.0, -3.0, -0.1, -0.2, -0.3])
     np.testing.assert_allclose(applied(), 0.0)  # the edited callee: twice a zero weight
+
+
+WARM_UP_COUNTS = """
+import json
+import sys
+import cabclean.sim.trial, cabclean.stack
+from cabclean.jit import _LOOP_SIGNATURES, warm_up
+warm_up(int(sys.argv[1]))
+print(json.dumps({
+    "compiled": sum(len(dispatcher.stats.cache_misses) for dispatcher, _ in _LOOP_SIGNATURES),
+    "loaded": sum(len(dispatcher.stats.cache_hits) for dispatcher, _ in _LOOP_SIGNATURES),
+    "kernels": len(_LOOP_SIGNATURES),
+}))
+"""
+
+
+def test_a_warm_up_in_two_processes_leaves_every_kernel_loadable(tmp_path: Path) -> None:
+    """On an empty cache each process compiles a share (this one loads the worker's); a fresh
+    process then loads every kernel and compiles none."""
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path)}
+
+    def counts(processes: int) -> dict[str, int]:
+        done = subprocess.run(
+            [sys.executable, "-c", WARM_UP_COUNTS, str(processes)], env=env,
+            capture_output=True, text=True, check=True,
+        )  # fmt: skip
+        return json.loads(done.stdout.splitlines()[-1])
+
+    first = counts(2)
+    assert first["compiled"] > 0 and first["loaded"] > 0  # a share here, a share in the worker
+    after = counts(1)
+    assert (after["compiled"], after["loaded"]) == (0, after["kernels"])
+
+
+@pytest.fixture
+def unfilled_cache(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> Path:
+    """A cache folder ``warm_up`` has not filled, where no worker may start (the kernels still
+    load from, or compile into, the cache Numba was given at their decoration)."""
+
+    def no_worker(*args: object, **kwargs: object) -> None:
+        raise AssertionError("a worker started")
+
+    monkeypatch.setattr(jit, "_CACHE_FOLDER", tmp_path)
+    monkeypatch.setattr(jit.subprocess, "Popen", no_worker)
+    return tmp_path
+
+
+def test_a_warm_up_in_one_process_starts_no_worker_and_marks_the_cache_filled(
+    unfilled_cache: Path,
+) -> None:
+    assert not jit.cache_filled()
+    warm_up(1)
+    assert jit.cache_filled()
+
+
+def test_a_filled_cache_starts_no_worker(unfilled_cache: Path) -> None:
+    (unfilled_cache / jit.FILLED_MARK).touch()
+    warm_up(2)  # would start one on an unfilled cache

@@ -12,16 +12,28 @@ Numba checks a cached kernel against its own file only, not against the files of
 it calls, so an edit to ``opspace.task_dynamics`` would leave ``hybrid.hybrid_law`` cached
 with the old one inlined. The cache therefore lives in a folder named by a digest of every
 module that defines kernels (``cache_folder``): any edit to one of them starts a fresh cache.
+
+On a cache ``warm_up`` has not yet filled (a fresh clone's first run) it can compile in several
+processes, one a core (``compile_processes``): each claims the next kernel no process has
+claimed, compiles it and writes it to the cache, so that the main process then loads the others'
+share. Numba keeps one index file a kernel and writes each file whole (a temporary file, then a
+rename): processes writing different kernels do not disturb each other, and a kernel two of
+them compiled (one as another's callee) is the same machine code either way, from the same
+sources. A kernel missing after that (a worker that failed) is compiled by the main process.
 """
 
 from __future__ import annotations
 
 import hashlib
+import importlib
+import json
 import os
 import shutil
+import subprocess
+import sys
 import tempfile
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any, TypeVar, cast
 
@@ -35,6 +47,7 @@ from numba.extending import intrinsic
 PACKAGE = Path(__file__).resolve().parent
 KERNEL_MODULE_MARK = b"from cabclean.jit import"  # the import of every module with kernels
 CACHE_PREFIX = "cabclean-"
+FILLED_MARK = "warmed-up"  # in the cache folder once warm_up has compiled or loaded every kernel
 
 F = TypeVar("F", bound=Callable[..., Any])
 
@@ -105,13 +118,92 @@ def kernel(*signatures: str, inline: bool = False) -> Callable[[F], F]:
     return compiled
 
 
-def warm_up() -> float:
+def warm_up(processes: int = 1) -> float:
     """Compile, or load from the cache, every kernel for the types the loop calls it with;
-    the seconds it took."""
+    the seconds it took. On a cache not yet filled (``cache_filled``), in ``processes``
+    processes (this one and workers, see the module); with one, or without a cache, here alone."""
     started_s = time.perf_counter()
+    if processes > 1 and _CACHE_FOLDER is not None and not cache_filled():
+        _compile_in_processes(processes)
     for dispatcher, signature in _LOOP_SIGNATURES:
         dispatcher.compile(signature)
+    if _CACHE_FOLDER is not None:
+        (_CACHE_FOLDER / FILLED_MARK).touch()
     return time.perf_counter() - started_s
+
+
+def loop_kernels() -> int:
+    """How many kernels (one per signature) ``warm_up`` compiles or loads."""
+    return len(_LOOP_SIGNATURES)
+
+
+def cache_filled() -> bool:
+    """Whether ``warm_up`` has filled the cache folder once (false without one: every process
+    then compiles)."""
+    return _CACHE_FOLDER is not None and (_CACHE_FOLDER / FILLED_MARK).exists()
+
+
+def compile_processes() -> int:
+    """The processes a warm-up on an unfilled cache compiles in: one a core this process may
+    run on (its CPU affinity, where the system has one); one without a cache to share."""
+    if _CACHE_FOLDER is None:
+        return 1
+    if hasattr(os, "sched_getaffinity"):
+        return max(len(os.sched_getaffinity(0)), 1)
+    return os.cpu_count() or 1
+
+
+WORKER = "import sys; from cabclean.jit import compile_claimed; compile_claimed(*sys.argv[1:])"
+
+
+def _compile_in_processes(processes: int) -> None:
+    """Compile ``warm_up``'s kernels into the cache here and in ``processes - 1`` workers, each
+    claiming the next kernel left; the workers are killed if this process is interrupted."""
+    tasks = json.dumps([
+        [dispatcher.py_func.__module__, dispatcher.py_func.__qualname__, signature]
+        for dispatcher, signature in _LOOP_SIGNATURES
+    ])  # fmt: skip
+    path = os.pathsep.join([str(PACKAGE.parent), *filter(None, [os.environ.get("PYTHONPATH")])])
+    env = {**os.environ, "PYTHONPATH": path}  # the workers import this very package
+    with tempfile.TemporaryDirectory(prefix="cabclean-claims-") as claims:
+        workers: list[subprocess.Popen[bytes]] = []
+        try:
+            for _ in range(min(processes, len(_LOOP_SIGNATURES)) - 1):
+                workers.append(
+                    subprocess.Popen(
+                        [sys.executable, "-c", WORKER, claims, tasks], env=env,
+                        stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
+                        start_new_session=True,  # a terminal's Ctrl-C is this process's to answer
+                    )
+                )  # fmt: skip
+            _compile_claimed(Path(claims), [dispatcher for dispatcher, _ in _LOOP_SIGNATURES],
+                             [signature for _, signature in _LOOP_SIGNATURES])  # fmt: skip
+            for worker in workers:
+                worker.wait()
+        finally:
+            for worker in workers:
+                if worker.poll() is None:
+                    worker.kill()
+                    worker.wait()
+
+
+def compile_claimed(claims: str, tasks: str) -> None:
+    """A worker's part of ``_compile_in_processes``: ``tasks`` is the JSON list of the kernels'
+    modules, names and signatures, in the main process's order."""
+    listed = json.loads(tasks)
+    dispatchers = [getattr(importlib.import_module(module), name) for module, name, _ in listed]
+    _compile_claimed(Path(claims), dispatchers, [signature for _, _, signature in listed])
+
+
+def _compile_claimed(claims: Path, dispatchers: Sequence[Any], signatures: Sequence[str]) -> None:
+    """Compile each kernel whose claim (a file named by its place in the list, made if none
+    is) this process wins."""
+    for index, (dispatcher, signature) in enumerate(zip(dispatchers, signatures, strict=True)):
+        try:
+            os.close(os.open(claims / str(index), os.O_CREAT | os.O_EXCL | os.O_WRONLY))
+        except FileExistsError:
+            continue
+        dispatcher.compile(signature)
 
 
 def _void_call(typingctx: Any, address: Any, arguments: Any) -> Any:

@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from cabclean.config import RegionConfig, TrialConfig, dump_config
-from cabclean.jit import warm_up
+from cabclean.jit import cache_filled, compile_processes, loop_kernels, warm_up
 from cabclean.metrics.recovery import add_recoveries
 from cabclean.metrics.scan import SCAN_TRUTH_CELL_M
 from cabclean.metrics.score import metrics_before_the_loop, score_run_dir, write_metrics
@@ -62,8 +62,11 @@ def run_trial(
         start = resume_from(out_dir) if resume else None
         out_dir.mkdir(parents=True, exist_ok=True)
         (out_dir / CONFIG_FILE).write_text(dump_config(config))
-        with _warming_up(progress):  # before the cell: a touch map's planning uses kernels
-            jit_warmup_s = warm_up()
+        compiling = not cache_filled()  # a first run in this cache: the kernels compile
+        processes = compile_processes()
+        with _warming_up(progress, compiling, processes, config.sim.compiled_sweep):
+            jit_warmup_s = warm_up(processes)  # before the cell: a touch map's planning uses them
+            loop_s = jit_warmup_s
             cell_config, job = plan_job(config)
             if job.base_placed is not None:  # the folder's configuration: the base as placed
                 (out_dir / CONFIG_FILE).write_text(dump_config(cell_config))
@@ -76,6 +79,8 @@ def run_trial(
                 out_dir / SCAN_TRUTH_FILE, scan_prior(config), trial.cell.surface,
                 trial.cell.job.target,
             )  # fmt: skip
+        if progress and compiling:
+            print(_compiled(loop_s, trial.warmup_s), flush=True)
         if progress:
             print(f"kernels ready in {jit_warmup_s:.1f} s", flush=True)
         held = requests is not None and requests.hold()  # the loop answers the first signal
@@ -144,18 +149,31 @@ def _run_and_score(
 
 
 @contextmanager
-def _warming_up(shown: bool) -> Iterator[None]:
+def _warming_up(shown: bool, compiling: bool, processes: int, sweep: bool) -> Iterator[None]:
     """A line, then a spinner on a terminal, while the kernels load (``cabclean.jit``) and the
-    cell is built: a fresh machine compiles the kernels, once, in one to two minutes (a line
-    in a log file says so, where a spinner shows nothing)."""
+    cell is built; on a cache not yet filled (a first run) a second line says that they
+    compile, how many, in how many processes (``jit.compile_processes``), and that the compiled
+    sweep's kernel follows, if it is on (a line in a log file, where a spinner shows nothing)."""
     if not shown:
         yield
         return
     from rich.console import Console
 
-    print("loading the control step's kernels (a first run compiles them: 1-2 min)", flush=True)
+    print("loading the control step's kernels", flush=True)
+    if compiling:
+        then = ", then the compiled sweep's" if sweep else ""
+        print(
+            f"compiling {loop_kernels()} kernels in {processes} "
+            f"process{'es' if processes > 1 else ''}{then} (once, on a first run)", flush=True,
+        )  # fmt: skip
     with Console().status("loading the kernels and building the cell"):
         yield
+
+
+def _compiled(loop_s: float, sweep_s: float) -> str:
+    """The line that says how long the kernels took to compile (``_warming_up``'s second)."""
+    sweep = f", the compiled sweep's in {sweep_s:.1f} s" if sweep_s > 0.0 else ""
+    return f"compiled: the {loop_kernels()} kernels in {loop_s:.1f} s{sweep}"
 
 
 @contextmanager
