@@ -65,22 +65,21 @@ def run_trial(
         compiling = not cache_filled()  # a first run in this cache: the kernels compile
         processes = compile_processes()
         with _warming_up(progress, compiling, processes, config.sim.compiled_sweep):
-            jit_warmup_s = warm_up(processes)  # before the cell: a touch map's planning uses them
-            loop_s = jit_warmup_s
+            kernels_s = warm_up(processes)  # before the cell: a touch map's planning uses them
             cell_config, job = plan_job(config)
             if job.base_placed is not None:  # the folder's configuration: the base as placed
                 (out_dir / CONFIG_FILE).write_text(dump_config(cell_config))
                 if progress:
                     print(job.base_placed, flush=True)
             trial = TrialRun(config, cell_config, job, out_dir, start)
-            jit_warmup_s += trial.warmup_s  # the compiled sweep's kernel, compiled or loaded
+            jit_warmup_s = kernels_s + trial.warmup_s  # and the compiled sweep's kernel
         if config.prior.scan is not None:
             save_scan_truth(
                 out_dir / SCAN_TRUTH_FILE, scan_prior(config), trial.cell.surface,
                 trial.cell.job.target,
             )  # fmt: skip
         if progress and compiling:
-            print(_compiled(loop_s, trial.warmup_s), flush=True)
+            print(_compiled(kernels_s, trial.warmup_s), flush=True)
         if progress:
             print(f"kernels ready in {jit_warmup_s:.1f} s", flush=True)
         held = requests is not None and requests.hold()  # the loop answers the first signal
@@ -170,10 +169,11 @@ def _warming_up(shown: bool, compiling: bool, processes: int, sweep: bool) -> It
         yield
 
 
-def _compiled(loop_s: float, sweep_s: float) -> str:
-    """The line that says how long the kernels took to compile (``_warming_up``'s second)."""
+def _compiled(kernels_s: float, sweep_s: float) -> str:
+    """The line after a first run's compile: the seconds of ``warm_up``'s kernels and of the
+    compiled sweep's (none if it is off)."""
     sweep = f", the compiled sweep's in {sweep_s:.1f} s" if sweep_s > 0.0 else ""
-    return f"compiled: the {loop_kernels()} kernels in {loop_s:.1f} s{sweep}"
+    return f"compiled: the {loop_kernels()} kernels in {kernels_s:.1f} s{sweep}"
 
 
 @contextmanager
