@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from cabclean.planning.supervisor import minimum_jerk, move_duration_s
+from cabclean.planning.free_motion import minimum_jerk, move_duration_s
 
 JOINT_MOVE_RATE_RAD_S = 0.8  # a leg's peak rate on its largest joint change
 
