@@ -9,7 +9,9 @@ from cabclean.config import RegionConfig, SafetyConfig, TaskConfig
 from cabclean.planning.raster import plan_for_task
 from cabclean.planning.supervisor import (
     ABORT_RELEASE_M,
+    MIN_MOVE_S,
     ArmLimits,
+    Command,
     Observation,
     Phase,
     Supervisor,
@@ -46,6 +48,67 @@ def _sweeping_from(prior: PriorKnowledge, p_0: np.ndarray) -> tuple[Supervisor, 
         t += DT
     assert supervisor.phase == Phase.SWEEP, supervisor.abort_reason
     return supervisor, t
+
+
+def _untared_run(
+    load_S: np.ndarray, until_s: float, contact_S=None, rng=None
+) -> tuple[Supervisor, list[Command]]:
+    """A supervisor from its move into the approach's hold, its sensor untared: it reads
+    ``load_S`` (tool axes; a bias, a payload's weight) until the approach zeroes it, and
+    ``contact_S(t_s)`` on top (a force on the tool, None: free air); with ``rng`` a noise of
+    1.3 N on the unfiltered force and a 36 ms dropout holding the reading at the approach's
+    start. Ends at ``until_s`` or at a stop."""
+    supervisor = Supervisor(PRIOR, plan_for_task(TASK, 0.1), TASK, SafetyConfig(), ARM, PAD_M)
+    p_0, commands, offset_S, held = supervisor.p_start_0, [], load_S, None
+    for k in range(int(until_s / DT)):
+        t = k * DT
+        force_S = offset_S + (np.zeros(3) if contact_S is None else contact_S(t))
+        unfiltered_S = force_S + (0.0 if rng is None else rng.normal(0.0, 1.3, 3))
+        if rng is not None and MIN_MOVE_S <= t < MIN_MOVE_S + 0.036:
+            held = unfiltered_S if held is None else held
+            unfiltered_S = held
+        observation = _observation(t, float(force_S[2]), p_0, float(force_S[0]))
+        observation = observation._replace(force_unfiltered_S=unfiltered_S)
+        commands.append(supervisor.step(observation))
+        offset_S = np.zeros(3) if commands[-1].tare else offset_S
+        if supervisor.abort_reason is not None:
+            break
+    return supervisor, commands
+
+
+# The weight of a 2 kg payload the tool model lacks, across the tool axis: over the sideways
+# limit (17 N), under the force limit (30 N).
+PAYLOAD_S = np.array([19.6, 0.0, 0.0])
+
+
+def test_an_untared_load_and_noise_in_free_air_do_not_stop_the_approach() -> None:
+    supervisor, commands = _untared_run(PAYLOAD_S, 1.0, rng=np.random.default_rng(1))
+    assert supervisor.abort_reason is None
+    assert commands[-1].phase == Phase.APPROACH and any(command.tare for command in commands)
+
+
+def test_a_contact_in_the_free_move_stops_it_at_once_whatever_the_untared_load() -> None:
+    # 31 N against the load's direction: the sensor reads 11.4 N, under the limit, though the
+    # tool has hit something with more than the limit.
+    def contact_S(t_s: float) -> np.ndarray:
+        return np.array([-31.0, 0.0, 0.0]) if t_s >= 0.2 else np.zeros(3)
+
+    supervisor, commands = _untared_run(PAYLOAD_S, 1.0, contact_S)
+    assert commands[-1].phase == Phase.ABORT and len(commands) == 201
+    assert supervisor.abort_reason == (
+        "a force of 31.0 N on the tool during a free move (limit 30.0 N)"
+    )
+
+
+def test_a_snag_in_the_approach_before_the_tare_stops_it_at_once() -> None:
+    def contact_S(t_s: float) -> np.ndarray:
+        return np.array([0.0, 18.0, 0.0]) if t_s >= MIN_MOVE_S + 0.1 else np.zeros(3)
+
+    supervisor, commands = _untared_run(PAYLOAD_S, 1.0, contact_S)
+    assert supervisor.stop is not None and supervisor.stop.phase == Phase.APPROACH
+    assert not any(command.tare for command in commands)
+    assert len(commands) == int((MIN_MOVE_S + 0.1) / DT) + 1
+    assert (supervisor.abort_reason or "").startswith("sideways force 18.0 N above 17.0 N")
 
 
 @pytest.fixture

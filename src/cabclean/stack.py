@@ -554,7 +554,7 @@ class CleaningStack:
         assert transfer is not None and rail_position_m is not None, "a transfer needs a rail"
         command, ended = transfer.step(obs, rail_position_m, self.dt_s)
         limit_n = self.safety.force_limit_factor * self.task.force_n
-        reason = abort_reason or free_motion_contact(obs, limit_n)
+        reason = abort_reason or free_motion_contact(obs.force_unfiltered_S, limit_n)
         if reason is not None:
             self._abort_reason = reason
             self._transfer = None

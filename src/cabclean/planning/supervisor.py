@@ -158,9 +158,10 @@ def _slerp(R_a: np.ndarray, R_b: np.ndarray, s: float) -> np.ndarray:
     return (np.eye(3) + np.sin(a) * K + (1 - np.cos(a)) * K @ K) @ R_a
 
 
-def free_motion_contact(obs: Observation, limit_n: float) -> str | None:
-    """Why a free move must stop: a force on the tool above the limit (it has hit something)."""
-    fx, fy, fz = obs.force_unfiltered_S.tolist()
+def free_motion_contact(force_S: np.ndarray, limit_n: float) -> str | None:
+    """Why a free move must stop: a force on the tool (``force_S``, tool axes) above the limit
+    (it has hit something)."""
+    fx, fy, fz = force_S.tolist()
     force_n = math.sqrt(fx * fx + fy * fy + fz * fz)
     if force_n > limit_n:
         return f"a force of {force_n:.1f} N on the tool during a free move (limit {limit_n:.1f} N)"
@@ -227,6 +228,8 @@ class Supervisor:
         self.contact_loss_events = 0
         self.contact_lost_s = 0.0
         self._tared = False
+        # What the sensor reads in free air until the approach zeroes it (``_untared``).
+        self._free_air_S: np.ndarray | None = None
         self._search: tuple[float, float, np.ndarray] | None = None  # depth, start, orientation
         self._ramp_t0_s = -np.inf  # a re-acquired contact ramps its set point up from here
         self.R_work = facing_orientation(prior.plane)
@@ -300,10 +303,13 @@ class Supervisor:
     def step(self, obs: Observation) -> Command:
         dt = 0.0 if self._last_t_s is None else obs.t_s - self._last_t_s
         self._last_t_s = obs.t_s
+        if self._free_air_S is None:  # the tool at rest where the job or a retract left it
+            self._free_air_S = obs.wrench_S[:3].copy()
         if self.phase in (Phase.APPROACH, Phase.CONTACT, Phase.SWEEP):
             self._check_safety(obs, dt)
         elif self.phase == Phase.MOVE:
-            reason = free_motion_contact(obs, self.safety.force_limit_factor * self.task.force_n)
+            limit_n = self.safety.force_limit_factor * self.task.force_n
+            reason = free_motion_contact(self._untared(obs), limit_n)
             if reason is not None:
                 self.request_abort(reason, obs)
         if self.phase == Phase.MOVE:
@@ -329,6 +335,7 @@ class Supervisor:
         R = _slerp(self._R_from, self.R_work, s)
         if done:
             self._enter(Phase.APPROACH, obs.t_s)
+            self._free_air_S = obs.wrench_S[:3].copy()  # at rest facing the surface
         return Command(Phase.MOVE, MotionTarget(p, v, a, R), None, -1, self.start_uv_m)
 
     def _approach(self, obs: Observation, dt: float) -> Command:
@@ -355,11 +362,14 @@ class Supervisor:
         if self._above_threshold_s >= self.task.contact_debounce_s:
             self._ramp_from_n = float(obs.wrench_S[2])
             self._hold_0 = obs.p_0S.copy()
+            self._free_air_S = np.zeros(3)  # in contact the limits judge the force as read
             self._enter(Phase.CONTACT, obs.t_s)
             return self._contact(obs)
         target = MotionTarget(p, speed * n, np.zeros(3), self.R_work)
         tare = not self._tared and elapsed_s >= TARE_AT_S
         self._tared = self._tared or tare
+        if tare:
+            self._free_air_S = np.zeros(3)  # the next reading is zeroed
         return Command(Phase.APPROACH, target, None, -1, self.start_uv_m, tare)
 
     def _contact(self, obs: Observation) -> Command:
@@ -466,6 +476,16 @@ class Supervisor:
         self._line = MinimumJerkLine(start, end, obs.t_s, RETRACT_DURATION_S)
         self._R_from = obs.R_0S.copy()
 
+    def _untared(self, obs: Observation) -> np.ndarray:
+        """The force for the limits: the unfiltered force less what the sensor read in free air
+        (the filtered estimate at the supervisor's first step, then at the approach's start)
+        until the approach zeroes it. An untared sensor carries its bias and the weight of
+        anything the tool model lacks (an unmodelled 1.1 kg payload reads 10.6 N across the
+        tool axis); judged as read, that stops a job in free air (seed 1, trial 54 of the soak:
+        a "snag" at the approach's first step). A contact still adds its whole force at once."""
+        assert self._free_air_S is not None, "taken at the first step"
+        return obs.force_unfiltered_S - self._free_air_S
+
     def _projected(self, sample: RasterSample, obs: Observation) -> MotionTarget:
         plane = self.prior.plane
         p, v, a, R = projected_target(
@@ -485,7 +505,7 @@ class Supervisor:
         self._saturated_s = self._saturated_s + dt if obs.saturated else 0.0
         searching_s = -1.0 if self._search is None else obs.t_s - self._search[1]
         breach, joint, value_a, value_b = first_breach(
-            obs.force_unfiltered_S, obs.sensor_stale_s, self._saturated_s, obs.q_rad,
+            self._untared(obs), obs.sensor_stale_s, self._saturated_s, obs.q_rad,
             obs.qdot_rad_s, obs.joint_range_rad, self.phase == Phase.SWEEP, searching_s,
             obs.p_0S, obs.R_0S, self.prior.plane.origin_m, self.prior.plane.R_0P, self._limits,
         )  # fmt: skip
