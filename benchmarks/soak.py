@@ -31,13 +31,27 @@ trial is checked against the invariants:
 - no part of the pad in contact (the highest face corner of a sponge cell whose touch sensor
   reads a force, ``true_contact_top_m``) rises above the wash line.
 
+With ``--depot`` (issue 32, item 5) a share ``FRONT_SHARE`` of the trials are whole jobs on a
+reduced front (``tests/test_job.py``'s: the default cab's prior cut to 1.0 m wide, two stations
+on the rail, of one patch each or, with its bottom edge drawn lower, two): the true cab is drawn
+(its plan radius, lean, headlights) and lies up to ``CAB_OFF_PRIOR_M`` behind its prior along the
+normal, with the faults of a patch, or, a share ``IDEAL_FRONT_SHARE`` of them, none. Every other
+trial also draws the depot cell's
+realism items, each on with probability one in three: the controller's model in error
+(``faults.model_error``), the joints' friction, the sensor's kind and the RTDE link's timing
+(jitter, late packets, missed cycles). The patches' own draws are those of the soak without it,
+so its figures stay comparable. A front adds an invariant: a job killed with SIGKILL at a
+random moment after its first patch's checkpoint and resumed (``cabclean run --resume``)
+reaches the soil map of the run never stopped, within a soil cell (``resume_breaks``), checked
+on the first ``--resumes`` fronts that completed on a deterministic cell (no faults drawn).
+
 Ctrl-C or SIGTERM stops the soak as it stops a sweep: the running trials retract and keep their
 logs, the count of unfinished ones is printed, and a rerun into the same folder runs only those.
 A trial that breaks one is written to ``OUT/breaks/NAME.yaml`` (its resolved configuration; the
 seed and index in its name), to become a regression test. The table goes to ``OUT/soak.md``.
 
     python benchmarks/soak.py --trials 300 --seed 1 [--workers 2] [--scheduler tcp://...]
-                              [--set task.recovery.tries=2]
+                              [--set task.recovery.tries=2] [--depot [--resumes 3]]
 """
 
 from __future__ import annotations
@@ -45,7 +59,11 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import random
 import shutil
+import signal
+import subprocess
+import sys
 import time
 from collections import Counter
 from pathlib import Path
@@ -53,14 +71,23 @@ from typing import Any
 
 import numpy as np
 import trimesh
+from scipy.ndimage import binary_dilation
 
 from cabclean.config import ConfigError, TaskConfig, TrialConfig, dump_config, load_config
 from cabclean.log import PHASES, TrialLog, read_log
+from cabclean.metrics.coverage import CLEAN_BELOW, load_soil
 from cabclean.metrics.job import sample_s
 from cabclean.metrics.recovery import PATCH_DONE as COMPLETED
 from cabclean.metrics.score import STATUSES
 from cabclean.planning.touch_map import grid_faces
-from cabclean.run_files import CONFIG_FILE, LOG_FILE, METRICS_FILE
+from cabclean.run_files import (
+    CHECKPOINT_FILE,
+    CONFIG_FILE,
+    LOG_FILE,
+    METRICS_FILE,
+    PARTS_DIR,
+    SOIL_FILE,
+)
 from cabclean.stop_reasons import stop_kind
 from cabclean.sweep import SweepPoint, run_sweep, sigterm_as_interrupt, unfinished
 
@@ -69,15 +96,36 @@ ALLOWANCE_FRACTION = 0.1  # ... and pass it by this much of it (see the module's
 CLOSE_FRACTION = 0.9  # a peak above this fraction of the limit counts as "came close"
 KINDS = ("plane", "cylinder", "wavy", "cab_front", "heightmap", "mesh")
 PATCH = {"u_min_m": 0.32, "u_max_m": 0.92, "v_min_m": 0.90, "v_max_m": 1.30}  # the default
+FRONT_SHARE = 0.25  # with --depot, this share of the trials are whole jobs on a reduced front
+REDUCED_FRONT = ["task.scope=front", "prior.width_m=1.0", "surface.wash_line_m=1.3"]
+IDEAL_FRONT_SHARE = 1 / 3  # of the fronts, this share on the ideal cell (no fault drawn)
+FRONT_BOTTOMS_M = (0.9, 0.6)  # the reduced front's bottom edge: one patch a station, or two
+CAB_OFF_PRIOR_M = 0.10  # the true cab lies up to this far behind its prior along the normal
+JOINT_FRICTION_NM = (8.0, 8.0, 6.0, 2.0, 2.0, 2.0)  # a UR10e's joints (BENCHMARKS, issue 31)
+JOINT_VISCOUS_NM_S = (10.0, 10.0, 6.0, 2.0, 2.0, 2.0)
+SENSOR_KINDS = ("ideal", "external", "ur_builtin")
+KILL_AFTER_S = 0.3  # a resume's kill comes up to this long after its first checkpoint
 
 
 def _uniform(rng: np.random.Generator, low: float, high: float) -> float:
     return round(float(rng.uniform(low, high)), 4)
 
 
-def draw(seed: int, index: int, surfaces_dir: Path) -> list[str]:
-    """The ``--set`` overrides of trial ``index``: surface, faults, task, region, wash line."""
-    rng = np.random.default_rng([seed, index])
+def draw(seed: int, index: int, surfaces_dir: Path, depot: bool = False) -> list[str]:
+    """The ``--set`` overrides of trial ``index``: surface, faults, task, region, wash line;
+    with ``depot`` a reduced front instead for a share ``FRONT_SHARE`` of the indices, and the
+    depot cell's realism items (``_realism``) for all, each from its own stream of the seed."""
+    if depot and np.random.default_rng([seed, index, 1]).random() < FRONT_SHARE:
+        rng = np.random.default_rng([seed, index, 2])
+        if rng.random() < IDEAL_FRONT_SHARE:  # no fault: a resume must repeat it
+            return _front(rng, index)
+        return [*_front(rng, index), *_faults(rng), *_realism(seed, index)]
+    sets = _patch(np.random.default_rng([seed, index]), index, surfaces_dir)
+    return [*sets, *_realism(seed, index)] if depot else sets
+
+
+def _patch(rng: np.random.Generator, index: int, surfaces_dir: Path) -> list[str]:
+    """A single patch's overrides (``draw``)."""
     kind = KINDS[int(rng.integers(len(KINDS)))]
     sets = ["task.scope=patch", "output.report=false", "output.images=false", f"sim.seed={index}"]
     sets += _surface(rng, kind, surfaces_dir / f"{index:04d}")
@@ -94,6 +142,53 @@ def draw(seed: int, index: int, surfaces_dir: Path) -> list[str]:
     margin_m = TaskConfig().wash_line_margin_m  # the pad's upper edge reaches the region's top
     wash_line_m = round(region["v_max_m"] + margin_m + _uniform(rng, 0.0, 0.02), 4)
     return [*sets, "task.region=" + json.dumps(region), f"surface.wash_line_m={wash_line_m}"]
+
+
+def _front(rng: np.random.Generator, index: int) -> list[str]:
+    """A whole job on the reduced front: the true cab drawn and off its prior, the set point
+    and the speed as a patch's."""
+    bottom_m = FRONT_BOTTOMS_M[int(rng.integers(len(FRONT_BOTTOMS_M)))]
+    return [
+        *REDUCED_FRONT, f"prior.bottom_m={bottom_m}", "output.report=false",
+        "output.images=false", f"sim.seed={index}", "surface.kind=cab_front",
+        f"surface.cab_front.plan_radius_m={_uniform(rng, 3.0, 5.0)}",
+        f"surface.cab_front.slope_start_m={_uniform(rng, 1.2, 1.6)}",
+        f"surface.cab_front.slope_deg={_uniform(rng, 5.0, 20.0)}",
+        f"surface.cab_front.headlight_u_m={_uniform(rng, 0.2, 0.6)}",
+        f"surface.cab_front.headlight_v_m={_uniform(rng, 0.8, 1.2)}",
+        f"surface.cab_front.headlight_bulge_m={_uniform(rng, 0.0, 0.025)}",
+        f"surface.depth_offset_m={_uniform(rng, 0.0, CAB_OFF_PRIOR_M)}",
+        f"task.force_n={_uniform(rng, 10.0, 30.0)}",
+        f"task.speed_m_s={_uniform(rng, 0.05, 0.3)}",
+    ]  # fmt: skip
+
+
+def _realism(seed: int, index: int) -> list[str]:
+    """The depot cell's realism items, each on with probability one in three: the model's
+    error, the joints' friction, the sensor's kind, the RTDE link's timing."""
+    rng = np.random.default_rng([seed, index, 3])
+    sets = []
+    if rng.random() < 1 / 3:
+        sets += [f"faults.model_error={_uniform(rng, 0.0, 0.1)}",
+                 f"faults.model_error_seed={index}"]  # fmt: skip
+    if rng.random() < 1 / 3:
+        share = _uniform(rng, 0.0, 1.0)
+        sets += [
+            f"faults.joint_friction_nm={[round(share * f, 3) for f in JOINT_FRICTION_NM]}",
+            f"faults.joint_viscous_nm_s={[round(share * f, 3) for f in JOINT_VISCOUS_NM_S]}",
+        ]
+    if rng.random() < 1 / 3:
+        sets.append(f"sensor.kind={SENSOR_KINDS[int(rng.integers(len(SENSOR_KINDS)))]}")
+    if rng.random() < 1 / 3:
+        sets += [f"faults.delay_jitter_s={_uniform(rng, 0.0, 0.0005)}",
+                 f"faults.late_packet_rate={_uniform(rng, 0.0, 0.02)}",
+                 f"faults.missed_cycle_rate={_uniform(rng, 0.0, 0.02)}"]  # fmt: skip
+    return sets
+
+
+def deterministic(sets: list[str]) -> bool:
+    """Whether a draw's cell is the ideal one (no fault, no realism item): a run repeats."""
+    return not any(item.startswith(("faults.", "sensor.")) for item in sets)
 
 
 def _surface(rng: np.random.Generator, kind: str, stem: Path) -> list[str]:
@@ -246,10 +341,59 @@ def _force_breaks(metrics: dict[str, Any], log: TrialLog, config: TrialConfig) -
     return broken
 
 
+def cells_apart(ours: np.ndarray, theirs: np.ndarray) -> int:
+    """How many cells one of two soil maps' masks of cleaned cells holds (or leaves) more than a
+    cell (8-neighbours) from every cell the other holds (leaves)."""
+    near = np.ones((3, 3), bool)
+    return sum(
+        int(np.count_nonzero(a & ~binary_dilation(b, near)))
+        for a, b in ((ours, theirs), (theirs, ours), (~ours, ~theirs), (~theirs, ~ours))
+    )
+
+
+def resume_breaks(sets: list[str], whole_dir: Path, out: Path, seed: int) -> list[str]:
+    """A front run again into ``out`` in its own process, killed with SIGKILL a random moment
+    (seeded by ``seed``) up to ``KILL_AFTER_S`` after its first patch's checkpoint, then resumed:
+    what it breaks against the run in ``whole_dir``, never stopped (its status, or a cell of
+    its soil map cleaned, or left, more than a cell from where that run's were)."""
+    shutil.rmtree(out, ignore_errors=True)
+    command = [sys.executable, "-m", "cabclean.cli", "run"]
+    process = subprocess.Popen(
+        [*command, "--out", str(out), *(arg for item in sets for arg in ("--set", item))],
+        stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+    )  # fmt: skip
+    while not (out / PARTS_DIR / CHECKPOINT_FILE).exists():
+        if process.poll() is not None:
+            return [f"the run to be killed ended before its checkpoint ({process.returncode})"]
+        time.sleep(0.01)
+    time.sleep(random.Random(seed).uniform(0.0, KILL_AFTER_S))
+    if process.poll() is not None:
+        return ["the run to be killed ended before the kill"]
+    process.send_signal(signal.SIGKILL)
+    process.wait()
+    resumed = subprocess.run(
+        [*command, "--resume", str(out)], capture_output=True, text=True, check=False
+    )
+    if not (out / METRICS_FILE).is_file():
+        return [f"the resume left no metrics (exit {resumed.returncode})"]
+    status = json.loads((out / METRICS_FILE).read_text())["status"]
+    whole_status = json.loads((whole_dir / METRICS_FILE).read_text())["status"]
+    broken = [] if status == whole_status else [f"resumed {status}, never stopped {whole_status}"]
+    ours = load_soil(out / SOIL_FILE).remaining < CLEAN_BELOW
+    theirs = load_soil(whole_dir / SOIL_FILE).remaining < CLEAN_BELOW
+    if ours.shape != theirs.shape:
+        return [*broken, "the resumed soil map's grid is not the uninterrupted one's"]
+    apart = cells_apart(ours, theirs)
+    if apart:
+        broken.append(f"the resumed soil map is off the uninterrupted one at {apart} cells")
+    return broken
+
+
 def summary(
-    rows: list[dict[str, Any]], breaks: dict[str, list[str]], ran: int, wall_s: float
-) -> str:
-    """The soak's table in Markdown."""
+    rows: list[dict[str, Any]], breaks: dict[str, list[str]], ran: int, wall_s: float,
+    resumed: int = 0,
+) -> str:  # fmt: skip
+    """The soak's table in Markdown; ``resumed``: how many fronts were killed and resumed."""
     completed = [row for row in rows if row["status"] in COMPLETED]
     skips = sum(row["status"] == "completed_with_skips" for row in rows)
     kinds = Counter(
@@ -260,10 +404,17 @@ def summary(
     peaks = [row["peak_fraction"] for row in rows if row["peak_fraction"] is not None]
     coverage = [row["coverage.covered_fraction"] for row in completed
                 if row["coverage.covered_fraction"] is not None]  # fmt: skip
+    fronts = [row for row in rows if row.get("scope") == "front"]
+    jobs = [
+        f"Of them {len(fronts)} whole jobs on a reduced front, "
+        f"{sum(row['status'] in COMPLETED for row in fronts)} completed; {resumed} killed after "
+        "their first patch and resumed."
+    ]
     lines = [
         f"{len(rows)} trials ({ran} run now in {wall_s / 60:.1f} min, the rest read back from "
         f"the folder); {len(completed)} completed ({skips} with skips), "
         f"{len(rows) - len(completed)} aborted; {len(breaks)} broke an invariant.",
+        *(jobs if fronts else []),
         "",
         "| ended | trials |",
         "|---|---|",
@@ -291,16 +442,25 @@ def main() -> None:
         "--set", action="append", default=[], metavar="KEY=VALUE",
         help="a configuration key for every trial, after its draw (task.recovery.tries=2)",
     )  # fmt: skip
+    parser.add_argument(
+        "--depot", action="store_true",
+        help=f"a share {FRONT_SHARE} of whole jobs on a reduced front, the depot cell's realism",
+    )  # fmt: skip
+    parser.add_argument(
+        "--resumes", type=int, default=3,
+        help="with --depot: kill and resume this many fronts that completed on an ideal cell",
+    )  # fmt: skip
     args = parser.parse_args()
     out = args.out.resolve()
-    points = []
+    points, drawn = [], {}
     for index in range(args.trials):
-        overrides = [*draw(args.seed, index, out / "surfaces"), *args.set]
+        overrides = [*draw(args.seed, index, out / "surfaces", args.depot), *args.set]
         try:
             config = load_config(None, overrides)
         except ConfigError as exc:  # a draw outside what the configuration admits is a defect
             parser.error(f"trial {index} draws an invalid configuration: {exc}")
         points.append(SweepPoint(f"seed{args.seed}-{index:04d}", {"index": index}, config))
+        drawn[points[-1].name] = overrides
     ran = len(unfinished(points, out))
     start_s = time.perf_counter()
     try:
@@ -321,6 +481,7 @@ def main() -> None:
         metrics = json.loads(metrics_path.read_text()) if metrics_path.is_file() else {}
         total = (metrics.get("safety") or {}).get("total") or {}
         row["peak_fraction"] = total.get("max_fraction")
+        row["scope"] = by_name[row["folder"]].config.task.scope
         broken = check(folder, row, by_name[row["folder"]].config)
         if broken:
             breaks[row["folder"]] = broken
@@ -331,7 +492,17 @@ def main() -> None:
                 shutil.copyfile(config_path, target)
             else:
                 target.write_text(dump_config(by_name[row["folder"]].config))
-    table = summary(rows, breaks, ran, wall_s)
+    resumable = [
+        row for row in rows
+        if row["scope"] == "front" and row["status"] in COMPLETED
+        and deterministic(drawn[row["folder"]])
+    ][: args.resumes if args.depot else 0]  # fmt: skip
+    for row in resumable:
+        name = row["folder"]
+        broken = resume_breaks(drawn[name], out / name, out / "resumed" / name, args.seed)
+        if broken:
+            breaks[name] = [*breaks.get(name, []), *broken]
+    table = summary(rows, breaks, ran, wall_s, len(resumable))
     (out / "soak.md").write_text(table)
     print(table, end="")
 

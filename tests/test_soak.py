@@ -157,6 +157,62 @@ def test_every_draw_is_a_valid_configuration_and_every_kind_is_drawn(tmp_path: P
     assert kinds == set(soak.KINDS)
 
 
+def test_the_depot_soaks_patches_are_the_plain_soaks_with_the_realism_items_added(
+    tmp_path: Path,
+) -> None:
+    for index in range(40):
+        depot = soak.draw(1, index, tmp_path / "depot", depot=True)
+        if load_config(None, depot).task.scope == "patch":
+            plain = soak.draw(1, index, tmp_path / "plain")
+            strip = [item for item in plain if "surface.file" not in item]
+            assert [item for item in depot[: len(plain)] if "surface.file" not in item] == strip
+            assert all(item.startswith(("faults.", "sensor.")) for item in depot[len(plain) :])
+
+
+def test_the_depot_soak_draws_fronts_of_one_and_two_patches_a_station_and_the_realism(
+    tmp_path: Path,
+) -> None:
+    fronts, bottoms, keys = 0, set(), set()
+    for index in range(60):
+        drawn = soak.draw(1, index, tmp_path, depot=True)
+        config = load_config(None, drawn)
+        keys |= {item.split("=")[0] for item in drawn}
+        if config.task.scope == "front":
+            fronts += 1
+            bottoms.add(config.prior.bottom_m)
+            assert config.surface.kind == "cab_front" and config.prior.width_m == 1.0
+            assert 0.0 <= config.surface.depth_offset_m <= soak.CAB_OFF_PRIOR_M
+    assert 0.15 * 60 <= fronts <= 0.35 * 60 and bottoms == set(soak.FRONT_BOTTOMS_M)
+    realism = {
+        "faults.model_error", "faults.joint_friction_nm", "sensor.kind", "faults.delay_jitter_s",
+        "faults.late_packet_rate", "faults.missed_cycle_rate",
+    }  # fmt: skip
+    assert realism <= keys
+
+
+def test_a_draw_with_a_fault_is_not_deterministic_and_a_front_on_the_ideal_cell_is(
+    tmp_path: Path,
+) -> None:
+    drawn = [soak.draw(1, index, tmp_path, depot=True) for index in range(60)]
+    fronts = [sets for sets in drawn if "task.scope=front" in sets]
+    assert any(soak.deterministic(sets) for sets in fronts)
+    assert not any(soak.deterministic([*sets, "faults.delay_s=0.001"]) for sets in fronts)
+    assert not any(soak.deterministic([*sets, "sensor.kind=external"]) for sets in fronts)
+
+
+def cleaned_up_to(column: int) -> np.ndarray:
+    cleaned = np.zeros((20, 30), bool)
+    cleaned[:, :column] = True
+    return cleaned
+
+
+def test_soil_maps_a_cell_apart_agree_and_two_cells_apart_do_not() -> None:
+    assert soak.cells_apart(cleaned_up_to(10), cleaned_up_to(10)) == 0
+    assert soak.cells_apart(cleaned_up_to(10), cleaned_up_to(11)) == 0
+    # column 11 cleaned by one run only, column 10 left by the other only: 20 cells each
+    assert soak.cells_apart(cleaned_up_to(10), cleaned_up_to(12)) == 40
+
+
 def test_a_drawn_depth_map_is_smooth_and_within_a_few_centimetres(tmp_path: Path) -> None:
     rng = np.random.default_rng(0)
     path = soak._write_surface_file(rng, "heightmap", tmp_path / "map")
