@@ -292,6 +292,13 @@ class TaskConfig(_Section):
     contact_threshold_n: float = Field(2.0, gt=0, description="filtered force that is contact")
     contact_debounce_s: float = Field(0.005, ge=0, description="threshold must hold this long")
     force_ramp_s: float = Field(0.6, gt=0, description="set point ramp after contact")
+    adaptive_contact: bool = Field(
+        False,
+        description="the first contact adapted to the stiffness felt from the touch (Sec. "
+        "3.3): the approach slowed and the force ramp lengthened by its ratio to the pad's, the "
+        "force and moment loops' gains from half of theirs (less on a stiffer surface) back to "
+        "the whole through the ramp and settle; false: as planned",
+    )  # fmt: skip
     settle_s: float = Field(0.4, ge=0, description="hold still after the ramp, before sweeping")
     move_speed_m_s: float = Field(
         0.8, gt=0, le=1.0, description="peak speed of the free moves (to a patch, between them)"

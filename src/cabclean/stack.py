@@ -233,8 +233,9 @@ class CleaningStack:
     ) -> Supervisor:  # fmt: skip
         edges = EdgeWatch(self.touch_map, prior.plane, task, self.tool.pad_width_m)
         return Supervisor(
-            prior, raster, task, self.safety, self.arm, self.tool.pad_width_m, ahead, edges
-        )
+            prior, raster, task, self.safety, self.arm, self.tool.pad_width_m, ahead, edges,
+            self.tool.pad_stiffness_n_m,
+        )  # fmt: skip
 
     def _recovery_from(self, index: int) -> None:
         """Patch ``index``'s sweep has stopped nowhere yet: its supervisor runs its raster."""
@@ -385,7 +386,7 @@ class CleaningStack:
         self._last_force_n = force_n
         output = self.controller.torque(
             state, dyn, kin, command.target, None if force_n is None else wrench_S,
-            0.0 if force_n is None else force_n, self.estimator.unfiltered_S,
+            0.0 if force_n is None else force_n, self.estimator.unfiltered_S, command.gain_share,
         )  # fmt: skip
         self.force_n = 0.0 if force_n is None else force_n
         transfer = self._transfer

@@ -193,6 +193,8 @@ class HybridController:
         self.posture_q_rad = np.asarray(posture_q_rad, dtype=float)
         self._motion_gains = AxisGains.motion(gains, dt_s)
         self._hybrid_gains = AxisGains.hybrid(gains, dt_s)
+        self._dt_s = dt_s
+        self._gain_share = 1.0  # the force and moment loops' kp and ki at this share of theirs
         self._integral = np.zeros(6)  # the loops' integral terms, tool axes
         self._learned_trust_rad = math.radians(gains.learned_normal_trust_deg)
         self._map_disagreement_rad2 = 0.0  # running mean square angle, learned normal to z
@@ -209,6 +211,14 @@ class HybridController:
             gains.disturbance_observer_hz, dt_s, round(gains.disturbance_observer_delay_s / dt_s),
         )  # fmt: skip
         self._p_NS_at = (math.nan, np.zeros(3))  # (load, S on the flange there): loads hold long
+
+    def _share_gains(self, share: float) -> None:
+        """The hybrid law's force and moment loops at ``share`` of their kp and ki, from now
+        (the compiled sweep's too, through ``sweep_state``)."""
+        whole = AxisGains.hybrid(self.gains, self._dt_s)
+        axes = SIGMA_MOTION + (1.0 - SIGMA_MOTION) * share
+        self._hybrid_gains = whole._replace(kp=whole.kp * axes, ki_dt=whole.ki_dt * axes)
+        self._gain_share = share
 
     @property
     def saturated(self) -> bool:
@@ -269,6 +279,7 @@ class HybridController:
         wrench_S: np.ndarray | None,
         force_n: float,
         contact_S: np.ndarray | None = None,
+        gain_share: float = 1.0,
     ) -> ControlOutput:
         """Joint torques for one control step, S's kinematics ``kin`` given.
 
@@ -276,7 +287,8 @@ class HybridController:
         hybrid with the normal force set point ``force_n``; with None it is pure 6-D motion
         control of S. The friction compensation (``control.friction``) adds to the bias
         forces; its observer takes the contact's torques from ``contact_S``, the unfiltered
-        wrench the pad applies about S (none: no contact).
+        wrench the pad applies about S (none: no contact). ``gain_share``: the force and moment
+        loops' kp and ki at this share of theirs (a first contact's, ``planning.first_contact``).
         """
         hybrid = wrench_S is not None
         bias_q = dyn.bias_q
@@ -288,6 +300,8 @@ class HybridController:
                 dyn.M, dyn.bias_q, state.qdot_rad_s, _reference_joint_rates(kin, target, hybrid),
                 self.last_tau_nm, contact_tau_nm,
             )  # fmt: skip
+        if gain_share != self._gain_share:
+            self._share_gains(gain_share)
         gains = self._hybrid_gains if hybrid else self._motion_gains
         if self.motion_scale < 1.0:  # anti-windup: the motion axes' torques were scaled down
             gains = gains._replace(ki_dt=gains.ki_dt * (1.0 - SIGMA_MOTION) if hybrid else _NONE)

@@ -20,6 +20,7 @@ from cabclean.control.frames import cross
 from cabclean.control.hybrid import MotionTarget, SurfaceMotion
 from cabclean.jit import MAT, VEC, args, kernel
 from cabclean.linalg import dot, mat_vec
+from cabclean.planning.first_contact import FirstContact
 from cabclean.planning.learned_surface import SurfaceAhead
 from cabclean.planning.pace import EdgeWatch, RasterClock
 from cabclean.planning.projection import project_reference
@@ -101,6 +102,7 @@ class Command(NamedTuple):
     pass_index: int
     ref_uv_m: np.ndarray  # (2,) the raster reference (the start point outside the sweep)
     tare: bool = False  # zero the F/T estimate now (the tool is at rest, facing the surface)
+    gain_share: float = 1.0  # the force and moment loops' kp and ki at this share of theirs
 
 
 def move_duration_s(distance_m: float, move_speed_m_s: float) -> float:
@@ -210,10 +212,13 @@ class Supervisor:
         pad_width_m: float,
         ahead: SurfaceAhead | None = None,
         edges: EdgeWatch | None = None,
+        pad_stiffness_n_m: float | None = None,
     ) -> None:
         """``pad_width_m``: the side of the square pad, whose upper edge stays under the wash
         line; ``ahead``: the learned surface's motion along the raster, fed forward in the
-        sweep; ``edges``: where the raster slows for edges felt before (``planning.pace``)."""
+        sweep; ``edges``: where the raster slows for edges felt before (``planning.pace``);
+        ``pad_stiffness_n_m``: the pad's, which ``task.adaptive_contact`` weighs the stiffness
+        felt at the first contact against (``planning.first_contact``; None: not adapted)."""
         self.prior = prior
         self.ahead = ahead
         self.edges = edges
@@ -250,6 +255,14 @@ class Supervisor:
         self._target_rate = 1.0
         self._torque_slow_until_s = -math.inf  # the raster slowed for the torques until then
         self.slowed_s = 0.0  # sweep time spent below the plan's speed
+        adapt = task.adaptive_contact and pad_stiffness_n_m is not None
+        self.first_contact = (
+            FirstContact(pad_stiffness_n_m, task.contact_threshold_n)
+            if adapt and pad_stiffness_n_m is not None
+            else None
+        )
+        self._touched_at: tuple[float, float] | None = None  # time and travel at the touch
+        self._ramp_s = task.force_ramp_s  # the contact's force ramp
 
     def request_abort(self, reason: str, obs: Observation) -> None:
         """Stop: retract from where the tool is and end the trial with ``reason``."""
@@ -347,6 +360,8 @@ class Supervisor:
         travel_m = self.task.approach_speed_m_s * (
             APPROACH_RAMP_S * (x**3 - 0.5 * x**4) + moving_s
         )  # the integral of the smoothstep ramp, then cruise
+        if self.first_contact is not None:
+            travel_m, speed = self._felt_approach(obs, travel_m, speed)
         p = self.p_start_0 + travel_m * n
         if travel_m > self.task.standoff_m + NO_CONTACT_TRAVEL_M:
             self.request_abort(
@@ -363,6 +378,8 @@ class Supervisor:
             self._ramp_from_n = float(obs.wrench_S[2])
             self._hold_0 = obs.p_0S.copy()
             self._free_air_S = np.zeros(3)  # in contact the limits judge the force as read
+            if self.first_contact is not None:
+                self._ramp_s = self.first_contact.ramp_s(self.task.force_ramp_s)
             self._enter(Phase.CONTACT, obs.t_s)
             return self._contact(obs)
         target = MotionTarget(p, speed * n, np.zeros(3), self.R_work)
@@ -372,14 +389,38 @@ class Supervisor:
             self._free_air_S = np.zeros(3)  # the next reading is zeroed
         return Command(Phase.APPROACH, target, None, -1, self.start_uv_m, tare)
 
+    def _felt_approach(
+        self, obs: Observation, travel_m: float, speed: float
+    ) -> tuple[float, float]:
+        """The approach's travel and speed from the touch on, at the first contact's share of
+        the speed (``planning.first_contact``), and the stiffness felt meanwhile."""
+        first = self.first_contact
+        assert first is not None, "with task.adaptive_contact"
+        if self._touched_at is not None:
+            t0_s, travel_0_m = self._touched_at
+            speed = self.task.approach_speed_m_s * first.speed_share
+            travel_m = travel_0_m + speed * (obs.t_s - t0_s)
+            self._touched_at = (obs.t_s, travel_m)
+        if self._tared:  # an untared force is no touch
+            first.felt(float(obs.wrench_S[2]), travel_m)
+        if first.touched and self._touched_at is None:
+            self._touched_at = (obs.t_s, travel_m)
+        return travel_m, speed
+
     def _contact(self, obs: Observation) -> Command:
         elapsed_s = obs.t_s - self._phase_t0_s
-        ramp = smoothstep(elapsed_s / self.task.force_ramp_s)
+        ramp = smoothstep(elapsed_s / self._ramp_s)
         force_n = self._ramp_from_n + (self.task.force_n - self._ramp_from_n) * ramp
-        if elapsed_s >= self.task.force_ramp_s + self.task.settle_s:
+        transition_s = self._ramp_s + self.task.settle_s
+        if elapsed_s >= transition_s:
             self._enter(Phase.SWEEP, obs.t_s)
         target = self._projected(self.plan.sample(0.0), obs)
-        return Command(Phase.CONTACT, target, force_n, -1, self.start_uv_m)
+        share = 1.0
+        if self.first_contact is not None:
+            moment_nm = math.hypot(float(obs.wrench_S[3]), float(obs.wrench_S[4]))
+            progress = smoothstep(elapsed_s / transition_s)
+            share = self.first_contact.gain_share(progress, obs.t_s, moment_nm)
+        return Command(Phase.CONTACT, target, force_n, -1, self.start_uv_m, gain_share=share)
 
     def _sweep(self, obs: Observation, dt: float) -> Command:
         """Follow the raster under hybrid control; where contact is lost, search for it.
@@ -420,7 +461,10 @@ class Supervisor:
         target = self._projected(sample, obs)
         if self.ahead is not None:
             target = target._replace(surface=self._surface_ahead(plan_t_s))
-        return Command(Phase.SWEEP, target, force_set_n, sample.pass_index, sample.uv_m)
+        share = 1.0 if self.first_contact is None else self.first_contact.ceiling
+        return Command(
+            Phase.SWEEP, target, force_set_n, sample.pass_index, sample.uv_m, gain_share=share
+        )
 
     def _searching(
         self, sample: RasterSample, obs: Observation, search: tuple[float, float, np.ndarray]
