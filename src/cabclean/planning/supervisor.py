@@ -255,13 +255,12 @@ class Supervisor:
         self._target_rate = 1.0
         self._torque_slow_until_s = -math.inf  # the raster slowed for the torques until then
         self.slowed_s = 0.0  # sweep time spent below the plan's speed
-        adapt = task.adaptive_contact and pad_stiffness_n_m is not None
         self.first_contact = (
             FirstContact(pad_stiffness_n_m, task.contact_threshold_n)
-            if adapt and pad_stiffness_n_m is not None
+            if task.adaptive_contact and pad_stiffness_n_m is not None
             else None
         )
-        self._touched_at: tuple[float, float] | None = None  # time and travel at the touch
+        self._touched_at: tuple[float, float] | None = None  # the last step's, from the touch
         self._ramp_s = task.force_ramp_s  # the contact's force ramp
 
     def request_abort(self, reason: str, obs: Observation) -> None:
