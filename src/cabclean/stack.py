@@ -269,8 +269,9 @@ class CleaningStack:
     ) -> Supervisor:  # fmt: skip
         edges = EdgeWatch(self.touch_map, prior.plane, task, self.tool.pad_width_m)
         return Supervisor(
-            prior, raster, task, self.safety, self.arm, self.tool.pad_width_m, ahead, edges
-        )
+            prior, raster, task, self.safety, self.arm, self.tool.pad_width_m, ahead, edges,
+            self.tool.pad_stiffness_n_m,
+        )  # fmt: skip
 
     def _recovery_from(self, index: int) -> None:
         """Patch ``index``'s sweep has stopped nowhere yet: its supervisor runs its raster."""
@@ -428,6 +429,7 @@ class CleaningStack:
             output = self.controller.torque(
                 state, dyn, kin, command.target, None if force_n is None else wrench_S,
                 0.0 if force_n is None else force_n, self.estimator.unfiltered_S,
+                command.gain_share,
             )  # fmt: skip
         self.force_n = 0.0 if force_n is None else force_n
         transfer = self._transfer
@@ -601,7 +603,7 @@ class CleaningStack:
         assert transfer is not None, "in a transfer"
         command, ended = transfer.step(obs, rail_position_m, self.dt_s)
         limit_n = self.safety.force_limit_factor * self.task.force_n
-        reason = abort_reason or free_motion_contact(obs, limit_n)
+        reason = abort_reason or free_motion_contact(obs.force_unfiltered_S, limit_n)
         if reason is not None:
             self._abort_reason = reason
             self._transfer = None

@@ -20,6 +20,7 @@ from cabclean.control.frames import cross
 from cabclean.control.hybrid import MotionTarget, SurfaceMotion
 from cabclean.jit import MAT, VEC, args, kernel
 from cabclean.linalg import dot, mat_vec
+from cabclean.planning.first_contact import FirstContact
 from cabclean.planning.free_motion import (
     FreeLine,
     free_line,
@@ -104,6 +105,7 @@ class Command(NamedTuple):
     pass_index: int
     ref_uv_m: np.ndarray  # (2,) the raster reference (the start point outside the sweep)
     tare: bool = False  # zero the F/T estimate now (the tool is at rest, facing the surface)
+    gain_share: float = 1.0  # the force and moment loops' kp and ki at this share of theirs
 
 
 def smoothstep(x: float) -> float:
@@ -126,9 +128,10 @@ def _slerp(R_a: np.ndarray, R_b: np.ndarray, s: float) -> np.ndarray:
     return (np.eye(3) + np.sin(a) * K + (1 - np.cos(a)) * K @ K) @ R_a
 
 
-def free_motion_contact(obs: Observation, limit_n: float) -> str | None:
-    """Why a free move must stop: a force on the tool above the limit (it has hit something)."""
-    fx, fy, fz = obs.force_unfiltered_S.tolist()
+def free_motion_contact(force_S: np.ndarray, limit_n: float) -> str | None:
+    """Why a free move must stop: a force on the tool (``force_S``, tool axes) above the limit
+    (it has hit something)."""
+    fx, fy, fz = force_S.tolist()
     force_n = math.sqrt(fx * fx + fy * fy + fz * fz)
     if force_n > limit_n:
         return f"a force of {force_n:.1f} N on the tool during a free move (limit {limit_n:.1f} N)"
@@ -221,10 +224,13 @@ class Supervisor:
         pad_width_m: float,
         ahead: SurfaceAhead | None = None,
         edges: EdgeWatch | None = None,
+        pad_stiffness_n_m: float | None = None,
     ) -> None:
         """``pad_width_m``: the side of the square pad, whose upper edge stays under the wash
         line; ``ahead``: the learned surface's motion along the raster, fed forward in the
-        sweep; ``edges``: where the raster slows for edges felt before (``planning.pace``)."""
+        sweep; ``edges``: where the raster slows for edges felt before (``planning.pace``);
+        ``pad_stiffness_n_m``: the pad's, which ``task.adaptive_contact`` weighs the stiffness
+        felt at the first contact against (``planning.first_contact``; None: not adapted)."""
         self.prior = prior
         self.ahead = ahead
         self.edges = edges
@@ -239,6 +245,8 @@ class Supervisor:
         self.contact_loss_events = 0
         self.contact_lost_s = 0.0
         self._tared = False
+        # What the sensor reads in free air until the approach zeroes it (``_untared``).
+        self._free_air_S: np.ndarray | None = None
         self._search: tuple[float, float, np.ndarray] | None = None  # depth, start, orientation
         self._ramp_t0_s = -np.inf  # a re-acquired contact ramps its set point up from here
         self.R_work = facing_orientation(prior.plane)
@@ -266,6 +274,13 @@ class Supervisor:
         self._target_rate = 1.0
         self._torque_slow_until_s = -math.inf  # the raster slowed for the torques until then
         self.slowed_s = 0.0  # sweep time spent below the plan's speed
+        self.first_contact = (
+            FirstContact(pad_stiffness_n_m, task.contact_threshold_n)
+            if task.adaptive_contact and pad_stiffness_n_m is not None
+            else None
+        )
+        self._touched_at: tuple[float, float] | None = None  # the last step's, from the touch
+        self._ramp_s = task.force_ramp_s  # the contact's force ramp
 
     def request_abort(self, reason: str, obs: Observation) -> None:
         """Stop: retract from where the tool is and end the trial with ``reason``."""
@@ -319,10 +334,13 @@ class Supervisor:
     def step(self, obs: Observation) -> Command:
         dt = 0.0 if self._last_t_s is None else obs.t_s - self._last_t_s
         self._last_t_s = obs.t_s
+        if self._free_air_S is None:  # the tool at rest where the job or a retract left it
+            self._free_air_S = obs.wrench_S[:3].copy()
         if self.phase in (Phase.APPROACH, Phase.CONTACT, Phase.SWEEP):
             self._check_safety(obs, dt)
         elif self.phase == Phase.MOVE:
-            reason = free_motion_contact(obs, self.safety.force_limit_factor * self.task.force_n)
+            limit_n = self.safety.force_limit_factor * self.task.force_n
+            reason = free_motion_contact(self._untared(obs), limit_n)
             if reason is not None:
                 self.request_abort(reason, obs)
         if self.phase == Phase.MOVE:
@@ -346,6 +364,7 @@ class Supervisor:
         R = _slerp(self._R_from, self.R_approach, self._line.fraction(obs.t_s))
         if done:
             self._enter(Phase.APPROACH, obs.t_s)
+            self._free_air_S = obs.wrench_S[:3].copy()  # at rest facing the surface
         return Command(Phase.MOVE, MotionTarget(p, v, a, R), None, -1, self.start_uv_m)
 
     def _approach(self, obs: Observation, dt: float) -> Command:
@@ -357,6 +376,8 @@ class Supervisor:
         travel_m = self.task.approach_speed_m_s * (
             APPROACH_RAMP_S * (x**3 - 0.5 * x**4) + moving_s
         )  # the integral of the smoothstep ramp, then cruise
+        if self.first_contact is not None:
+            travel_m, speed = self._felt_approach(obs, travel_m, speed)
         p = self.p_start_0 + travel_m * n
         if travel_m > self.task.standoff_m + NO_CONTACT_TRAVEL_M:
             self.request_abort(
@@ -372,21 +393,50 @@ class Supervisor:
         if self._above_threshold_s >= self.task.contact_debounce_s:
             self._ramp_from_n = float(obs.wrench_S[2])
             self._hold_0 = obs.p_0S.copy()
+            self._free_air_S = np.zeros(3)  # in contact the limits judge the force as read
+            if self.first_contact is not None:
+                self._ramp_s = self.first_contact.ramp_s(self.task.force_ramp_s)
             self._enter(Phase.CONTACT, obs.t_s)
             return self._contact(obs)
         target = MotionTarget(p, speed * n, np.zeros(3), self.R_approach)
         tare = not self._tared and elapsed_s >= TARE_AT_S
         self._tared = self._tared or tare
+        if tare:
+            self._free_air_S = np.zeros(3)  # the next reading is zeroed
         return Command(Phase.APPROACH, target, None, -1, self.start_uv_m, tare)
+
+    def _felt_approach(
+        self, obs: Observation, travel_m: float, speed: float
+    ) -> tuple[float, float]:
+        """The approach's travel and speed from the touch on, at the first contact's share of
+        the speed (``planning.first_contact``), and the stiffness felt meanwhile."""
+        first = self.first_contact
+        assert first is not None, "with task.adaptive_contact"
+        if self._touched_at is not None:
+            t0_s, travel_0_m = self._touched_at
+            speed = self.task.approach_speed_m_s * first.speed_share
+            travel_m = travel_0_m + speed * (obs.t_s - t0_s)
+            self._touched_at = (obs.t_s, travel_m)
+        if self._tared:  # an untared force is no touch
+            first.felt(float(obs.wrench_S[2]), travel_m)
+        if first.touched and self._touched_at is None:
+            self._touched_at = (obs.t_s, travel_m)
+        return travel_m, speed
 
     def _contact(self, obs: Observation) -> Command:
         elapsed_s = obs.t_s - self._phase_t0_s
-        ramp = smoothstep(elapsed_s / self.task.force_ramp_s)
+        ramp = smoothstep(elapsed_s / self._ramp_s)
         force_n = self._ramp_from_n + (self.task.force_n - self._ramp_from_n) * ramp
-        if elapsed_s >= self.task.force_ramp_s + self.task.settle_s:
+        transition_s = self._ramp_s + self.task.settle_s
+        if elapsed_s >= transition_s:
             self._enter(Phase.SWEEP, obs.t_s)
         target = self._projected(self.plan.sample(0.0), obs)
-        return Command(Phase.CONTACT, target, force_n, -1, self.start_uv_m)
+        share = 1.0
+        if self.first_contact is not None:
+            moment_nm = math.hypot(float(obs.wrench_S[3]), float(obs.wrench_S[4]))
+            progress = smoothstep(elapsed_s / transition_s)
+            share = self.first_contact.gain_share(progress, obs.t_s, moment_nm)
+        return Command(Phase.CONTACT, target, force_n, -1, self.start_uv_m, gain_share=share)
 
     def _sweep(self, obs: Observation, dt: float) -> Command:
         """Follow the raster under hybrid control; where contact is lost, search for it.
@@ -427,7 +477,10 @@ class Supervisor:
         target = self._projected(sample, obs)
         if self.ahead is not None:
             target = target._replace(surface=self._surface_ahead(plan_t_s))
-        return Command(Phase.SWEEP, target, force_set_n, sample.pass_index, sample.uv_m)
+        share = 1.0 if self.first_contact is None else self.first_contact.ceiling
+        return Command(
+            Phase.SWEEP, target, force_set_n, sample.pass_index, sample.uv_m, gain_share=share
+        )
 
     def _searching(
         self, sample: RasterSample, obs: Observation, search: tuple[float, float, np.ndarray]
@@ -483,6 +536,16 @@ class Supervisor:
         self._line = retract_line(start, end, obs.t_s, self.task)
         self._R_from = obs.R_0S.copy()
 
+    def _untared(self, obs: Observation) -> np.ndarray:
+        """The force for the limits: the unfiltered force less what the sensor read in free air
+        (the filtered estimate at the supervisor's first step, then at the approach's start)
+        until the approach zeroes it. An untared sensor carries its bias and the weight of
+        anything the tool model lacks (an unmodelled 1.1 kg payload reads 10.6 N across the
+        tool axis); judged as read, that stops a job in free air (seed 1, trial 54 of the soak:
+        a "snag" at the approach's first step). A contact still adds its whole force at once."""
+        assert self._free_air_S is not None, "taken at the first step"
+        return obs.force_unfiltered_S - self._free_air_S
+
     def _projected(self, sample: RasterSample, obs: Observation) -> MotionTarget:
         plane = self.prior.plane
         p, v, a, R = projected_target(
@@ -502,7 +565,7 @@ class Supervisor:
         self._saturated_s = self._saturated_s + dt if obs.saturated else 0.0
         searching_s = -1.0 if self._search is None else obs.t_s - self._search[1]
         breach, joint, value_a, value_b = first_breach(
-            obs.force_unfiltered_S, obs.sensor_stale_s, self._saturated_s, obs.q_rad,
+            self._untared(obs), obs.sensor_stale_s, self._saturated_s, obs.q_rad,
             obs.qdot_rad_s, obs.joint_range_rad, self.phase == Phase.SWEEP, searching_s,
             obs.p_0S, obs.R_0S, self.prior.plane.origin_m, self.prior.plane.R_0P, self._limits,
         )  # fmt: skip
