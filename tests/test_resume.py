@@ -214,6 +214,22 @@ def test_a_completed_job_is_not_resumed(uninterrupted: TrialResult) -> None:
     assert "no checkpoint" in result.output and len(result.output.splitlines()) == 1
 
 
+def test_a_job_run_again_into_its_folder_is_judged_on_its_own_log(
+    uninterrupted: TrialResult, tmp_path: Path
+) -> None:
+    """A completed job's ``trial.parquet`` left in the folder was once joined in place of the
+    new job's parts, so the new run reported the old one's figures."""
+    out_dir = tmp_path / "again"
+    shutil.copytree(uninterrupted.out_dir, out_dir)
+    slower = load_config(None, [*SMALL_FRONT, "task.speed_m_s=0.1"])
+    again = run_trial(slower, out_dir, progress=False)
+    log = read_run_log(out_dir)
+    assert log.meta["speed_m_s"] == 0.1
+    earlier_s = read_run_log(uninterrupted.out_dir).columns["t_s"][-1]
+    assert log.columns["t_s"][-1] > earlier_s + 1.0  # the slower passes take longer
+    assert again.metrics["timing"]["sim_time_s"] == pytest.approx(log.columns["t_s"][-1])
+
+
 # --- refusals, without a trial ---------------------------------------------------------------
 def folder_with_config(tmp_path: Path, overrides: list[str]) -> Path:
     (tmp_path / "config.yaml").write_text(dump_config(load_config(None, overrides)))

@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 
 from cabclean.config import RegionConfig, SafetyConfig, TaskConfig
+from cabclean.planning.free_motion import MIN_MOVE_S
 from cabclean.planning.raster import plan_for_task
 from cabclean.planning.supervisor import (
     ABORT_RELEASE_M,
-    MIN_MOVE_S,
     ArmLimits,
     Command,
     Observation,

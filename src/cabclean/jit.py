@@ -197,12 +197,16 @@ def compile_claimed(claims: str, tasks: str) -> None:
 
 def _compile_claimed(claims: Path, dispatchers: Sequence[Any], signatures: Sequence[str]) -> None:
     """Compile each kernel whose claim (a file named by its place in the list, made if none
-    is) this process wins."""
+    is) this process wins. A worker whose claims folder is gone stops: the warm-up that
+    started it has ended (a signal can land in the main process between a worker's start and
+    its record, so that the main one cannot kill it)."""
     for index, (dispatcher, signature) in enumerate(zip(dispatchers, signatures, strict=True)):
         try:
             os.close(os.open(claims / str(index), os.O_CREAT | os.O_EXCL | os.O_WRONLY))
         except FileExistsError:
             continue
+        except FileNotFoundError:
+            return
         dispatcher.compile(signature)
 
 

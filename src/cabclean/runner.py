@@ -26,7 +26,7 @@ from cabclean.prior import CoarseShape
 from cabclean.prior_scan import scan_prior
 from cabclean.run_files import CONFIG_FILE, SCAN_TRUTH_FILE, TrialResult
 from cabclean.signals import installed_stop_requests
-from cabclean.sim.checkpoint import remove_parts, resume_from
+from cabclean.sim.checkpoint import remove_parts, resume_from, start_afresh
 from cabclean.sim.surfaces import Surface
 from cabclean.sim.trial import LiveView, TrialRun
 from cabclean.sim.video import FrameSink
@@ -61,6 +61,8 @@ def run_trial(
     try:
         start = resume_from(out_dir) if resume else None
         out_dir.mkdir(parents=True, exist_ok=True)
+        if start is None:
+            start_afresh(out_dir)  # an earlier run's log in the folder is not this one's
         (out_dir / CONFIG_FILE).write_text(dump_config(config))
         compiling = not cache_filled()  # a first run in this cache: the kernels compile
         processes = compile_processes()

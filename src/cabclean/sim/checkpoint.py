@@ -173,9 +173,7 @@ def resume_from(run_dir: Path) -> Checkpoint:
     for path in folder.iterdir():
         if path.name not in kept:
             path.unlink()
-    for name in (LOG_FILE, METRICS_FILE):
-        for path in (run_dir / name, partial_path(run_dir / name)):
-            path.unlink(missing_ok=True)
+    _remove_joined(run_dir)
     resumed = checkpoint._replace(resumed_at=(*checkpoint.resumed_at, checkpoint.patches_finished))
     _write_record(folder, resumed)
     return resumed
@@ -200,6 +198,22 @@ def _state_arrays(soil: SoilMap, touch: TouchMap) -> dict[str, np.ndarray]:
         "touch_normal_sum": felt.normal_sum, "touch_last_seen_s": felt.last_seen_s,
         "touch_lag_s": felt.lag_s,
     }  # fmt: skip
+
+
+def start_afresh(run_dir: Path) -> None:
+    """Clear what an earlier run left in ``run_dir`` that this new job would be read by: its
+    log, whole or in parts (``run_files.log_paths`` takes a ``trial.parquet`` before any part,
+    so a job run again into its folder was judged on the old log), its checkpoint and its
+    metrics."""
+    remove_parts(run_dir)
+    _remove_joined(run_dir)
+
+
+def _remove_joined(run_dir: Path) -> None:
+    """Remove the joined log and the metrics, whole or half written."""
+    for name in (LOG_FILE, METRICS_FILE):
+        for path in (run_dir / name, partial_path(run_dir / name)):
+            path.unlink(missing_ok=True)
 
 
 def remove_parts(run_dir: Path) -> None:
