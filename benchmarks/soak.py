@@ -10,9 +10,9 @@ trials run through the sweep engine (``cabclean.sweep.run_sweep``: local process
 each in its own folder, so a rerun into the same folder runs only what is missing. Then every
 trial is checked against the invariants:
 
-- the trial ended ``completed``, ``completed_with_skips`` (its stops recovered from, with
-  ``task.recovery.tries`` given by ``--set``) or ``aborted``: no exception escaped (no
-  ``error`` row);
+- the trial ended ``completed``, ``completed_with_skips`` (its stops recovered from:
+  ``task.recovery.tries`` is ``--tries``, 2 unless told) or ``aborted``: no exception escaped
+  (no ``error`` row);
 - its folder holds a readable ``trial.parquet`` and ``metrics.json``;
 - an abort's reason is one of ``cabclean.stop_reasons.STOP_REASONS``;
 - the true total contact force (``safety.total``: the net force's magnitude, not its normal
@@ -51,7 +51,7 @@ A trial that breaks one is written to ``OUT/breaks/NAME.yaml`` (its resolved con
 seed and index in its name), to become a regression test. The table goes to ``OUT/soak.md``.
 
     python benchmarks/soak.py --trials 300 --seed 1 [--workers 2] [--scheduler tcp://...]
-                              [--set task.recovery.tries=2] [--depot [--resumes 3]]
+                              [--tries 2] [--set KEY=VALUE] [--depot [--resumes 3]]
 """
 
 from __future__ import annotations
@@ -439,8 +439,12 @@ def main() -> None:
     parser.add_argument("--scheduler", default=None, metavar="tcp://HOST:PORT")
     parser.add_argument("--out", type=Path, default=Path("runs/soak"))
     parser.add_argument(
+        "--tries", type=int, default=2,
+        help="task.recovery.tries for every trial (jobs recover from their stops); 0: none",
+    )  # fmt: skip
+    parser.add_argument(
         "--set", action="append", default=[], metavar="KEY=VALUE",
-        help="a configuration key for every trial, after its draw (task.recovery.tries=2)",
+        help="a configuration key for every trial, after its draw and --tries",
     )  # fmt: skip
     parser.add_argument(
         "--depot", action="store_true",
@@ -454,7 +458,8 @@ def main() -> None:
     out = args.out.resolve()
     points, drawn = [], {}
     for index in range(args.trials):
-        overrides = [*draw(args.seed, index, out / "surfaces", args.depot), *args.set]
+        drawn_keys = draw(args.seed, index, out / "surfaces", args.depot)
+        overrides = [*drawn_keys, f"task.recovery.tries={args.tries}", *args.set]
         try:
             config = load_config(None, overrides)
         except ConfigError as exc:  # a draw outside what the configuration admits is a defect
