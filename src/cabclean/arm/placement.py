@@ -21,6 +21,7 @@ from typing import NamedTuple
 import mujoco
 import numpy as np
 
+from cabclean.arm.holding import TORQUE_MARGIN_FRACTION, ContactWrench, holding_torque_margin
 from cabclean.arm.mjcf import ARM_PREFIX, ArmIndex
 from cabclean.planning.supervisor import SEARCH_DEPTH_M
 from cabclean.prior import ReferencePlane
@@ -349,14 +350,17 @@ def place_arm(
     depths_m: tuple[float, ...],
     start_uvd_m: tuple[float, float, float],
     seeds_q_rad: np.ndarray,
+    wrench: ContactWrench | None = None,
 ) -> Placement:
     """The start pose at ``start_uvd_m`` whose walk along the raster goes best.
 
     Every seed is solved; each distinct converged solution walks the raster
     (``reach_along_raster``). A walk that reaches every sample beats one that fails; among those,
-    the largest least margin wins (margins within ``MARGIN_TIE_RAD`` tie; beyond pi they count
-    as pi), then the largest least manipulability along the walk (within ``MANIPULABILITY_TIE``
-    they tie), then the start pose nearest the first seed, the home posture. Among failing
+    one whose static torques hold ``wrench`` with ``TORQUE_MARGIN_FRACTION`` of each limit to
+    spare all along (``arm.holding``) beats one that does not; then the largest least margin
+    wins (margins within ``MARGIN_TIE_RAD`` tie; beyond pi they count as pi), then the largest
+    least manipulability along the walk (within ``MANIPULABILITY_TIE`` they tie), then the start
+    pose nearest the first seed, the home posture. Among failing
     walks, the one that gets furthest is kept, for its error. PlacementError when no seed
     converges.
     """
@@ -378,18 +382,33 @@ def place_arm(
                                             start.q_rad), len(starts))
         for start in starts
     ]  # fmt: skip
-    return _best(walks, seeds_q_rad[0])
+    holding = None
+    if wrench is not None:
+        holding = [
+            holding_torque_margin(model, index, walk.reach.q_rad, wrench, plane)[0]
+            >= TORQUE_MARGIN_FRACTION
+            for walk in walks
+        ]  # fmt: skip
+    return _best(walks, seeds_q_rad[0], holding)
 
 
 def _same(q_a_rad: np.ndarray, q_b_rad: np.ndarray) -> bool:
     return bool(np.max(np.abs(q_a_rad - q_b_rad)) < SAME_SOLUTION_RAD)
 
 
-def _best(walks: list[Placement], home_q_rad: np.ndarray) -> Placement:
-    """The walk ranked first by ``place_arm``'s rules."""
+def _best(
+    walks: list[Placement], home_q_rad: np.ndarray, holding: list[bool] | None = None
+) -> Placement:
+    """The walk ranked first by ``place_arm``'s rules; ``holding``: whether each walk's torques
+    hold the contact wrench (None: not asked)."""
     complete = [w for w in walks if w.reach.failure is None]
     if not complete:
         return max(walks, key=lambda w: len(w.reach.uvd_m))
+    if holding is not None:
+        held = [
+            w for w, holds in zip(walks, holding, strict=True) if holds and w.reach.failure is None
+        ]  # fmt: skip
+        complete = held or complete
     best_margin = max(min(w.reach.margin_rad, math.pi) for w in complete)
     wide = [w for w in complete if min(w.reach.margin_rad, math.pi) >= best_margin - MARGIN_TIE_RAD]
     best_manipulability = max(w.reach.min_manipulability for w in wide)

@@ -16,6 +16,7 @@ from typing import Any, NamedTuple
 import mujoco
 import numpy as np
 
+from cabclean.arm.holding import ContactWrench
 from cabclean.arm.mjcf import ARM_PREFIX, ArmIndex, load_arm_spec
 from cabclean.arm.placement import (
     MIN_JOINT_MARGIN_RAD,
@@ -127,7 +128,16 @@ def patch_placement(
     start_uvd_m = (start_u_m, start_v_m, approach_depth_m - READY_BACKOFF_M)
     seeds = start_seeds_rad(model, arm, home_q(model, arm, config))
     depths_m = (approach_depth_m, *contact_depths_m(prior.nearest_depth_m))
-    return place_arm(model, arm, pose, prior.plane, raster_uv_m, depths_m, start_uvd_m, seeds)
+    wrench = contact_wrench(config, tool)
+    return place_arm(
+        model, arm, pose, prior.plane, raster_uv_m, depths_m, start_uvd_m, seeds, wrench
+    )
+
+
+def contact_wrench(config: TrialConfig, tool: ToolModel) -> ContactWrench:
+    """The wrench the pad presses with at the set point (``arm.holding``)."""
+    force_n = config.task.force_n
+    return ContactWrench(tool.p_NS(force_n), force_n, config.tool.pad_friction * force_n)
 
 
 def reach_patch(
@@ -146,8 +156,9 @@ def reach_patch(
     start_uvd_m = (start_u_m, start_v_m, approach_depth_m - READY_BACKOFF_M)
     depths_m = (approach_depth_m, *contact_depths_m(0.0))
     return place_arm(
-        arm.model, arm.arm, pose, patch.plane, raster_uv_m, depths_m, start_uvd_m, seeds_rad
-    )
+        arm.model, arm.arm, pose, patch.plane, raster_uv_m, depths_m, start_uvd_m, seeds_rad,
+        contact_wrench(config, arm.tool),
+    )  # fmt: skip
 
 
 def reach_plan(config: TrialConfig, plan: StationPlan) -> list[PatchReach]:
