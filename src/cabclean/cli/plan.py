@@ -31,6 +31,7 @@ if TYPE_CHECKING:
     from cabclean.prior import CoarseShape
 
 PLAN_JSON = "plan.json"
+UNCOVERED_SHOWN = 5  # strips the command prints; plan.json lists all
 PLAN_PNG = "plan.png"
 
 
@@ -110,7 +111,13 @@ def plan(
     )
     from cabclean.arm.reach import reach_problem, reach_to_dict, reaching_rail_hint
     from cabclean.planning.job import front_plan
-    from cabclean.planning.stations import plan_to_dict
+    from cabclean.planning.stations import (
+        coverage_cells,
+        plan_to_dict,
+        uncovered_strips,
+        uncovered_text,
+        uncovered_to_dict,
+    )
     from cabclean.prior_scan import front_shape
     from cabclean.report.plan import plan_figure
     from cabclean.report.plots import png_bytes
@@ -128,10 +135,13 @@ def plan(
     within_m = LINK_CLEARANCE_M if within_m is None else within_m
     links = links if branches is None else list(branches.links)
     warnings = [line for link in links if (line := clearance_warning(link, within_m)) is not None]
+    cells = coverage_cells(front, job.target, job.patches, job.pad_width_m)
+    uncovered = uncovered_strips(cells)
     out_dir.mkdir(parents=True, exist_ok=True)
     tree = {
         **plan_to_dict(job), "reach": [reach_to_dict(reach) for reach in reaches],
         "link_clearance": [clearance_to_dict(link) for link in links], "warnings": warnings,
+        "uncovered": [uncovered_to_dict(strip) for strip in uncovered],
     }  # fmt: skip
     if branches is not None:
         names = reaches[0].placement.reach.joint_names if reaches else ()
@@ -145,6 +155,10 @@ def plan(
         f"{target.u_max_m - target.u_min_m:.2f} m x {target.v_max_m - target.v_min_m:.2f} m; "
         f"job {job.times.total_s / 60:.1f} min; in {escape(str(out_dir))}"
     )
+    for strip in uncovered[:UNCOVERED_SHOWN]:
+        console.print(f"uncovered: {uncovered_text(strip)}")
+    if len(uncovered) > UNCOVERED_SHOWN:
+        console.print(f"uncovered: {len(uncovered) - UNCOVERED_SHOWN} smaller strips (plan.json)")
     print_warnings(warnings)
     problems = [(reach, line) for reach in reaches if (line := reach_problem(reach)) is not None]
     if problems:

@@ -43,6 +43,7 @@ from dataclasses import asdict, dataclass
 from typing import Any, NamedTuple
 
 import numpy as np
+from scipy import ndimage
 
 from cabclean.config import ConfigError, RegionConfig, TaskConfig
 from cabclean.job import PlanTimes
@@ -193,11 +194,10 @@ def _region_in_plane(
     """The bounding box of ``area`` on the coarse shape in ``plane``'s coordinates, top capped.
 
     A point of the shape has the plane coordinates where the raster puts the reference for the
-    projected pad centre (Sec. 3.2) to lie on it. The cap keeps the pad's upper edge on the top
-    pass (half a pad up the plane from its vertices, at the region's top) no higher than
-    ``wash_line_margin_m`` below the wash line: heights along the plane grow at
-    ``rise = e_v . e_v0`` per metre of v, and ``e_u`` is level (``prior.plane_through``), so the pad
-    lying on the plane has its upper edge at the height of v = the region's top.
+    projected pad centre (Sec. 3.2) to lie on it; the pad's cells press along n, so its upper
+    edge (half a pad up the plane from the top pass's vertices, at the region's top v) meets the
+    shape where the shape lies under that v. The cap (``_top_in_plane``) keeps that contact no
+    higher than ``wash_line_margin_m`` below the wash line.
     """
     along = np.linspace(0.0, 1.0, EDGE_SAMPLES)
     u = area.u_min_m + _width(area) * along
@@ -205,13 +205,37 @@ def _region_in_plane(
     edge_u = np.concatenate([u, u, np.full_like(v, area.u_min_m), np.full_like(v, area.u_max_m)])
     edge_v = np.concatenate([np.full_like(u, area.v_min_m), np.full_like(u, area.v_max_m), v, v])
     uv = plane.to_plane(front.point(edge_u, edge_v).point_0)[:, :2]
-    rise = float(plane.R_0P[:, 1] @ front.plane.R_0P[:, 1])
-    origin_height_m = float(_height_m(front, plane.origin_m))
-    cap_m = (front.wash_line_m - wash_line_margin_m - origin_height_m) / rise
+    cap_m = _top_in_plane(front, plane, u, front.wash_line_m - wash_line_margin_m)
     return RegionConfig(
         u_min_m=float(uv[:, 0].min()), u_max_m=float(uv[:, 0].max()),
         v_min_m=float(uv[:, 1].min()), v_max_m=min(float(uv[:, 1].max()), cap_m),
     )  # fmt: skip
+
+
+def _top_in_plane(
+    front: CoarseShape, plane: ReferencePlane, u_m: np.ndarray, top_m: float
+) -> float:  # fmt: skip
+    """The highest v in ``plane`` at which the pad's upper edge, pressed onto the coarse shape
+    along n, stays at or under the height ``top_m`` at every u of ``u_m`` (cab coordinates).
+
+    The points of the shape at that height have plane coordinates (u', v', d'); the edge at v'
+    touches the shape there, so the least v' is the cap. On the plane itself (d' = 0) heights
+    grow at ``rise = e_v . e_v0`` per metre of v, ``e_u`` level (``prior.plane_through``): its cap
+    ``(top - h_origin) / rise``, which the least v' passes by ``d' fall / rise`` on a front
+    leaning back (the normal falling ``fall = -n . e_v0``; 8 mm on a 16 deg lean at a scan's 3 cm
+    clearance); within ``_TOLERANCE_M`` of it (a tangent plane at the top), that cap. However
+    near the surface lies, the edge stays ``WASH_LINE_GUARD_M`` under the wash line: the cap
+    never passes the plane's own for that height.
+    """
+    rise = float(plane.R_0P[:, 1] @ front.plane.R_0P[:, 1])
+    origin_height_m = float(_height_m(front, plane.origin_m))
+    on_plane_m = (top_m - origin_height_m) / rise
+    at_top = front.point(u_m, np.full_like(u_m, top_m)).point_0
+    reach_m = float(plane.to_plane(at_top)[:, 1].min())
+    if abs(reach_m - on_plane_m) <= _TOLERANCE_M:
+        return on_plane_m
+    guard_m = (front.wash_line_m - WASH_LINE_GUARD_M - origin_height_m) / rise
+    return min(reach_m, guard_m)
 
 
 def _pieces(low_m: float, high_m: float, count: int, seam_m: float) -> list[tuple[float, float]]:
@@ -509,27 +533,46 @@ def _distance(a_m: np.ndarray, b_m: np.ndarray) -> float:
 
 
 # --- coverage ------------------------------------------------------------------------------------
-def covered_fraction(
+class CoverageCells(NamedTuple):
+    """The target area's grid of cell centres (cab coordinates) and which the pads sweep."""
+
+    u_m: np.ndarray  # (n_u,) column centres, u_min up
+    v_m: np.ndarray  # (n_v,) row centres, the top down
+    covered: np.ndarray  # (n_v, n_u) bool
+    cell_m: float
+
+
+class UncoveredStrip(NamedTuple):
+    """A connected piece of the target area that no pad sweeps."""
+
+    fraction: float  # of the target area
+    box: RegionConfig  # its cells' bounding box, on the cab's reference plane
+    edges: tuple[str, ...]  # the target's edges it lies along ("top", "bottom", "left", "right")
+
+
+def coverage_cells(
     front: CoarseShape,
     target: RegionConfig,
     patches: Sequence[Patch],
     pad_width_m: float,
     cell_m: float = COVERAGE_CELL_M,
-) -> float:
-    """The fraction of the target area under the union of the patches' swept pads.
+) -> CoverageCells:
+    """Which cells of the target area lie under the union of the patches' swept pads.
 
-    The target area is gridded at ``cell_m`` (cell centres) on the cab's reference plane; each
-    point is put on the coarse shape and into each patch's plane coordinates, where the raster
-    reference sits when the projected pad centre is on it. It is covered when it lies in a
-    segment's swept rectangle: the segment (axis-parallel, as the boustrophedon's are) grown by
-    half the pad width each way, the square pad's axes being the plane's. The pad lies flat on
-    the local surface, not on the patch plane, so its edge falls short of the modelled one by
+    The target area is gridded at ``cell_m`` on the cab's reference plane, as the soil map is:
+    the cells whose centres lie in it, rows from its top down; each centre is put on the
+    coarse shape and into each patch's plane coordinates, where the raster reference sits when
+    the projected pad centre is on it. It is covered when it lies in a segment's swept
+    rectangle: the segment (axis-parallel, as the boustrophedon's are) grown by half the pad
+    width each way, the square pad's axes being the plane's. The pad lies flat on the local
+    surface, not on the patch plane, so its edge falls short of the modelled one by
     w/2 (1 - cos phi), phi the angle between the two: 0.2 mm across a 0.56 m patch of the 3.5 m
     plan circle, 1.1 mm where a patch spans the 12 deg lean-back's start (inside the target area,
     within the 20 mm seams).
     """
     u = np.arange(target.u_min_m + 0.5 * cell_m, target.u_max_m, cell_m)
-    v = np.arange(target.v_min_m + 0.5 * cell_m, target.v_max_m, cell_m)
+    rows = max(1, math.floor(_height(target) / cell_m + 0.5))
+    v = target.v_max_m - (np.arange(rows) + 0.5) * cell_m
     u_grid, v_grid = np.meshgrid(u, v)
     points_0 = front.point(u_grid.ravel(), v_grid.ravel()).point_0
     covered = np.zeros(len(points_0), dtype=bool)
@@ -540,7 +583,56 @@ def covered_fraction(
         low, high = np.minimum(starts, ends) - half_m, np.maximum(starts, ends) + half_m
         for lo, hi in zip(low, high, strict=True):
             covered |= np.all((uv >= lo - _TOLERANCE_M) & (uv <= hi + _TOLERANCE_M), axis=1)
-    return float(covered.mean())
+    return CoverageCells(u, v, covered.reshape(u_grid.shape), cell_m)
+
+
+def covered_fraction(
+    front: CoarseShape,
+    target: RegionConfig,
+    patches: Sequence[Patch],
+    pad_width_m: float,
+    cell_m: float = COVERAGE_CELL_M,
+) -> float:
+    """The fraction of the target area under the union of the patches' swept pads
+    (``coverage_cells``)."""
+    return float(coverage_cells(front, target, patches, pad_width_m, cell_m).covered.mean())
+
+
+def uncovered_strips(cells: CoverageCells) -> list[UncoveredStrip]:
+    """The uncovered cells as connected strips (sides and corners touching), largest first."""
+    labels, _ = ndimage.label(~cells.covered, structure=np.ones((3, 3)))
+    half_m = 0.5 * cells.cell_m
+    strips = []
+    for index, (rows, cols) in enumerate(ndimage.find_objects(labels), start=1):
+        edges = (
+            ("top",) * (rows.start == 0) + ("bottom",) * (rows.stop == len(cells.v_m))
+            + ("left",) * (cols.start == 0) + ("right",) * (cols.stop == len(cells.u_m))
+        )  # fmt: skip
+        box = RegionConfig(
+            u_min_m=float(cells.u_m[cols.start]) - half_m,
+            u_max_m=float(cells.u_m[cols.stop - 1]) + half_m,
+            v_min_m=float(cells.v_m[rows.stop - 1]) - half_m,
+            v_max_m=float(cells.v_m[rows.start]) + half_m,
+        )
+        fraction = float(np.count_nonzero(labels == index)) / labels.size
+        strips.append(UncoveredStrip(fraction, box, edges))
+    return sorted(strips, key=lambda strip: -strip.fraction)
+
+
+def uncovered_text(strip: UncoveredStrip) -> str:
+    """``0.007 % along the top edge, u from -0.764 to -0.714 m, v from 1.985 to 1.990 m``."""
+    where = " and ".join(strip.edges)
+    place = f"along the {where} edge{'s' * (len(strip.edges) > 1)}" if where else "inside"
+    box = strip.box
+    return (
+        f"{100 * strip.fraction:.3f} % {place}, u from {box.u_min_m:.3f} to {box.u_max_m:.3f} m, "
+        f"v from {box.v_min_m:.3f} to {box.v_max_m:.3f} m"
+    )
+
+
+def uncovered_to_dict(strip: UncoveredStrip) -> dict[str, Any]:
+    """A strip for plan.json."""
+    return {"fraction": strip.fraction, "box": strip.box.model_dump(), "edges": list(strip.edges)}
 
 
 # --- plan.json -----------------------------------------------------------------------------------

@@ -12,9 +12,13 @@ and the edges where the pad starts or stops (slid over only a few millimetres) c
 while half that force barely exceeds p0 and leaves soil behind.
 
 The soil lives on a grid of square cells in plane coordinates: ``cell_m`` wide (``soil.cell_m``),
-column j centred at ``u0_m + (j + 0.5) cell_m``, row i at ``v0_m + (i + 0.5) cell_m``, anchored at
-the region's (u_min, v_min) corner; the last row and column may overhang the region by less than
-a cell. ``remaining`` is 1.0 where the soil is untouched and 0.0 where it is gone.
+column j centred at ``u0_m + (j + 0.5) cell_m``, row i at ``v0_m + (i + 0.5) cell_m``. It holds
+the cells whose centres lie in the region, anchored at its (u_min, v_max) corner: the top row
+ends on the region's top, the edge the plan's pads reach and no further (the wash line's
+margin), and a height that is not a whole number of cells leaves the bottom row up to half a
+cell over or short of the bottom edge (the last column likewise at u_max). A whole number of
+cells (within ``WHOLE_CELLS_M``) puts the grid's (u_min, v_min) corner on the region's.
+``remaining`` is 1.0 where the soil is untouched and 0.0 where it is gone.
 
 Images follow one orientation everywhere, that of a camera on the robot looking along +n: row 0
 at the top (largest v), column 0 at the left, which is the largest u (u = world y runs to the
@@ -44,6 +48,7 @@ PAINT_RGB = (215, 215, 210)  # the clean, light grey paint
 SOIL_TEXTURE = "soil"  # name of the texture in the MuJoCo model
 SOIL_MATERIAL = "soil"  # name of the material to put on the surface geom
 COVERED_BELOW = 0.5  # a cell counts as cleaned once less than this much soil remains
+WHOLE_CELLS_M = 1e-9  # a region's height within this of a whole number of cells is one
 
 
 class SoilGrids(NamedTuple):
@@ -68,12 +73,13 @@ class SoilMap:
     def __init__(self, region: RegionConfig, cfg: SoilConfig) -> None:
         self.region = region
         self.cell_m = cfg.cell_m
-        self.u0_m = region.u_min_m
-        self.v0_m = region.v_min_m
         self.pressure_threshold_pa = cfg.pressure_threshold_pa
         self.removal_per_pa_m = cfg.removal_per_pa_m
-        n_u = int(np.ceil((region.u_max_m - region.u_min_m) / cfg.cell_m - 1e-9))
-        n_v = int(np.ceil((region.v_max_m - region.v_min_m) / cfg.cell_m - 1e-9))
+        n_u = _centres_within(region.u_max_m - region.u_min_m, cfg.cell_m)
+        n_v = _centres_within(region.v_max_m - region.v_min_m, cfg.cell_m)
+        self.u0_m = region.u_min_m
+        below_m = region.v_max_m - region.v_min_m - n_v * cfg.cell_m  # the bottom's remainder
+        self.v0_m = region.v_min_m + (below_m if abs(below_m) > WHOLE_CELLS_M else 0.0)
         self.initial_total = float(n_u * n_v)
         # The grid with a border of one cell on every side, where the cells of a pad that hangs
         # off the grid land (and are never reported). In border index units the centre of cell
@@ -176,6 +182,11 @@ class SoilMap:
             covered_fraction=self.covered_fraction,
             removed_fraction=self.removed_fraction,
         )
+
+
+def _centres_within(length_m: float, cell_m: float) -> int:
+    """How many cells laid from one end of ``length_m`` have their centres within it."""
+    return max(1, math.floor(length_m / cell_m + 0.5))
 
 
 def soil_image_rgb(
