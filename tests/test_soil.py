@@ -63,6 +63,30 @@ def test_a_new_map_is_full_of_soil() -> None:
     assert soil.covered_fraction == 0.0 and soil.removed_fraction == 0.0
 
 
+def test_a_region_of_whole_cells_has_the_grid_on_its_lower_corner() -> None:
+    soil = SoilMap(REGION, SOIL)
+    assert (soil.u0_m, soil.v0_m) == (REGION.u_min_m, REGION.v_min_m)
+
+
+def test_a_region_of_no_whole_number_of_cells_hangs_its_rows_from_its_top() -> None:
+    # 0.3972 m high is 79.44 cells: the 79 rows whose centres lie in it (an 80th would centre
+    # 0.3 mm under the bottom edge), the top row ending on the top (where the pads reach).
+    region = REGION.model_copy(update={"v_min_m": 1.0028})
+    soil = SoilMap(region, SOIL)
+    rows = soil.remaining.shape[0]
+    assert rows == 79
+    assert soil.v0_m + rows * CELL_M == pytest.approx(region.v_max_m, abs=1e-12)
+    assert soil.v0_m == pytest.approx(1.0050, abs=1e-12)
+
+
+def test_a_bottom_row_with_its_centre_in_the_region_is_judged() -> None:
+    # 0.3978 m is 79.56 cells: 80 rows, the bottom one's centre 0.3 mm above the bottom edge.
+    region = REGION.model_copy(update={"v_min_m": 1.0022})
+    soil = SoilMap(region, SOIL)
+    assert soil.remaining.shape[0] == 80
+    assert soil.v0_m + 0.5 * CELL_M == pytest.approx(1.0025, abs=1e-12)
+
+
 def test_straight_stroke_wipes_exactly_the_cells_under_it() -> None:
     soil = SoilMap(REGION, SOIL)
     # Pad edges 0.1 mm past cell boundaries: the pad (100 mm) spans v 1.1001..1.2001, the sweep

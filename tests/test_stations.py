@@ -13,16 +13,22 @@ from cabclean.config import ConfigError, RailConfig, TaskConfig, TrialConfig
 from cabclean.planning.job import front_job
 from cabclean.planning.stations import (
     RAIL_SETTLE_S,
+    WASH_LINE_GUARD_M,
+    CoverageCells,
     Patch,
     PatchLimits,
     Rail,
     StationPlan,
+    coverage_cells,
     plan_from_dict,
     plan_stations,
     plan_to_dict,
     rail_move_s,
+    uncovered_strips,
+    uncovered_text,
 )
 from cabclean.prior import FrontPrior, front_prior, vertical_plane
+from cabclean.prior_scan import ScanPrior, fit_scan
 
 TASK = TaskConfig()
 PAD_M = 0.10
@@ -243,3 +249,80 @@ def test_each_patch_of_the_front_knows_the_coarse_shapes_normal_under_its_first_
         assert np.linalg.norm(normal_0) == pytest.approx(1.0)
         if patch.row == 1:
             assert math.degrees(math.asin(-normal_0[2])) == pytest.approx(CAB.slope_deg, abs=0.5)
+
+
+# --- a leaning top behind its patch planes (issue 30: a scan's planes stand off its shape) --------
+LEAN_DEG = 16.0
+
+
+def _leaning_plane(clearance_m: float) -> ScanPrior:
+    """A front leaning back ``LEAN_DEG`` all the way up, scanned clean every 1 cm, its patch
+    planes ``clearance_m`` in front of it (a scan's uncertainty): depth -0.3 m at v = 0.4 m."""
+    u, v = np.meshgrid(np.arange(-1.0, 1.0 + 1e-9, 0.01), np.arange(0.4, 2.3 + 1e-9, 0.01))
+    depth = -0.3 + (v - 0.4) * math.tan(math.radians(LEAN_DEG))
+    points_0 = np.column_stack([depth.ravel(), u.ravel(), v.ravel()])  # world x y z: depth u v
+    fit = fit_scan(points_0, vertical_plane())
+    return ScanPrior(vertical_plane(), fit, 2.0, 0.05, clearance_m, "leaning plane")
+
+
+def _top_edges_in_contact_m(plan: StationPlan, depth_m: float) -> list[float]:
+    """Height of each top-row pad's upper edge (half a pad up its plane from the top pass)
+    pressed ``depth_m`` along the plane's normal: where a plane parallel to the patch planes
+    lies, at that depth, the pad touches it."""
+    heights = []
+    for patch in plan.patches:
+        if patch.row == 0:
+            u_m, v_m = patch.raster.vertices_uv_m[np.argmax(patch.raster.vertices_uv_m[:, 1])]
+            heights.append(float(patch.plane.to_world(u_m, v_m + 0.5 * PAD_M, depth_m)[2]))
+    return heights
+
+
+def test_on_a_leaning_top_behind_its_planes_the_top_rows_pad_reaches_the_target_top() -> None:
+    # The shape lies 3 cm behind each patch plane along its normal, which falls sin(16 deg) per
+    # metre: on the plane itself the edge would stop 8.3 mm short.
+    front = _leaning_plane(0.03)
+    plan = plan_stations(front, RAIL, TASK, PAD_M)
+    top_m = front.wash_line_m - TASK.wash_line_margin_m
+    for height_m in _top_edges_in_contact_m(plan, 0.03):
+        assert top_m - 1e-3 <= height_m <= top_m + 1e-9
+
+
+def test_on_a_leaning_top_behind_its_planes_the_plan_covers_the_whole_target() -> None:
+    front = _leaning_plane(0.03)
+    plan = plan_stations(front, RAIL, TASK, PAD_M)
+    cells = coverage_cells(front, plan.target, plan.patches, PAD_M)
+    assert plan.covered_fraction == 1.0
+    assert uncovered_strips(cells) == []
+
+
+def test_however_near_the_surface_lies_the_top_rows_pad_stays_under_the_wash_line() -> None:
+    # 5 cm of uncertainty: pressed onto the shape the edge at the target top would stand
+    # 0.05 sin(16 deg) = 13.8 mm higher on the plane itself, past the 10 mm margin; the cap
+    # keeps it WASH_LINE_GUARD_M under the line there, and the edge in contact under the top.
+    front = _leaning_plane(0.05)
+    plan = plan_stations(front, RAIL, TASK, PAD_M)
+    for height_m in _top_edges_in_contact_m(plan, 0.0):
+        assert height_m == pytest.approx(front.wash_line_m - WASH_LINE_GUARD_M, abs=1e-9)
+    for height_m in _top_edges_in_contact_m(plan, 0.05):
+        assert height_m <= front.wash_line_m - TASK.wash_line_margin_m
+
+
+# --- where the plan leaves the target uncovered ---------------------------------------------------
+def test_an_uncovered_strip_names_the_target_edge_it_lies_along() -> None:
+    # A 4 x 6 grid of 5 mm cells whose top row is uncovered in columns 2-4 (a seam's top) and one
+    # cell inside: two strips, the larger along the top edge.
+    covered = np.ones((4, 6), dtype=bool)
+    covered[0, 2:5] = False
+    covered[2, 1] = False
+    u_m = 0.0025 + 0.005 * np.arange(6)
+    v_m = 1.99 - 0.0025 - 0.005 * np.arange(4)
+    top, inside = uncovered_strips(CoverageCells(u_m, v_m, covered, 0.005))
+    assert top.edges == ("top",) and inside.edges == ()
+    assert top.fraction == pytest.approx(3 / 24) and inside.fraction == pytest.approx(1 / 24)
+    box = top.box
+    assert (box.u_min_m, box.u_max_m, box.v_min_m, box.v_max_m) == pytest.approx(
+        (0.010, 0.025, 1.985, 1.990)
+    )
+    assert "along the top edge, u from 0.010 to 0.025 m, v from 1.985 to 1.990 m" in (
+        uncovered_text(top)
+    )
