@@ -14,15 +14,20 @@ its outline and the wash line. From it alone:
 - **A patch's own plane** (``CoarseShape.patch_plane``): tangent to the closed form at the
   centre of its area (``prior.tangent_plane``), or fitted to a scan over it; its raster region
   is the bounding box, in that plane's coordinates, of its area put on the coarse shape; its
-  raster is ``plan_raster``'s. The region's top is capped so a
-  raster vertex's height plus half a pad (the pad's upper edge) stays
-  ``task.wash_line_margin_m`` below the wash line. Every raster starts at the
+  raster is ``plan_raster``'s. The region's top is capped so the pad's upper edge, pressed
+  onto the coarse shape along the plane's normal, stays ``task.wash_line_margin_m`` below the
+  wash line where it reaches highest (a scan's planes stand in front of its shape, so on a
+  front leaning back the pad in contact lies lower than on the plane), and
+  ``WASH_LINE_GUARD_M`` under the line on the plane itself. Every raster starts at the
   end of its first pass nearer the cab's centre line and runs outward: a first pass has no pass
   above it whose touch tells where edges are (``planning.pace``), and the front's recesses (the
   windscreen's) lie inboard, so it climbs out of them rather than dropping in.
 - **Stations**: one per column, the base on the rail where its u is the column centre's; each
   column is washed top to bottom (the dirty water runs onto what is still to clean), the
   stations in order along the rail.
+- **Coverage**: the target's cells (those of the soil map, hung from the target's top) that
+  some pad sweeps, as a fraction, and the uncovered ones as strips, each with its box and the
+  target edges it lies along (``cabclean plan`` prints them, ``plan.json``'s ``uncovered``).
 - **Times**: per patch a free move, the transitions of Sec. 3.3 (approach, contact, force ramp,
   settle, lift-off) and the raster's sweep; between stations a trapezoidal rail move.
 
