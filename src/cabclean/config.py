@@ -396,6 +396,12 @@ class PriorConfig(_Section):
         description="the scan's frame in the world: [x, y, z] m, [roll, pitch, yaw] deg "
         "(extrinsic x-y-z); null: the scan is in world coordinates",
     )
+    scan_gaps: bool = Field(
+        False,
+        description="find the panel gaps in prior.scan (lines of returns deep behind their "
+        "neighbours, cabclean.scan_gaps) and treat them as prior.panel_gap_u_m and _v_m "
+        "are, with prior.panel_gap_width_m; the gaps told there are kept too",
+    )
     scan_uncertainty_m: float | None = Field(
         None, ge=0,
         description="how far the true surface may lie in front of the scan's fitted shape: "

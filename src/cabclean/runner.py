@@ -10,7 +10,7 @@ stopped by anything goes on from its folder's checkpoint (``sim.checkpoint``) wh
 
 from __future__ import annotations
 
-from collections.abc import Iterator
+from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
 from pathlib import Path
 
@@ -76,9 +76,11 @@ def run_trial(
             trial = TrialRun(config, cell_config, job, out_dir, start)
             jit_warmup_s = kernels_s + trial.warmup_s  # and the compiled sweep's kernel
         if config.prior.scan is not None:
+            cab = config.surface.cab_front
+            true_gaps = (cab.panel_gap_u_m, cab.panel_gap_v_m) if config.prior.scan_gaps else None
             save_scan_truth(
                 out_dir / SCAN_TRUTH_FILE, scan_prior(config), trial.cell.surface,
-                trial.cell.job.target,
+                trial.cell.job.target, true_gaps,
             )  # fmt: skip
         if progress and compiling:
             print(_compiled(kernels_s, trial.warmup_s), flush=True)
@@ -96,18 +98,27 @@ def run_trial(
             requests.held = held
 
 
-def save_scan_truth(path: Path, shape: CoarseShape, surface: Surface, target: RegionConfig) -> None:
+def save_scan_truth(
+    path: Path, shape: CoarseShape, surface: Surface, target: RegionConfig,
+    true_gaps: tuple[Sequence[float], Sequence[float]] | None = None,
+) -> None:  # fmt: skip
     """``scan_truth.npz`` (``metrics.scan``): the depths of the scan's shape and of the true
     surface over ``target``, cell centres ``SCAN_TRUTH_CELL_M`` apart, along the cab's normal
-    (both on the world's reference plane)."""
+    (both on the world's reference plane); with ``true_gaps`` (``prior.scan_gaps``), the true
+    panel gaps' u and v the ones found are judged against."""
     step_m = SCAN_TRUTH_CELL_M
     u_m = np.arange(target.u_min_m + 0.5 * step_m, target.u_max_m, step_m)
     v_m = np.arange(target.v_min_m + 0.5 * step_m, target.v_max_m, step_m)
     u_grid, v_grid = np.meshgrid(u_m, v_m)
+    gaps = {} if true_gaps is None else {
+        "true_gap_u_m": np.asarray(true_gaps[0], dtype=float),
+        "true_gap_v_m": np.asarray(true_gaps[1], dtype=float),
+    }  # fmt: skip
     np.savez_compressed(
         path,
         scan_depth_m=shape.point(u_grid, v_grid).depth_m,
         true_depth_m=surface.depth(u_grid, v_grid),
+        **gaps,
     )
 
 

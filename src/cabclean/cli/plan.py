@@ -121,6 +121,7 @@ def plan(
     from cabclean.prior_scan import front_shape
     from cabclean.report.plan import plan_figure
     from cabclean.report.plots import png_bytes
+    from cabclean.scan_gaps import gaps_text, gaps_to_dict, scan_gaps
 
     out_dir = out or default_out("plan-")
     with invalid_input_exits():
@@ -143,6 +144,11 @@ def plan(
         "link_clearance": [clearance_to_dict(link) for link in links], "warnings": warnings,
         "uncovered": [uncovered_to_dict(strip) for strip in uncovered],
     }  # fmt: skip
+    gaps = None
+    if trial.prior.scan_gaps:
+        with invalid_input_exits():
+            gaps = scan_gaps(trial, job.target)
+        tree["scan_gaps"] = gaps_to_dict(gaps)
     if branches is not None:
         names = reaches[0].placement.reach.joint_names if reaches else ()
         tree["branch_switches"] = [switch_to_dict(s, names) for s in branches.switches]
@@ -155,6 +161,8 @@ def plan(
         f"{target.u_max_m - target.u_min_m:.2f} m x {target.v_max_m - target.v_min_m:.2f} m; "
         f"job {job.times.total_s / 60:.1f} min; in {escape(str(out_dir))}"
     )
+    if gaps is not None:
+        console.print(f"panel gaps found in the scan: {gaps_text(gaps)}")
     for strip in uncovered[:UNCOVERED_SHOWN]:
         console.print(f"uncovered: {uncovered_text(strip)}")
     if len(uncovered) > UNCOVERED_SHOWN:

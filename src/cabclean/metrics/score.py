@@ -41,7 +41,7 @@ from cabclean.metrics.job import (
     sample_s,
 )
 from cabclean.metrics.safety import limit_stats
-from cabclean.metrics.scan import ScanTruth, load_scan_truth, scan_error_m
+from cabclean.metrics.scan import ScanTruth, load_scan_truth, scan_error_m, scan_gaps_found
 from cabclean.metrics.touch import TouchTruth, load_touch_truth, touch_map_block
 from cabclean.metrics.trajectory import distance_to_polyline_m, error_stats, tracking_error_m
 from cabclean.metrics.transition import (
@@ -444,6 +444,15 @@ def json_ready(value: Any) -> Any:
     return value
 
 
+def _scan_gaps(scan_truth: ScanTruth | None, meta: Mapping[str, Any]) -> dict[str, Any]:
+    """``prior.scan_gaps``: the gaps the job used against the true ones, when they were sought
+    in the scan (``metrics.scan``); else nothing."""
+    if scan_truth is None or scan_truth.true_gaps is None:
+        return {}
+    used = excluded_strips(meta)
+    return {"scan_gaps": scan_gaps_found(scan_truth.true_gaps, (used.u_m, used.v_m))}
+
+
 def score_trial(
     log: TrialLog,
     soil: SoilRecord | None = None,
@@ -516,7 +525,8 @@ def score_trial(
         "job": job,
         "touch_map": touch_map,
         "prior": {"assumed": assumed}
-        | ({} if scan_truth is None else {"scan_error_m": scan_error_m(scan_truth)}),
+        | ({} if scan_truth is None else {"scan_error_m": scan_error_m(scan_truth)})
+        | _scan_gaps(scan_truth, log.meta),
         "missing": missing
         + trajectory_missing
         + soil_missing
