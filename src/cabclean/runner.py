@@ -13,6 +13,7 @@ from __future__ import annotations
 from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -110,7 +111,7 @@ def save_scan_truth(
     u_m = np.arange(target.u_min_m + 0.5 * step_m, target.u_max_m, step_m)
     v_m = np.arange(target.v_min_m + 0.5 * step_m, target.v_max_m, step_m)
     u_grid, v_grid = np.meshgrid(u_m, v_m)
-    gaps = {} if true_gaps is None else {
+    gaps: dict[str, Any] = {} if true_gaps is None else {
         "true_gap_u_m": np.asarray(true_gaps[0], dtype=float),
         "true_gap_v_m": np.asarray(true_gaps[1], dtype=float),
     }  # fmt: skip

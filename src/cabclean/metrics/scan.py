@@ -58,8 +58,11 @@ def scan_gaps_found(
     figures: dict[str, Any] = {}
     errors_m: list[float] = []
     for name, truth, found in zip(("u", "v"), true_gaps, used, strict=True):
-        nearest = [(t, min(found, key=lambda f, t=t: abs(f - t))) for t in truth if found]
-        pairs = [(t, f) for t, f in nearest if abs(f - t) <= GAP_MATCH_M]
+        pairs = []
+        for true_m in truth:
+            off_m = [abs(f - true_m) for f in found]
+            if off_m and min(off_m) <= GAP_MATCH_M:
+                pairs.append((true_m, found[int(np.argmin(off_m))]))
         errors_m += [abs(f - t) for t, f in pairs]
         figures[f"true_{name}_m"] = list(truth)
         figures[f"found_{name}_m"] = [round(f, 6) for f in found]
