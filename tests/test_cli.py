@@ -654,5 +654,6 @@ def test_plan_writes_its_files_and_the_table(tmp_path: Path) -> None:
     assert tree.pop("reach") == []  # not walked
     assert tree.pop("link_clearance") == []
     assert tree.pop("warnings") == []
+    assert tree.pop("uncovered") == []  # the default front is covered whole
     assert plan_to_dict(plan_from_dict(tree)) == tree
     assert (out / "plan.png").read_bytes().startswith(b"\x89PNG")
