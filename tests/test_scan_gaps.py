@@ -68,6 +68,7 @@ def test_the_job_told_to_find_the_gaps_excludes_the_ones_found(tmp_path: Path) -
     job = plan_job(load_config(None, [f"prior.scan={scan}", "prior.scan_gaps=true"])).job
     assert job.gap_u_m == pytest.approx((0.6,), abs=0.005)
     assert job.gap_v_m == pytest.approx((1.5,), abs=0.005)
+    assert job.gap_width_m == pytest.approx(0.01 + 0.01)  # the default width, 5 mm either side
 
 
 def test_finding_gaps_without_a_scan_is_an_error_naming_the_key() -> None:

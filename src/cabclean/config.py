@@ -400,7 +400,8 @@ class PriorConfig(_Section):
         False,
         description="find the panel gaps in prior.scan (lines of returns deep behind their "
         "neighbours, cabclean.scan_gaps) and treat them as prior.panel_gap_u_m and _v_m "
-        "are, with prior.panel_gap_width_m; the gaps told there are kept too",
+        "are (the gaps told there are kept too), every strip prior.panel_gap_width_m plus "
+        "5 mm either side wide: where a gap found may lie",
     )
     scan_uncertainty_m: float | None = Field(
         None, ge=0,

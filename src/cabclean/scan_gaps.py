@@ -16,8 +16,9 @@ planner finds the gaps that run across the target area, straight up (at a u) or 
   their deep returns. A step is no gap: a return by its lower side has most of its neighbours
   on that side too.
 
-The strips excluded and the edges felt are then those of ``prior.panel_gap_width_m`` about
-each gap found, in place of ``prior.panel_gap_u_m`` and ``_v_m``.
+The strips excluded and the edges felt are then those about each gap found, as about each of
+``prior.panel_gap_u_m`` and ``_v_m``, each ``prior.panel_gap_width_m`` plus ``FOUND_WITHIN_M``
+either side wide: where the gap may lie.
 """
 
 from __future__ import annotations
@@ -39,6 +40,8 @@ LINE_BIN_M = 0.01  # width of the columns (rows) of returns a gap line is sought
 LINE_SHARE = 0.3  # a bin with at least this share of deep returns holds a gap
 MIN_LINE_RETURNS = 20  # and at least this many deep returns
 MAD_TO_SIGMA = 1.4826
+FOUND_WITHIN_M = 0.005  # a gap found lies about this near where it is: half a bin, and the
+# scan's misregistration (3.6 mm at most on cabclean scan's 5 mm and 0.2 deg)
 
 
 class ScanGaps(NamedTuple):
