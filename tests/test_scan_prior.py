@@ -272,13 +272,16 @@ def _free_move_clearances_m(plan: StationPlan, surface: Surface, config: TrialCo
             least = min(least, float((surface.depth(u, v) - depth).min()))
         return least
 
-    found: dict[str, list[float]] = {"approach": [], "within a station": [], "transfer": []}
+    found: dict[str, list[float]] = {
+        "approach": [], "top row's approach": [], "within a station": [], "transfer": []
+    }  # fmt: skip
     lift_off: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None  # end, base, R_0P
     for station in plan.stations:
         for index, patch in enumerate(station.patches):
             first = patch.raster.vertices_uv_m[0]
             start_0 = patch.plane.to_world(*first, patch.start_depth_m - task.standoff_m)
-            found["approach"].append(clearance_m(start_0, start_0, patch.plane.R_0P))
+            approach = "top row's approach" if patch.row == 0 else "approach"
+            found[approach].append(clearance_m(start_0, start_0, patch.plane.R_0P))
             if lift_off is not None:
                 end_0, base_0, R_0P = lift_off
                 if index > 0:
@@ -308,9 +311,14 @@ def test_a_rough_scan_plans_free_moves_clear_of_the_true_surface(
 def test_a_rough_scan_starts_every_approach_a_standoff_in_front_of_the_truth(
     rough_scan: Path, deeper_cab: Surface
 ) -> None:
+    # The top row's pads reach the target's top pressed onto a shape the scan's uncertainty
+    # behind their planes; on the 15 deg lean the approach, rising along the falling normal,
+    # then starts nearer for the pad's upper edge to stay under the wash line: by 13 mm here at
+    # the pad's nearest corner, within half the standoff.
     config = scan_config(rough_scan)
     clearances = _free_move_clearances_m(front_plan(config), deeper_cab, config)
     assert clearances["approach"] > config.task.standoff_m - 0.01
+    assert clearances["top row's approach"] > 0.5 * config.task.standoff_m
 
 
 def test_a_prior_deeper_than_the_cab_brings_the_transfer_onto_it(deeper_cab: Surface) -> None:
