@@ -77,6 +77,42 @@ def test_a_trial_through_every_phase_compiles_nothing_beyond_the_warm_up(
     assert grown == [], f"compiled in the loop, not by warm_up: {grown}"
 
 
+SWEEP_KERNEL_AFTER_WARM_UP = """
+import json
+import numba
+from cabclean.config import load_config
+from cabclean.jit import _LOOP_SIGNATURES, warm_up
+from cabclean.planning.job import plan_job
+from cabclean.sim import fast_sweep
+from cabclean.sim.scene import build_cell
+from cabclean.sim.trial import TrialLoop
+
+config = load_config(None, ["task.scope=patch", "output.images=false"])
+loop = TrialLoop(config, build_cell(*plan_job(config)))
+warm_up()
+loop.fast.warm_up()  # the sweep's kernel: loaded from the cache, or compiled
+warmed = [len(dispatcher.signatures) for dispatcher, _ in _LOOP_SIGNATURES]
+afresh = numba.njit(fast_sweep._sweep_steps.py_func)  # not cached: typed and compiled here
+afresh.compile(fast_sweep._sweep_steps.signatures[0])
+after = [len(dispatcher.signatures) for dispatcher, _ in _LOOP_SIGNATURES]
+names = [dispatcher.py_func.__qualname__ for dispatcher, _ in _LOOP_SIGNATURES]
+print(json.dumps({"warmed": warmed, "after": after, "names": names}))
+"""
+
+
+def test_the_compiled_sweeps_kernel_calls_its_callees_as_warm_up_compiled_them() -> None:
+    """Compiled afresh, the sweep's kernel adds no specialisation to the kernels it calls (a
+    literal ``True`` would be one): they are compiled before it, in the warm-up's processes."""
+    done = subprocess.run(
+        [sys.executable, "-c", SWEEP_KERNEL_AFTER_WARM_UP], capture_output=True, text=True,
+        check=True,
+    )  # fmt: skip
+    result = json.loads(done.stdout.splitlines()[-1])
+    counts = zip(result["names"], result["warmed"], result["after"], strict=True)
+    grown = [name for name, warmed, after in counts if after != warmed]
+    assert grown == [], f"compiled for the sweep's kernel, not by warm_up: {grown}"
+
+
 def test_warm_up_compiles_a_kernel_for_the_types_it_names(monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setattr(jit, "_LOOP_SIGNATURES", [])  # this kernel stays out of later warm-ups
 

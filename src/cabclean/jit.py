@@ -6,7 +6,8 @@ keeps the result in a cache on disk, so that a later process loads it in a fract
 A kernel the loop calls names the argument types it is called with; ``warm_up`` compiles (or
 loads) those before a loop starts, so that no control step, on a real arm least of all, waits
 for the compiler, and says how long it took, for a run to report apart from its loop (about
-25 s compiling on a cold cache; the compiled sweep's kernel, ``sim/fast_sweep.py``, 36 s more).
+25 s compiling on a cold cache; the compiled sweep's kernel, ``sim/fast_sweep.py``, which calls
+them, 15-19 s more).
 
 Numba checks a cached kernel against its own file only, not against the files of the kernels
 it calls, so an edit to ``opspace.task_dynamics`` would leave ``hybrid.hybrid_law`` cached

@@ -661,7 +661,6 @@ _JOINTS = len(BASE_COLUMNS)  # then q0_rad ... and tau0_nm ...
         VEC, "float64", "int64", "int64", "int64", "float64", VEC, VEC, VEC, MAT, "float64",
         VEC, VEC, MAT, VEC, VEC,
     ),
-    inline=True,
 )  # fmt: skip
 def fill_row(
     row: np.ndarray, t_s: float, phase: int, patch_index: int, pass_index: int,

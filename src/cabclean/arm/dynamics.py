@@ -59,7 +59,7 @@ class MujocoDynamics:
         return ArmDynamics(M, bias_q, self._site_xpos.copy(), R_0N, J_0N, Jdot_qdot_0N)
 
 
-@kernel(args(MAT, MAT, MAT, VEC, VEC, VEC, "int64[::1]"), inline=True)
+@kernel(args(MAT, MAT, MAT, VEC, VEC, VEC, "int64[::1]"))
 def arm_terms(
     M_full: np.ndarray, jac: np.ndarray, jac_dot: np.ndarray, qvel: np.ndarray,
     qfrc_bias: np.ndarray, site_xmat: np.ndarray, dofs: np.ndarray,

@@ -423,7 +423,7 @@ _LAW_ARGS = args(
 )  # fmt: skip
 
 
-@kernel(_LAW_ARGS, inline=True)
+@kernel(_LAW_ARGS)
 def hybrid_law(
     p_0S: np.ndarray, R_0S: np.ndarray, J_tool: np.ndarray, Jdot_qdot_tool: np.ndarray,
     twist_tool: np.ndarray, M: np.ndarray, bias_q: np.ndarray, q_rad: np.ndarray,

@@ -39,7 +39,7 @@ class TaskDynamics(NamedTuple):
     null_T: np.ndarray  # (n, n) I - J^T Jbar^T; (0, 0) for a non-redundant arm, which has none
 
 
-@kernel(args(VEC, MAT, MAT, VEC, VEC, VEC), inline=True)
+@kernel(args(VEC, MAT, MAT, VEC, VEC, VEC))
 def offset_point(
     p_0N: np.ndarray,
     R_0N: np.ndarray,

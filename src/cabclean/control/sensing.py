@@ -229,7 +229,7 @@ class ContactWrenchEstimator:
         return self._last
 
 
-@kernel(args(VEC, VEC, MAT, MAT, MAT, MAT, VEC, VEC, "float64", VEC), inline=True)
+@kernel(args(VEC, VEC, MAT, MAT, MAT, MAT, VEC, VEC, "float64", VEC))
 def estimate_wrench(
     reading_F: np.ndarray, vertical_F: np.ndarray, gravity_map_F: np.ndarray,
     shift_SF: np.ndarray, filter_step: np.ndarray, filter_stack: np.ndarray,
@@ -257,7 +257,7 @@ def _applied_at_S(
     )
 
 
-@kernel(args(VEC, MAT, VEC, MAT, VEC, "float64", "float64", VEC, "boolean", VEC), inline=True)
+@kernel(args(VEC, MAT, VEC, MAT, VEC, "float64", "float64", VEC, "boolean", VEC))
 def inertia_removed(
     unfiltered_S: np.ndarray, J_0N: np.ndarray, qdot_rad_s: np.ndarray, R_0N: np.ndarray,
     p_N_com: np.ndarray, mass_kg: float, dt_s: float, com_velocity_0: np.ndarray, fresh: bool,

@@ -106,7 +106,7 @@ class RasterPlan:
         return RasterSample(uv_m, uv_dot_m_s, uv_ddot_m_s2, int(self.segment_pass[i]), False)
 
 
-@kernel(args(MAT, VEC, VEC, VEC, VEC, "float64"), inline=True)
+@kernel(args(MAT, VEC, VEC, VEC, VEC, "float64"))
 def segment_sample(
     vertices_uv_m: np.ndarray, start_s: np.ndarray, duration_s: np.ndarray,
     speed_m_s: np.ndarray, ramp_s: np.ndarray, t_s: float,

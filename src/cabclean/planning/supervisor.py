@@ -669,8 +669,7 @@ def pad_top_m(p_0S: np.ndarray, R_0S: np.ndarray, half_width_m: float) -> float:
 
 
 @kernel(
-    args(VEC, "float64", "float64", VEC, VEC, MAT, "boolean", "float64", VEC, MAT, VEC, MAT, VEC),
-    inline=True,
+    args(VEC, "float64", "float64", VEC, VEC, MAT, "boolean", "float64", VEC, MAT, VEC, MAT, VEC)
 )
 def first_breach(
     force_unfiltered_S: np.ndarray, sensor_stale_s: float, saturated_s: float, q_rad: np.ndarray,
@@ -724,7 +723,7 @@ def first_breach(
     return Breach.NONE, -1, 0.0, 0.0
 
 
-@kernel(args(VEC, MAT, VEC, VEC, VEC, VEC, MAT, MAT), inline=True)
+@kernel(args(VEC, MAT, VEC, VEC, VEC, VEC, MAT, MAT))
 def projected_target(
     origin_0: np.ndarray, R_0P: np.ndarray, uv_m: np.ndarray, uv_dot_m_s: np.ndarray,
     uv_ddot_m_s2: np.ndarray, p_0S: np.ndarray, R_0S: np.ndarray, R_work: np.ndarray,

@@ -363,7 +363,6 @@ def _fuse(
         "float64", "float64", "float64", VEC, MAT, "float64", "float64", "float64", "float64",
         "float64",
     ),
-    inline=True,
 )  # fmt: skip
 def fuse_felt(
     count: np.ndarray, point_sum: np.ndarray, normal_sum: np.ndarray, last_seen_s: np.ndarray,

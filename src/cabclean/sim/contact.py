@@ -236,9 +236,7 @@ def _surface_under(
     return z, -slope_x / norm, -slope_y / norm, 1.0 / norm
 
 
-@kernel(
-    args(MAT, "int64[::1]", VEC, MAT, MAT, "float64", "float64", "float64", MAT, MAT), inline=True
-)
+@kernel(args(MAT, "int64[::1]", VEC, MAT, MAT, "float64", "float64", "float64", MAT, MAT))
 def tangent_planes(
     geom_xpos_0: np.ndarray,
     spheres: np.ndarray,

@@ -390,6 +390,12 @@ def _sweep_steps(
         touch_adr,
     ) = soil
     row_origin_0, R_0R, rows_out = row_io  # fmt: skip
+    # The callees' flags and the phase as a boolean and an integer: a literal (True, 3) is a
+    # type of its own, for which Numba would compile the callee again here rather than take
+    # the one warm_up compiled (in parallel, before this kernel).
+    sweeping, fresh_reading, hybrid = bool(True), bool(True), bool(True)  # noqa: UP018
+    prioritise = bool(False)  # noqa: UP018
+    phase = int(_SWEEP)
     log_every = int(c[_LOG_EVERY])
     n = dofs.size
     zero2 = np.zeros(2)
@@ -455,7 +461,7 @@ def _sweep_steps(
         )  # fmt: skip
         inertia_removed(
             unfiltered_S, J_0N, qdot_rad_s, R_0N, p_N_com, c[_TOOL_MASS_KG], c[_CONTROL_DT_S],
-            com_velocity_0, True, force_S,
+            com_velocity_0, fresh_reading, force_S,
         )  # fmt: skip
         p_0S, R_0S, J_tool, Jdot_qdot_tool, twist_tool = offset_point(
             site_xpos.copy(), R_0N, J_0N, Jdot_qdot_0N, qdot_rad_s, p_NS
@@ -465,7 +471,7 @@ def _sweep_steps(
         saturated_s = s[_SATURATED_S] + dt_s if s[_WAS_SATURATED] > 0.0 else 0.0
         breach, _, _, _ = first_breach(
             force_S, 0.0, saturated_s, q_rad, qdot_rad_s,
-            joint_range_rad, True, -1.0, p_0S, R_0S, plane_origin_0, R_0P, limits,
+            joint_range_rad, sweeping, -1.0, p_0S, R_0S, plane_origin_0, R_0P, limits,
         )  # fmt: skip
         plan_t_s = t_s - c[_CLOCK_T0_S] - c[_CLOCK_BEHIND_S]
         hand_back = breach != Breach.NONE or plan_t_s >= c[_PLAN_DURATION_S]
@@ -503,10 +509,10 @@ def _sweep_steps(
                        c[_STIFFNESS_N_M], t_s, lag)  # fmt: skip
         tau, saturated, _ = hybrid_law(
             p_0S, R_0S, J_tool, Jdot_qdot_tool, twist_tool, M, bias_q, q_rad, qdot_rad_s,
-            target_p_0, target_v_0, target_a_0, target_R_0, True, wrench_S, force_set_n, zero2,
+            target_p_0, target_v_0, target_a_0, target_R_0, hybrid, wrench_S, force_set_n, zero2,
             kp, ki_dt, kd, integral_limit, integral, not s[_WAS_SATURATED] > 0.0,
             c[_POSITION_KD], c[_DAMPING], posture_q, c[_POSTURE_KP], c[_POSTURE_KD],
-            torque_limit, False,
+            torque_limit, prioritise,
         )  # fmt: skip
         last_wrench_S[:] = wrench_S
         s[_LAST_T_S], s[_SATURATED_S] = t_s, saturated_s
@@ -535,7 +541,7 @@ def _sweep_steps(
         begun = False
         if int(s[_STEPS]) % log_every == 0:
             fill_row(
-                row, t_s, _SWEEP, int(c[_PATCH]), seg_pass[segment] + int(c[_FIRST_PASS]),
+                row, t_s, phase, int(c[_PATCH]), seg_pass[segment] + int(c[_FIRST_PASS]),
                 c[_FORCE_N], wrench_S, force_S, p_0S, R_0S,
                 pad_top_m(p_0S, R_0S, c[_PAD_HALF_WIDTH_M]), uv_m, row_origin_0, R_0R,
                 q_rad, tau,
