@@ -90,8 +90,8 @@ from cabclean.sim.trial import TrialLoop
 config = load_config(None, ["task.scope=patch", "output.images=false"])
 loop = TrialLoop(config, build_cell(*plan_job(config)))
 warm_up()
-loop.fast.warm_up()  # the sweep's kernel: loaded from the cache, or compiled
 warmed = [len(dispatcher.signatures) for dispatcher, _ in _LOOP_SIGNATURES]
+loop.fast.warm_up()  # the sweep's kernel: loaded from the cache, or compiled
 afresh = numba.njit(fast_sweep._sweep_steps.py_func)  # not cached: typed and compiled here
 afresh.compile(fast_sweep._sweep_steps.signatures[0])
 after = [len(dispatcher.signatures) for dispatcher, _ in _LOOP_SIGNATURES]
