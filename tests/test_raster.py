@@ -14,8 +14,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from cabclean.config import RegionConfig
-from cabclean.planning.raster import RasterPlan, plan_raster
+from cabclean.config import RegionConfig, TaskConfig
+from cabclean.planning.raster import RasterPlan, plan_for_task, plan_raster
 
 SPEED = 0.1  # m/s
 ACCEL = 0.5  # m/s^2
@@ -334,3 +334,27 @@ def test_a_slower_first_pass_slows_that_pass_alone() -> None:
     np.testing.assert_array_equal(slow.segment_duration_s[1:], base.segment_duration_s[1:])
     pass_m = float(np.linalg.norm(np.diff(base.vertices_uv_m[:2], axis=0)))
     assert slow.segment_duration_s[0] == pytest.approx(pass_m / 0.1 + ramp_s(0.1))
+
+
+def _top_row_task() -> TaskConfig:
+    return TaskConfig(
+        region=DEFAULT, speed_m_s=0.1, max_accel_m_s2=ACCEL, max_jerk_m_s3=JERK,
+        top_row_speed_m_s=0.05,
+    )  # fmt: skip
+
+
+def test_a_top_row_patch_runs_its_passes_and_steps_at_the_top_row_speed() -> None:
+    top = plan_for_task(_top_row_task(), PAD, top_row=True)
+    passes, steps = top.segment_speed_m_s[::2], top.segment_speed_m_s[1::2]
+    np.testing.assert_array_equal(passes, 0.05)
+    assert np.all(steps <= 0.05)
+    pass_m = float(np.linalg.norm(np.diff(top.vertices_uv_m[:2], axis=0)))
+    assert top.segment_duration_s[0] == pytest.approx(pass_m / 0.05 + ramp_s(0.05))
+
+
+def test_the_top_row_speed_leaves_the_other_rows_as_planned() -> None:
+    other = plan_for_task(_top_row_task(), PAD, top_row=False)
+    base = plan_for_task(_top_row_task().model_copy(update={"top_row_speed_m_s": None}), PAD)
+    np.testing.assert_array_equal(other.segment_duration_s, base.segment_duration_s)
+    np.testing.assert_array_equal(other.segment_speed_m_s, base.segment_speed_m_s)
+    assert base.segment_speed_m_s[0] == 0.1

@@ -284,6 +284,12 @@ class TaskConfig(_Section):
         description="speed of the first pass of each patch in the whole front's top row, which "
         "no pass felt before (edge_speed_m_s slows the others near felt edges); null: speed_m_s",
     )  # fmt: skip
+    top_row_speed_m_s: float | None = Field(
+        None, gt=0, le=1.0,
+        description="speed of every pass and step of the whole front's top row, over the "
+        "windscreen's edges, where noisy moments (a depot's) hide the felt edges the pace "
+        "slows for (edge_lag_s); null: speed_m_s",
+    )  # fmt: skip
     edge_lag_s: float = Field(
         0.025, gt=0,
         description="the felt lag that marks an edge: the pad's centre of pressure off its "

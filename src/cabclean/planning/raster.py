@@ -260,15 +260,19 @@ def plan_for_task(
     task: TaskConfig, pad_width_m: float, start_at_high_u: bool = False, top_row: bool = False
 ) -> RasterPlan:
     """The raster a task configuration asks for (``plan_raster`` with its keys); a ``top_row``
-    patch's first pass, under no pass felt before, at ``task.first_pass_speed_m_s``."""
+    patch at ``task.top_row_speed_m_s``, its first pass, under no pass felt before, at
+    ``task.first_pass_speed_m_s``."""
     step_bounds = None
     if task.step_accel_m_s2 is not None or task.step_jerk_m_s3 is not None:
         step_bounds = (
             task.step_accel_m_s2 or task.max_accel_m_s2,
             task.step_jerk_m_s3 or task.max_jerk_m_s3,
         )
+    speed_m_s = task.speed_m_s
+    if top_row and task.top_row_speed_m_s is not None:
+        speed_m_s = min(speed_m_s, task.top_row_speed_m_s)
     return plan_raster(
-        task.region, pad_width_m, task.overlap, task.passes, task.speed_m_s,
+        task.region, pad_width_m, task.overlap, task.passes, speed_m_s,
         task.max_accel_m_s2, task.max_jerk_m_s3, start_at_high_u, step_bounds,
         task.first_pass_speed_m_s if top_row else None,
     )  # fmt: skip
