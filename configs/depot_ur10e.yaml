@@ -17,16 +17,20 @@ task:
   # The raster's turns and its start eased (default 5 m/s^3): the joints start and reverse
   # more gently against their friction; at the sweep's start the force spiked to 22.7 N.
   max_jerk_m_s3: 1.0
-  # The top row at half speed: its passes cross the windscreen's side edges, the first with
-  # nothing felt before and the second dropping in (4.0 deg at 0.1 m/s, 2.3-2.6 at 0.05 in
-  # the probe), and its steps bring the pad's lower edge onto the recess's bottom edge. The
-  # pace cannot slow for them here: the moments' noise alone felt as lags above edge_lag_s in
-  # 28 % of the front (BENCHMARKS.md, "The whole front within the bounds").
-  top_row_speed_m_s: 0.05
+  # The top row slowed: its passes cross the windscreen's side edges, the first with nothing
+  # felt before and the second dropping in (4.3 deg at 0.1 m/s, 2.6 at 0.05 in the probe), and
+  # its steps bring the pad's lower edge onto the recess's bottom edge. The pace cannot slow
+  # for them here: the moments' noise alone felt as lags above edge_lag_s in 28 % of the front
+  # (BENCHMARKS.md, "The whole front within the bounds"). At 0.05 m/s the front's worst was
+  # 3.05 deg.
+  top_row_speed_m_s: 0.04
   # The steps between passes eased further (1 m/s^3 above): the top row's max tilt came where a
   # step brings the pad's lower cells onto the recess's 12 mm bottom edge, the pad turning
   # 1.8 deg there and the moment loop turning it 3.4 deg (2.6 at 0.2 m/s^3, BENCHMARKS.md).
   step_jerk_m_s3: 0.2
+  # A longer force ramp (default 0.6 s): the first patch overshot by 11.5 % at the ramp's end,
+  # the force stuck while the pad turned flat and then led the set point (7.9 % at 1.0 s).
+  force_ramp_s: 1.0
 sim:
   controller_model: own  # its own copy of the arm and tool (arm/model.py), as on a real arm
 sensor:

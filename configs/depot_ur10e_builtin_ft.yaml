@@ -10,8 +10,9 @@ task:
   scope: front
   approach_facing: lean  # land flat on the lean-back (configs/depot_ur10e.yaml)
   max_jerk_m_s3: 1.0  # eased turns (configs/depot_ur10e.yaml)
-  top_row_speed_m_s: 0.05  # the top row over the windscreen's edges (configs/depot_ur10e.yaml)
+  top_row_speed_m_s: 0.04  # the top row over the windscreen's edges (configs/depot_ur10e.yaml)
   step_jerk_m_s3: 0.2  # eased steps between passes (configs/depot_ur10e.yaml)
+  force_ramp_s: 1.0  # a longer force ramp (configs/depot_ur10e.yaml)
 sim:
   controller_model: own  # its own copy of the arm and tool (arm/model.py), as on a real arm
 sensor:
