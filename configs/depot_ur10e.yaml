@@ -25,8 +25,8 @@ task:
   # 3.05 deg.
   top_row_speed_m_s: 0.04
   # The steps between passes eased further (1 m/s^3 above): the top row's max tilt came where a
-  # step brings the pad's lower cells onto the recess's 12 mm bottom edge, the pad turning
-  # 1.8 deg there and the moment loop turning it 3.4 deg (2.6 at 0.2 m/s^3, BENCHMARKS.md).
+  # step brings the pad's lower cells onto the recess's 12 mm bottom edge, the plane under the
+  # pad turning 1.9 deg there and the tool 5.6, 3.4 deg off it (2.6 at 0.2 m/s^3, BENCHMARKS.md).
   step_jerk_m_s3: 0.2
   # A longer force ramp (default 0.6 s): the first patch overshot by 11.5 % at the ramp's end,
   # the force stuck while the pad turned flat and then led the set point (7.9 % at 1.0 s).
