@@ -289,6 +289,29 @@ class TaskConfig(_Section):
         description="the felt lag that marks an edge: the pad's centre of pressure off its "
         "centre, over the pad's speed",
     )  # fmt: skip
+    gap_feel: bool = Field(
+        False,
+        description="feel a gap or a drop as the pad reaches it (its leading cells losing their "
+        "support move the centre of pressure behind the pad's centre, gap_feel_offset_m) and "
+        "cross it at edge_speed_m_s, braked within gap_feel_brake_s, its touch-map cells "
+        "marked as felt edges; false: only edges felt on earlier passes slow a pass",
+    )  # fmt: skip
+    gap_feel_offset_m: float = Field(
+        0.003, gt=0,
+        description="how far behind the pad's centre, along its motion, the centre of pressure "
+        "marks a support lost ahead (task.gap_feel)",
+    )  # fmt: skip
+    gap_feel_brake_s: float = Field(
+        0.04, gt=0,
+        description="a felt gap slows the pass to edge_speed_m_s within this time, past the "
+        "raster's acceleration and jerk bounds (task.gap_feel)",
+    )  # fmt: skip
+    gap_feel_force_share: float = Field(
+        0.25, gt=0, le=1.0,
+        description="the set point's share while the pad crosses a felt gap, eased to within "
+        "gap_feel_brake_s and back over half of force_ramp_s, so that the cells sprung out into "
+        "it hang in shallower (task.gap_feel); 1: held",
+    )  # fmt: skip
     wash_line_margin_m: float = Field(
         0.01, ge=0,
         description="the plan keeps the pad's upper edge this far below surface.wash_line_m "

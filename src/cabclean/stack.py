@@ -29,6 +29,7 @@ from cabclean.job import JobPlan, PatchJob, PlanTimes
 from cabclean.linalg import mat_vec
 from cabclean.log import BASE_COLUMNS, PHASES, log_columns
 from cabclean.planning.free_motion import FreeLine, free_line
+from cabclean.planning.gap_feel import GapFeel
 from cabclean.planning.identification import PayloadIdentification
 from cabclean.planning.learned_surface import SurfaceAhead
 from cabclean.planning.pace import EdgeWatch, felt_lag_s
@@ -268,9 +269,10 @@ class CleaningStack:
         ahead: SurfaceAhead | None,
     ) -> Supervisor:  # fmt: skip
         edges = EdgeWatch(self.touch_map, prior.plane, task, self.tool.pad_width_m)
+        gap = GapFeel(self.touch_map, task, self.tool.pad_width_m) if task.gap_feel else None
         return Supervisor(
             prior, raster, task, self.safety, self.arm, self.tool.pad_width_m, ahead, edges,
-            self.tool.pad_stiffness_n_m,
+            self.tool.pad_stiffness_n_m, gap,
         )  # fmt: skip
 
     def _recovery_from(self, index: int) -> None:
@@ -429,7 +431,7 @@ class CleaningStack:
             output = self.controller.torque(
                 state, dyn, kin, command.target, None if force_n is None else wrench_S,
                 0.0 if force_n is None else force_n, self.estimator.unfiltered_S,
-                command.gain_share,
+                command.gain_share, command.tilt_held,
             )  # fmt: skip
         self.force_n = 0.0 if force_n is None else force_n
         transfer = self._transfer

@@ -215,6 +215,9 @@ class HybridController:
         self._p_NS_at = (math.nan, np.zeros(3))  # (load, S on the flange there): loads hold long
         self._dt_s = dt_s
         self._last_set_n: float | None = None  # the last hybrid step's set point (None: motion)
+        # N m/rad: a held tilt's error as a moment, so the moment loops drive it as the
+        # orientation loop of a free move drives its own (``held_tilt_wrench``)
+        self._tilt_stiffness = gains.orientation_kp / gains.moment_kp if gains.moment_kp else 0.0
 
     def _share_gains(self, share: float) -> None:
         """The hybrid law's force and moment loops at ``share`` of their kp and ki, from now
@@ -306,6 +309,7 @@ class HybridController:
         force_n: float,
         contact_S: np.ndarray | None = None,
         gain_share: float = 1.0,
+        tilt_held: bool = False,
     ) -> ControlOutput:
         """Joint torques for one control step, S's kinematics ``kin`` given.
 
@@ -315,8 +319,12 @@ class HybridController:
         forces; its observer takes the contact's torques from ``contact_S``, the unfiltered
         wrench the pad applies about S (none: no contact). ``gain_share``: the force and moment
         loops' kp and ki at this share of theirs (a first contact's, ``planning.first_contact``).
+        ``tilt_held``: the moment loops hold the tool's tilt at ``target.R_0`` (a gap crossed,
+        ``planning.gap_feel``), through ``held_tilt_wrench``.
         """
         hybrid = wrench_S is not None
+        if wrench_S is not None and tilt_held:
+            wrench_S = held_tilt_wrench(wrench_S, target.R_0, kin.R_0, self._tilt_stiffness)
         bias_q = dyn.bias_q
         if self.friction.active:
             contact_tau_nm = (
@@ -475,6 +483,20 @@ def hybrid_law(
         clip_torques(tau, torque_limit_nm)  # what rounding leaves over, or the kept part's own
         return tau, saturated, motion_scale
     return tau, clip_torques(tau, torque_limit_nm), motion_scale
+
+
+def held_tilt_wrench(
+    wrench_S: np.ndarray, R_held_0: np.ndarray, R_0S: np.ndarray, stiffness_nm_rad: float
+) -> np.ndarray:
+    """The wrench the moment loops see while they hold the tool's tilt at ``R_held_0``: its
+    moments about tool x, y replaced by the tilt's error as a moment, ``-K theta``. The loops,
+    which drive the moments to zero, then drive the tilt to the held one, with ``K =
+    orientation_kp / moment_kp`` as stiff as the orientation loop of a free move; the force and
+    the motion axes are as measured. Over a gap the pad then stays as it lay before its leading
+    cells lost their support, rather than tilting them into the gap to null the moment."""
+    held = wrench_S.copy()
+    held[3:5] = -stiffness_nm_rad * rotation_error(R_held_0, R_0S)[:2]
+    return held
 
 
 @kernel(inline=True)

@@ -164,6 +164,12 @@ class RasterClock:
             self._behind_s = t_s - self.t0_s - self.plan_t_s
         return self.plan_t_s
 
+    def brake(self, target_rate: float, duration_s: float) -> None:
+        """Head for ``target_rate`` from the last ``advance`` on, in ``duration_s`` whatever the
+        raster's bounds (a gap felt ahead, ``planning.gap_feel``)."""
+        self._target = target_rate
+        self._ramp = _Ramp(self._last_t_s, duration_s, self.rate, self.rate_dot, target_rate)
+
     def paced(self, sample: RasterSample) -> RasterSample:
         """The plan's sample at the clock's plan time, its rates in the sweep's time."""
         if self.rate == 1.0 and self.rate_dot == 0.0:

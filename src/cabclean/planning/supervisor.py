@@ -27,6 +27,7 @@ from cabclean.planning.free_motion import (
     retract_line,
     rotation_angle_rad,
 )
+from cabclean.planning.gap_feel import GapFeel
 from cabclean.planning.learned_surface import SurfaceAhead
 from cabclean.planning.pace import EdgeWatch, RasterClock
 from cabclean.planning.projection import project_reference
@@ -106,6 +107,7 @@ class Command(NamedTuple):
     ref_uv_m: np.ndarray  # (2,) the raster reference (the start point outside the sweep)
     tare: bool = False  # zero the F/T estimate now (the tool is at rest, facing the surface)
     gain_share: float = 1.0  # the force and moment loops' kp and ki at this share of theirs
+    tilt_held: bool = False  # the moment loops hold the pad's tilt at ``target.R_0`` (a gap)
 
 
 def smoothstep(x: float) -> float:
@@ -225,15 +227,18 @@ class Supervisor:
         ahead: SurfaceAhead | None = None,
         edges: EdgeWatch | None = None,
         pad_stiffness_n_m: float | None = None,
+        gap_feel: GapFeel | None = None,
     ) -> None:
         """``pad_width_m``: the side of the square pad, whose upper edge stays under the wash
         line; ``ahead``: the learned surface's motion along the raster, fed forward in the
         sweep; ``edges``: where the raster slows for edges felt before (``planning.pace``);
         ``pad_stiffness_n_m``: the pad's, which ``task.adaptive_contact`` weighs the stiffness
-        felt at the first contact against (``planning.first_contact``; None: not adapted)."""
+        felt at the first contact against (``planning.first_contact``; None: not adapted);
+        ``gap_feel``: the feel for gaps reached (``planning.gap_feel``; None: not felt)."""
         self.prior = prior
         self.ahead = ahead
         self.edges = edges
+        self.gap_feel = gap_feel
         self.arm = arm
         self.plan = plan
         self.task = task
@@ -305,6 +310,8 @@ class Supervisor:
         if self.phase != Phase.SWEEP or self._search is not None:
             return None
         if self.ahead is not None or self.abort_reason is not None:
+            return None
+        if self.gap_feel is not None:  # its feel is the Python path's alone
             return None
         if self._target_rate != 1.0 or not self.clock.steady:
             return None
@@ -456,6 +463,8 @@ class Supervisor:
             self._target_rate = min(self._target_rate, TORQUE_SLOW_RATE)
         elif self.edges is None:
             self._target_rate = 1.0
+        if self.gap_feel is not None and self._search is None:
+            self._feel_gap(obs, sample, dt)
         if self.clock.rate < 1.0:
             self.slowed_s += dt
         if sample.finished:
@@ -474,13 +483,32 @@ class Supervisor:
             return self._searching(sample, obs, self._search)
         ramp = smoothstep((obs.t_s - self._ramp_t0_s) / (0.5 * self.task.force_ramp_s))
         force_set_n = self._ramp_from_n + (self.task.force_n - self._ramp_from_n) * ramp
+        if self.gap_feel is not None:
+            force_set_n *= self.gap_feel.share(obs.t_s)
         target = self._projected(sample, obs)
         if self.ahead is not None:
             target = target._replace(surface=self._surface_ahead(plan_t_s))
         share = 1.0 if self.first_contact is None else self.first_contact.ceiling
+        held = self.gap_feel is not None and self.gap_feel.crossing
+        if held:
+            assert self.gap_feel is not None and self.gap_feel.R_held_0 is not None, "crossing"
+            target = target._replace(R_0=self.gap_feel.R_held_0)
         return Command(
-            Phase.SWEEP, target, force_set_n, sample.pass_index, sample.uv_m, gain_share=share
+            Phase.SWEEP, target, force_set_n, sample.pass_index, sample.uv_m, gain_share=share,
+            tilt_held=held,
         )
+
+    def _feel_gap(self, obs: Observation, sample: RasterSample, dt: float) -> None:
+        """A gap felt ahead brakes the raster to the edge speed (``planning.gap_feel``); while
+        the pad crosses it, the raster heads for no more."""
+        gap = self.gap_feel
+        assert gap is not None, "with task.gap_feel"
+        v_0 = self.prior.plane.R_0P[:, :2] @ sample.uv_dot_m_s
+        begins = gap.step(obs.t_s, dt, obs.wrench_S, v_0, obs.p_0S, obs.R_0S)
+        if begins and self.clock.rate > gap.slow_rate:
+            self.clock.brake(gap.slow_rate, gap.brake_s)
+        if gap.crossing:
+            self._target_rate = min(self._target_rate, gap.slow_rate)
 
     def _searching(
         self, sample: RasterSample, obs: Observation, search: tuple[float, float, np.ndarray]

@@ -154,6 +154,16 @@ class TouchMap:
             if 0 <= row < rows:
                 self.lag_s[row, :] = np.inf
 
+    def mark_edge(self, points_0: np.ndarray) -> None:
+        """Mark the cells under ``points_0`` (k, 3; world) as edges, as ``mark_gaps`` does: a
+        gap felt ahead of the pad (``planning.gap_feel``); points off the grid are left out."""
+        uv_m = self.plane.to_plane(points_0)[:, :2]
+        rows = np.floor((uv_m[:, 1] - self.v0_m) / self.cell_m).astype(np.int64)
+        cols = np.floor((uv_m[:, 0] - self.u0_m) / self.cell_m).astype(np.int64)
+        n_rows, n_cols = self.count.shape
+        inside = (rows >= 0) & (rows < n_rows) & (cols >= 0) & (cols < n_cols)
+        self.lag_s[rows[inside], cols[inside]] = np.inf
+
     def add(
         self, point_0: np.ndarray, normal_0: np.ndarray, t_s: float, lag_s: float = 0.0
     ) -> None:
