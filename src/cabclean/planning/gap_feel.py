@@ -1,19 +1,24 @@
 """A gap or a drop felt as the pad reaches it, and crossed slowly (issues 32 and 30).
 
 As the pad's leading cells pass over a gap, they lose their support: the normal force they
-carried moves to the cells behind, so the centre of pressure moves behind the pad's centre along
-its motion, by up to a cell pitch's share of the pad's length (at a 1.9 cm gap at 0.24 m/s, a
-centre of pressure 6 mm behind and the normal force sagging by a fifth, seed 1's trial 36 of the
-soak). That shows within 20-30 ms of the leading edge reaching the gap, some 60 ms before those
-cells, sprung out into the gap, meet its far wall. ``cop_behind_m`` is that offset from the
-filtered wrench about S (moments on the pad face, Eq. 8-11); beyond ``task.gap_feel_offset_m``
-``GapFeel`` slows the pass to ``task.edge_speed_m_s`` within ``task.gap_feel_brake_s`` (past
-the raster's own bounds, which would take 0.4 s) and may ease the set point, until the pad has
-travelled its length and ``CROSSING_MARGIN_M`` past the last such reading. The touch map's
-cells under the leading edge are marked as felt edges, so that the passes beside slow there from
-their start (``planning.pace``). A curved surface the moment loops follow moves the centre of
-pressure by the loops' lag only (``pace.felt_lag_s``: at most 1.5 mm at the default front's
-headlights at 0.1 m/s); a step up moves it ahead.
+carried moves to the cells behind, and the centre of pressure moves behind the pad's centre
+along its motion (by a cell pitch's share of the pad's length once the leading column carries
+nothing). In seed 1's trial 36 of the soak (a 1.9 cm gap 3 cm deep at 0.24 m/s) it passes 3 mm
+27 ms after the leading column's force begins to fall and 63 ms before those cells, sprung out
+into the gap, jam on its far wall. They jam because the moment loops, nulling the moment, tilt
+the pad nose down into the gap (6 deg); a slower pass (0.04 m/s) or a lower force alone still
+jams. ``cop_behind_m`` is that offset from the filtered wrench about S (Eq. 8-11); beyond
+``task.gap_feel_offset_m`` the touch map's cells from the pad's leading edge to
+``MARK_AHEAD_M`` ahead of it, across its width, are marked as a felt gap (an infinite lag, as a
+told panel gap's, ``TouchMap.mark_gaps``). The pad crosses a gap while a cell so marked lies
+within ``REACH_MARGIN_M`` of its footprint (``gap_under_pad``): from its first feel, on a pass
+back over it and on the passes beside, which reach it marked. As a crossing begins (``GapFeel``)
+the pass brakes to ``task.edge_speed_m_s`` within ``task.gap_feel_brake_s`` (past the raster's
+own bounds, which would take 0.4 s), the set point eases to ``task.gap_feel_force_share`` of
+itself and the moment loops hold the pad's tilt (``control.hybrid.held_tilt_wrench``); the
+edge pace (``planning.pace``) slows the passes beside from further still. A step up moves the
+centre of pressure ahead, and a curve the moment loops follow moves it by their lag only
+(``pace.felt_lag_s``).
 """
 
 from __future__ import annotations
@@ -27,20 +32,22 @@ from cabclean.jit import MAT, VEC, args, kernel
 from cabclean.linalg import mat_vec
 from cabclean.planning.touch_map import TouchMap
 
-CROSSING_MARGIN_M = 0.02  # the crossing lasts the pad's length and this beyond the last felt loss
-MARK_STEP_M = 0.005  # the felt edge is marked at points this far apart across the pad
+REACH_MARGIN_M = 0.03  # a marked cell this far beyond the pad's footprint is a gap crossed ...
+MARK_AHEAD_M = 0.03  # ... whose marks reach this far ahead of the leading edge that felt it
+MARK_STEP_M = 0.005  # between the points marked
 
 
-@kernel(args(VEC, VEC, MAT, "float64"), inline=True)
+@kernel(args(VEC, VEC, MAT, MAT, "float64"), inline=True)
 def cop_behind_m(
-    wrench_S: np.ndarray, v_0: np.ndarray, R_0S: np.ndarray, least_force_n: float
-) -> float:
-    """How far behind the pad's centre, along its motion ``v_0`` (world), its centre of pressure
-    lies: ``(-M_y, M_x) / F_z`` on the tool's face from the wrench about S; 0 with a normal
-    force under ``least_force_n`` or the pad at rest."""
+    wrench_S: np.ndarray, uv_dot_m_s: np.ndarray, R_0P: np.ndarray, R_0S: np.ndarray,
+    least_force_n: float,
+) -> float:  # fmt: skip
+    """How far behind the pad's centre, along its motion ``uv_dot_m_s`` on the plane of axes
+    ``R_0P``, its centre of pressure lies: ``(-M_y, M_x) / F_z`` on the tool's face from the
+    wrench about S; 0 with a normal force under ``least_force_n`` or the pad at rest."""
     if wrench_S[2] < least_force_n:
         return 0.0
-    v_S = mat_vec(R_0S.T, v_0)
+    v_S = mat_vec(R_0S.T, mat_vec(R_0P[:, :2], uv_dot_m_s))
     speed_m_s = math.hypot(v_S[0], v_S[1])
     if speed_m_s < 1e-6:
         return 0.0
@@ -48,8 +55,33 @@ def cop_behind_m(
     return -ahead_m
 
 
+@kernel(args(MAT, "float64", "float64", "float64", VEC, MAT, VEC, "float64"), inline=True)
+def gap_under_pad(
+    lag_s: np.ndarray, u0_m: float, v0_m: float, cell_m: float, map_origin_0: np.ndarray,
+    R_0M: np.ndarray, p_0S: np.ndarray, reach_m: float,
+) -> bool:  # fmt: skip
+    """Whether a cell of the touch map marked as a gap (an infinite lag) has its centre within
+    ``reach_m`` of S along either of the map's axes."""
+    centre = mat_vec(R_0M.T, p_0S - map_origin_0)
+    rows, cols = lag_s.shape
+    row_0 = max(int((centre[1] - reach_m - v0_m) / cell_m), 0)
+    row_1 = min(int((centre[1] + reach_m - v0_m) / cell_m) + 1, rows)
+    col_0 = max(int((centre[0] - reach_m - u0_m) / cell_m), 0)
+    col_1 = min(int((centre[0] + reach_m - u0_m) / cell_m) + 1, cols)
+    for row in range(row_0, row_1):
+        if abs(v0_m + (row + 0.5) * cell_m - centre[1]) > reach_m:
+            continue
+        for col in range(col_0, col_1):
+            if (
+                math.isinf(lag_s[row, col])
+                and abs(u0_m + (col + 0.5) * cell_m - centre[0]) <= reach_m
+            ):
+                return True
+    return False
+
+
 class GapFeel:
-    """A sweep's feel for gaps ahead: whether the pad is crossing one, and the set point's share
+    """A sweep's feel for gaps: whether the pad is crossing one, and the set point's share
     meanwhile (``task.gap_feel``)."""
 
     def __init__(self, touch_map: TouchMap, task: TaskConfig, pad_width_m: float) -> None:
@@ -61,50 +93,61 @@ class GapFeel:
         self.force_share = task.gap_feel_force_share
         self.release_s = 0.5 * task.force_ramp_s
         self.half_width_m = 0.5 * pad_width_m
-        self.crossing_m = pad_width_m + CROSSING_MARGIN_M
-        self.left_m = 0.0  # what is left of the crossing
-        self.felt = 0  # crossings begun
+        self.reach_m = self.half_width_m + REACH_MARGIN_M
+        self.crossing = False  # whether a gap lies under the pad
+        self.felt = 0  # gaps felt (crossings begun by the feel)
         self.R_held_0: np.ndarray | None = None  # the pad's orientation as the crossing began
         self._share = (0.0, 1.0, 1.0, 1.0)  # a smoothstep: start, from, to, duration
 
-    @property
-    def crossing(self) -> bool:
-        """Whether the pad is crossing a gap felt ahead."""
-        return self.left_m > 0.0
+    def steady_at(self, t_s: float) -> bool:
+        """Whether at ``t_s`` it neither crosses nor eases the set point: a compiled sweep's
+        step needs only ``cop_behind_m`` and ``gap_under_pad`` (``sim.fast_sweep``)."""
+        return not self.crossing and self.share(t_s) == 1.0
 
     def step(
-        self, t_s: float, dt_s: float, wrench_S: np.ndarray, v_0: np.ndarray, p_0S: np.ndarray,
-        R_0S: np.ndarray,
+        self, t_s: float, wrench_S: np.ndarray, uv_dot_m_s: np.ndarray, R_0P: np.ndarray,
+        p_0S: np.ndarray, R_0S: np.ndarray,
     ) -> bool:  # fmt: skip
-        """One sweep step, the reference moving at ``v_0``: whether a crossing begins."""
-        if self.crossing:
-            self.left_m = max(self.left_m - float(np.linalg.norm(v_0)) * dt_s, 0.0)
-            if not self.crossing:
-                self._share = (t_s, self.share(t_s), 1.0, self.release_s)
-        if cop_behind_m(wrench_S, v_0, R_0S, self.least_force_n) <= self.offset_m:
-            return False
-        begins = not self.crossing
-        self.left_m = self.crossing_m
-        self._mark(v_0, p_0S, R_0S)
-        if begins:
-            self.felt += 1
+        """One sweep step, the reference moving at ``uv_dot_m_s`` on the plane of axes ``R_0P``:
+        whether a crossing begins. Out of one, a support lost ahead marks the gap; the held
+        tilt keeps the centre of pressure off in one, where it marks nothing more."""
+        was_crossing = self.crossing
+        if not was_crossing:
+            behind_m = cop_behind_m(wrench_S, uv_dot_m_s, R_0P, R_0S, self.least_force_n)
+            if behind_m > self.offset_m:
+                self.felt += 1
+                self._mark(R_0P[:, :2] @ uv_dot_m_s, p_0S, R_0S)
+        touch = self.touch_map
+        self.crossing = gap_under_pad(
+            touch.lag_s, touch.u0_m, touch.v0_m, touch.cell_m, touch.plane.origin_m,
+            touch.plane.R_0P, p_0S, self.reach_m,
+        )  # fmt: skip
+        if self.crossing and not was_crossing:
             self.R_held_0 = R_0S.copy()
             self._share = (t_s, self.share(t_s), self.force_share, self.brake_s)
-        return begins
+        elif was_crossing and not self.crossing:
+            self._share = (t_s, self.share(t_s), 1.0, self.release_s)
+        return self.crossing and not was_crossing
 
     def share(self, t_s: float) -> float:
         """The set point's share at ``t_s``."""
         t0_s, share_0, share_1, duration_s = self._share
-        x = min(max((t_s - t0_s) / duration_s, 0.0), 1.0)
+        x = max((t_s - t0_s) / duration_s, 0.0)
+        if x >= 1.0:
+            return share_1
         return share_0 + (share_1 - share_0) * x * x * (3.0 - 2.0 * x)
 
     def _mark(self, v_0: np.ndarray, p_0S: np.ndarray, R_0S: np.ndarray) -> None:
-        """Mark the touch map's cells under the pad's leading edge as felt edges."""
+        """Mark the touch map's cells from the pad's leading edge to ``MARK_AHEAD_M`` ahead of
+        it, across its width, as a felt gap."""
         normal_0 = R_0S[:, 2]
         along_0 = v_0 - np.dot(v_0, normal_0) * normal_0
         along_0 = along_0 / np.linalg.norm(along_0)
         across_0 = np.cross(normal_0, along_0)
-        steps = round(2.0 * self.half_width_m / MARK_STEP_M)
-        offsets_m = np.linspace(-self.half_width_m, self.half_width_m, steps + 1)
+        across_m = np.linspace(
+            -self.half_width_m, self.half_width_m, round(2.0 * self.half_width_m / MARK_STEP_M) + 1
+        )
+        ahead_m = np.linspace(0.0, MARK_AHEAD_M, round(MARK_AHEAD_M / MARK_STEP_M) + 1)
         lead_0 = p_0S + self.half_width_m * along_0
-        self.touch_map.mark_edge(lead_0 + offsets_m[:, None] * across_0)
+        offsets_0 = ahead_m[:, None, None] * along_0 + across_m[None, :, None] * across_0
+        self.touch_map.mark_edge((lead_0 + offsets_0).reshape(-1, 3))

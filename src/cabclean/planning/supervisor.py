@@ -193,7 +193,8 @@ def _skew(w: np.ndarray) -> np.ndarray:
 class SteadySweep(NamedTuple):
     """The supervisor's part of a steady sweep step (``Supervisor.steady_step``): what a
     compiled step (``sim.fast_sweep``) runs ``first_breach``, the raster's sample, the edge
-    watch and ``projected_target`` on, and the set point's ramp."""
+    watch, the gap feel's ``cop_behind_m`` and ``projected_target`` on, and the set point's
+    ramp."""
 
     last_t_s: float  # the last step's time
     saturated_s: float  # how long the torques have been at their limits
@@ -211,6 +212,7 @@ class SteadySweep(NamedTuple):
     limits: np.ndarray  # ``safety_limits``
     pad_half_width_m: float  # for ``pad_top_m``
     edges: EdgeWatch | None
+    gap_feel: GapFeel | None
 
 
 class Supervisor:
@@ -311,7 +313,7 @@ class Supervisor:
             return None
         if self.ahead is not None or self.abort_reason is not None:
             return None
-        if self.gap_feel is not None:  # its feel is the Python path's alone
+        if self.gap_feel is not None and not self.gap_feel.steady_at(t_s):
             return None
         if self._target_rate != 1.0 or not self.clock.steady:
             return None
@@ -328,7 +330,7 @@ class Supervisor:
             self._ramp_from_n, self._ramp_t0_s, 0.5 * task.force_ramp_s, task.force_n,
             self._ramp_from_n + (task.force_n - self._ramp_from_n),  # ``_sweep``'s at ramp 1
             self.safety.contact_lost_n, self.plan, plane, self.R_work, self._limits,
-            float(self._limits[_PAD_HALF_WIDTH_M]), self.edges,
+            float(self._limits[_PAD_HALF_WIDTH_M]), self.edges, self.gap_feel,
         )  # fmt: skip
 
     def steady_steps_taken(self, t_s: float, saturated_s: float, plan_t_s: float) -> None:
@@ -464,7 +466,7 @@ class Supervisor:
         elif self.edges is None:
             self._target_rate = 1.0
         if self.gap_feel is not None and self._search is None:
-            self._feel_gap(obs, sample, dt)
+            self._feel_gap(obs, sample)
         if self.clock.rate < 1.0:
             self.slowed_s += dt
         if sample.finished:
@@ -494,17 +496,16 @@ class Supervisor:
             assert self.gap_feel is not None and self.gap_feel.R_held_0 is not None, "crossing"
             target = target._replace(R_0=self.gap_feel.R_held_0)
         return Command(
-            Phase.SWEEP, target, force_set_n, sample.pass_index, sample.uv_m, gain_share=share,
-            tilt_held=held,
+            Phase.SWEEP, target, force_set_n, sample.pass_index, sample.uv_m, False, share, held
         )
 
-    def _feel_gap(self, obs: Observation, sample: RasterSample, dt: float) -> None:
-        """A gap felt ahead brakes the raster to the edge speed (``planning.gap_feel``); while
-        the pad crosses it, the raster heads for no more."""
+    def _feel_gap(self, obs: Observation, sample: RasterSample) -> None:
+        """A gap reached brakes the raster to the edge speed (``planning.gap_feel``); while the
+        pad crosses it, the raster heads for no more."""
         gap = self.gap_feel
         assert gap is not None, "with task.gap_feel"
-        v_0 = self.prior.plane.R_0P[:, :2] @ sample.uv_dot_m_s
-        begins = gap.step(obs.t_s, dt, obs.wrench_S, v_0, obs.p_0S, obs.R_0S)
+        R_0P = self.prior.plane.R_0P
+        begins = gap.step(obs.t_s, obs.wrench_S, sample.uv_dot_m_s, R_0P, obs.p_0S, obs.R_0S)
         if begins and self.clock.rate > gap.slow_rate:
             self.clock.brake(gap.slow_rate, gap.brake_s)
         if gap.crossing:

@@ -4,18 +4,20 @@ In the sweep, once the force has ramped up and while nothing is about to change,
 step of ``TrialLoop.step`` is the same sequence: the cells' planes, MuJoCo's first half step,
 the F/T reading, the arm's terms (the world's, or the controller's own model's at the measured
 state: ``sim.own_model``), the estimator (Eq. 8-11), S's kinematics, the supervisor's safety
-checks, the raster's sample and its projection (Sec. 3.2), the edge watch, the hybrid law
-(Eq. 7), the touch map, MuJoCo's second half step, the soil and the log row.
+checks, the raster's sample and its projection (Sec. 3.2), the edge watch, the gap feel's
+centre of pressure, the hybrid law (Eq. 7), the touch map, MuJoCo's second half step, the soil
+and the log row.
 ``FastSweep.run`` does up to a chunk of such steps in one compiled kernel that calls MuJoCo
 through ``jit.void_call`` on the model's and data's addresses, and the same kernels the Python
 path calls, in the same order. Python runs only between chunks.
 
 A step that would be anything else (a limit broken, the contact lost, the raster's end, an edge
-felt ahead, the time budget spent, a state MuJoCo found bad) is handed back before the kernel
-changes any state but the cells' planes and MuJoCo's first half step, both of which the Python
-path redoes to the same values; ``TrialLoop.step`` then runs it. The log, the soil and the touch
-map come out the same to the last digit (``tests/test_fast_sweep.py``). The Python path stays
-the reference and the readable form; this module is its compiled twin for the steady sweep.
+felt ahead, a gap felt under the pad's leading cells (``planning.gap_feel``), the time budget
+spent, a state MuJoCo found bad) is handed back before the kernel changes any state but the
+cells' planes and MuJoCo's first half step, both of which the Python path redoes to the same
+values; ``TrialLoop.step`` then runs it. The log, the soil and the touch map come out the same
+to the last digit (``tests/test_fast_sweep.py``). The Python path stays the reference and the
+readable form; this module is its compiled twin for the steady sweep.
 
 A step is the kernel's when the loop (``SweepLoop.steady_step``: one physics step per control
 step, no sensor fault or delay, the rail at rest) and the stack (``CleaningStack.steady_step``,
@@ -44,6 +46,7 @@ from cabclean.control.opspace import offset_point
 from cabclean.control.sensing import estimate_wrench, inertia_removed
 from cabclean.jit import kernel, void_call
 from cabclean.log import LogWriter
+from cabclean.planning.gap_feel import cop_behind_m, gap_under_pad
 from cabclean.planning.pace import edge_near, felt_lag_s
 from cabclean.planning.raster import segment_sample
 from cabclean.planning.supervisor import Breach, Phase, first_breach, pad_top_m, projected_target
@@ -135,7 +138,7 @@ _LAST_T_S, _SATURATED_S, _WAS_SATURATED, _STEPS, _PHYSICS_STEPS, _PLAN_T_S, _TIM
  _POSTURE_KP, _POSTURE_KD, _SOIL_CELL_M, _SOIL_THRESHOLD_PA, _SOIL_REMOVAL,
  _PLAN_DURATION_S, _TIMESTEP_S, _TRUE_F_COLUMN, _CONTACT_RADIUS_M,
  _TRUE_TOP_COLUMN, _TOOL_MASS_KG, _CONTROL_DT_S, _PAD_HALF_WIDTH_M,
- _TRUE_LINK_COLUMN) = range(41)  # fmt: skip
+ _TRUE_LINK_COLUMN, _GAP_ACTIVE, _GAP_OFFSET_M, _GAP_LEAST_N, _GAP_REACH_M) = range(45)  # fmt: skip
 _SWEEP = int(Phase.SWEEP)
 
 
@@ -221,6 +224,7 @@ class FastSweep:
             math.nan, d.time,  # the plan's time: each step writes it
         ])  # fmt: skip
         edge_active = edges is not None and edges.active
+        gap = sup.gap_feel
         constants = np.array([
             sup.clock_t0_s, sup.clock_behind_s, sup.ramp_from_n, sup.ramp_t0_s, sup.ramp_s,
             sup.force_n, sup.contact_lost_n, stack.contact_threshold_n, float(edge_active),
@@ -236,7 +240,9 @@ class FastSweep:
             soil.pressure_threshold_pa, soil.removal_per_pa_m, plan.duration_s,
             m.opt.timestep, world.true_force_column, cell.pad.contact_radius_m,
             world.true_top_column, est.mass_kg, est.dt_s, sup.pad_half_width_m,
-            world.true_link_column,
+            world.true_link_column, float(gap is not None),
+            gap.offset_m if gap is not None else 0.0, gap.least_force_n if gap is not None else 0.0,
+            gap.reach_m if gap is not None else 0.0,
         ])  # fmt: skip
         world_io = (
             *planes.arrays(d), d.sensordata, cell.force_adr, cell.torque_adr, d.warning.number,
@@ -481,6 +487,11 @@ def _sweep_steps(
                     c[_EDGE_AHEAD_M], c[_EDGE_ACROSS_M], c[_EDGE_LAG_S], t_s - c[_OWN_PASS_S],
                 )  # fmt: skip
                 hand_back = near == 1  # the pass is to slow down: the Python path ramps
+            if not hand_back and c[_GAP_ACTIVE] > 0.0:  # a gap felt or reached: the Python
+                behind_m = cop_behind_m(wrench_S, uv_dot_m_s, R_0P, R_0S, c[_GAP_LEAST_N])
+                hand_back = behind_m > c[_GAP_OFFSET_M] or gap_under_pad(  # path brakes
+                    lag_s, u0_m, v0_m, map_cell_m, map_origin_0, R_0M, p_0S, c[_GAP_REACH_M]
+                )
         if hand_back:  # the step is the Python path's: undo the estimate
             filter_state[:] = filter_before
             mean_S[:] = mean_before
