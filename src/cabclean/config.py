@@ -307,7 +307,7 @@ class TaskConfig(_Section):
         "raster's acceleration and jerk bounds (task.gap_feel)",
     )  # fmt: skip
     gap_feel_force_share: float = Field(
-        0.25, gt=0, le=1.0,
+        0.5, gt=0, le=1.0,
         description="the set point's share while the pad crosses a felt gap, eased to within "
         "gap_feel_brake_s and back over half of force_ramp_s, so that the cells sprung out into "
         "it hang in shallower (task.gap_feel); 1: held",
