@@ -32,7 +32,7 @@ from cabclean.jit import MAT, VEC, args, kernel
 from cabclean.linalg import mat_vec
 from cabclean.planning.touch_map import TouchMap
 
-REACH_MARGIN_M = 0.03  # a marked cell this far beyond the pad's footprint is a gap crossed ...
+REACH_MARGIN_M = 0.01  # a marked cell this far beyond the pad's footprint is a gap crossed ...
 MARK_AHEAD_M = 0.03  # ... whose marks reach this far ahead of the leading edge that felt it
 MARK_STEP_M = 0.005  # between the points marked
 
