@@ -292,9 +292,10 @@ class TaskConfig(_Section):
     gap_feel: bool = Field(
         False,
         description="feel a gap or a drop as the pad reaches it (its leading cells losing their "
-        "support move the centre of pressure behind the pad's centre, gap_feel_offset_m) and "
-        "cross it at edge_speed_m_s, braked within gap_feel_brake_s, its touch-map cells "
-        "marked as felt edges; false: only edges felt on earlier passes slow a pass",
+        "support move the centre of pressure behind the pad's centre, gap_feel_offset_m), mark "
+        "it in the touch map and cross it, and any gap marked there, braked to edge_speed_m_s "
+        "within gap_feel_brake_s, the set point eased (gap_feel_force_share) and the pad's tilt "
+        "held; false: only edges felt on earlier passes slow a pass",
     )  # fmt: skip
     gap_feel_offset_m: float = Field(
         0.003, gt=0,
