@@ -414,6 +414,12 @@ class PriorConfig(_Section):
         "folder holding it will do): its learned normals are fed forward to the moment loops; "
         "null: none",
     )
+    plan_from_touch_map: bool = Field(
+        False,
+        description="plan the whole front (stations, patch planes, approach and transfer "
+        "depths) on touch_map's felt surface where it was felt and on the told shape elsewhere, "
+        "the outline the told one's; false: the map feeds its normals forward alone",
+    )
     scan: Path | None = Field(
         None,
         description="a scan of the front: a point cloud (.npy of shape (N, 3), .xyz or .txt "

@@ -269,25 +269,29 @@ class ScanPrior:
 
     def patch_plane(self, area: RegionConfig) -> ReferencePlane:
         """The least-squares plane through the map over ``area``, ``clearance_m`` in front of
-        the map's nearest point along its normal there."""
-        along_u = math.ceil((area.u_max_m - area.u_min_m) / PLANE_SAMPLE_M) + 1
-        along_v = math.ceil((area.v_max_m - area.v_min_m) / PLANE_SAMPLE_M) + 1
-        u_grid, v_grid = np.meshgrid(
-            np.linspace(area.u_min_m, area.u_max_m, along_u),
-            np.linspace(area.v_min_m, area.v_max_m, along_v),
-        )
-        u, v = u_grid.ravel(), v_grid.ravel()
-        shape = self.point(u, v)
-        design = np.column_stack([np.ones_like(u), u, v])
-        (_, slope_u, slope_v), *_ = np.linalg.lstsq(design, shape.depth_m, rcond=None)
-        normal_P = np.array([-slope_u, -slope_v, 1.0]) / math.hypot(slope_u, slope_v, 1.0)
-        normal_0 = self.plane.R_0P @ normal_P
-        centre = self.point(
-            0.5 * (area.u_min_m + area.u_max_m), 0.5 * (area.v_min_m + area.v_max_m)
-        )
-        behind_m = (shape.point_0 - centre.point_0) @ normal_0
-        origin_0 = centre.point_0 + (float(behind_m.min()) - self.clearance_m) * normal_0
-        return plane_through(self.plane, origin_0, normal_0)
+        the map's nearest point along its normal there (``fitted_patch_plane``)."""
+        return fitted_patch_plane(self, area)
+
+
+def fitted_patch_plane(shape: CoarseShape, area: RegionConfig) -> ReferencePlane:
+    """The least-squares plane through ``shape`` over ``area`` (sampled ``PLANE_SAMPLE_M``
+    apart), ``shape.clearance_m`` in front of the shape's nearest point along its normal."""
+    along_u = math.ceil((area.u_max_m - area.u_min_m) / PLANE_SAMPLE_M) + 1
+    along_v = math.ceil((area.v_max_m - area.v_min_m) / PLANE_SAMPLE_M) + 1
+    u_grid, v_grid = np.meshgrid(
+        np.linspace(area.u_min_m, area.u_max_m, along_u),
+        np.linspace(area.v_min_m, area.v_max_m, along_v),
+    )
+    u, v = u_grid.ravel(), v_grid.ravel()
+    sampled = shape.point(u, v)
+    design = np.column_stack([np.ones_like(u), u, v])
+    (_, slope_u, slope_v), *_ = np.linalg.lstsq(design, sampled.depth_m, rcond=None)
+    normal_P = np.array([-slope_u, -slope_v, 1.0]) / math.hypot(slope_u, slope_v, 1.0)
+    normal_0 = shape.plane.R_0P @ normal_P
+    centre = shape.point(0.5 * (area.u_min_m + area.u_max_m), 0.5 * (area.v_min_m + area.v_max_m))
+    behind_m = (sampled.point_0 - centre.point_0) @ normal_0
+    origin_0 = centre.point_0 + (float(behind_m.min()) - shape.clearance_m) * normal_0
+    return plane_through(shape.plane, origin_0, normal_0)
 
 
 @lru_cache(maxsize=4)

@@ -496,14 +496,14 @@ def link_clearance_warnings(config: TrialConfig) -> list[str]:
     ``safety.link_clearance_m`` (3 cm if null) of the prior's shape; none for a single patch."""
     from cabclean.arm.branches import plan_branches
     from cabclean.arm.clearance import LINK_CLEARANCE_M, clearance_warning
+    from cabclean.planning.felt_prior import planned_front
     from cabclean.planning.job import front_plan
-    from cabclean.prior_scan import front_shape
 
     if config.task.scope != "front":
         return []
     within_m = config.safety.link_clearance_m
     within_m = LINK_CLEARANCE_M if within_m is None else within_m
-    front = front_shape(config)
+    front = planned_front(config)
     plan = front_plan(config, front)
     with console.status(f"walking the rasters of {len(plan.patches)} patches for link clearance"):
         links = plan_branches(config, plan, front, within_m).links

@@ -110,6 +110,7 @@ def plan(
         plan_clearances,
     )
     from cabclean.arm.reach import reach_problem, reach_to_dict, reaching_rail_hint
+    from cabclean.planning.felt_prior import planned_front
     from cabclean.planning.job import front_plan
     from cabclean.planning.stations import (
         coverage_cells,
@@ -118,7 +119,6 @@ def plan(
         uncovered_text,
         uncovered_to_dict,
     )
-    from cabclean.prior_scan import front_shape
     from cabclean.report.plan import plan_figure
     from cabclean.report.plots import png_bytes
     from cabclean.scan_gaps import gaps_text, gaps_to_dict, scan_gaps
@@ -126,7 +126,7 @@ def plan(
     out_dir = out or default_out("plan-")
     with invalid_input_exits():
         trial = load_trial_config(config, overrides or [])
-        front = front_shape(trial)
+        front = planned_front(trial)
         job = front_plan(trial, front)  # a fixed base plans on the default rail
     with invalid_input_exits():
         reaches = [] if skip_reach else _reach_with_progress(trial, job)

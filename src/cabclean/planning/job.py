@@ -15,6 +15,7 @@ from cabclean.arm.base_search import place_base
 from cabclean.arm.branches import BranchPlan, plan_branches
 from cabclean.config import RailConfig, TrialConfig
 from cabclean.job import JobPlan, PatchJob, PlanTimes
+from cabclean.planning.felt_prior import planned_front
 from cabclean.planning.learned_surface import LearnedSurface, load_learned_surface, surface_ahead
 from cabclean.planning.raster import RasterPlan, plan_for_task
 from cabclean.planning.reconfigure import JointMove
@@ -27,7 +28,6 @@ from cabclean.planning.stations import (
     transition_s,
 )
 from cabclean.prior import CoarseShape, PriorKnowledge, expected_nearest_depth_m, vertical_plane
-from cabclean.prior_scan import front_shape
 from cabclean.rail import rail_axis_0
 from cabclean.scan_gaps import FOUND_WITHIN_M, scan_gaps
 
@@ -46,7 +46,8 @@ def plan_job(config: TrialConfig) -> PlannedJob:
     ``robot.base_pos_m: auto`` places: ``arm.base_search``), the surface expected at
     ``prior.expected_nearest_depth_m``. ``front``: the station plan of the whole
     front (``front_plan``) on ``robot.rail`` or the default rail, the base starting at the first
-    station, from the coarse shape of ``prior.*`` or of ``prior.scan`` (``front_shape``); with
+    station, from the coarse shape of ``prior.*`` or of ``prior.scan``, with
+    ``prior.touch_map``'s felt surface in it if asked (``planned_front``); with
     ``safety.link_clearance_m`` set, each patch on the IK branch that keeps every link that far
     off the shape, switched by reconfiguration moves (``arm.branches``).
     """
@@ -68,7 +69,7 @@ def plan_job(config: TrialConfig) -> PlannedJob:
         job = job._replace(base_placed=base.sentence())
         return PlannedJob(config.model_copy(update={"robot": robot}), job)
     rail = job_rail(config)
-    front = front_shape(config)
+    front = planned_front(config)
     plan = front_plan(config, front)
     robot = config.robot.model_copy(
         update={"rail": rail, "base_pos_m": tuple(plan.stations[0].base_m.tolist())}
@@ -131,13 +132,13 @@ def job_rail(config: TrialConfig) -> RailConfig:
 
 def front_plan(config: TrialConfig, front: CoarseShape | None = None) -> StationPlan:
     """The station plan of the whole front from the configuration's prior knowledge, on its
-    coarse shape ``front`` (default: ``front_shape(config)``)."""
+    coarse shape ``front`` (default: ``planned_front(config)``)."""
     rail = job_rail(config)
     planning_rail = Rail(
         rail.start_m, rail.end_m, rail.max_speed_m_s, rail.max_accel_m_s2,
         keys=("robot.rail.start_m", "robot.rail.end_m"),
     )  # fmt: skip
-    front = front_shape(config) if front is None else front
+    front = planned_front(config) if front is None else front
     return plan_stations(front, planning_rail, config.task, config.tool.pad_width_m)
 
 
