@@ -11,7 +11,7 @@ import pytest
 from cabclean.config import ConfigError, RegionConfig, load_config
 from cabclean.planning.felt_prior import FELT_CLEARANCE_M, FeltPrior, planned_front
 from cabclean.planning.job import front_plan
-from cabclean.prior import front_prior, vertical_plane
+from cabclean.prior import assumed_surface, front_prior, vertical_plane
 
 CELL_M = 0.01
 FELT_U_M = (-0.6, 0.6)  # the felt part of the front (a map of cells over it)
@@ -109,3 +109,12 @@ def test_a_patchs_touch_map_on_its_own_plane_is_refused(tmp_path: Path) -> None:
     overrides = [f"prior.touch_map={path}", "prior.plan_from_touch_map=true"]
     with pytest.raises(ConfigError, match="lies on another plane than the cab's"):
         planned_front(load_config(None, overrides))
+
+
+def test_the_run_says_the_front_is_planned_on_the_map(tmp_path: Path) -> None:
+    path = _plate_map(tmp_path / "touch_map.npz", lambda u, v: 0.05 + 0.0 * u)
+    told = assumed_surface(
+        load_config(None, [f"prior.touch_map={path}", "prior.plan_from_touch_map=true"])
+    )
+    assert f"planned on the surface the touch map {path} felt" in told
+    assert "planned on" not in assumed_surface(load_config(None, [f"prior.touch_map={path}"]))

@@ -261,7 +261,7 @@ def assumed_surface(config: TrialConfig) -> str:
 
     A patch: the depth it expects over ``task.region`` and where that comes from. The whole
     front: the coarse shape and outline of ``prior.*``, or of the scan ``prior.scan``. A touch
-    map fed forward is named too.
+    map fed forward is named too, and whether the front is planned on it.
     """
     p = config.prior
     plan = "flat across" if p.plan_radius_m is None else f"plan radius {p.plan_radius_m:g} m"
@@ -284,6 +284,8 @@ def assumed_surface(config: TrialConfig) -> str:
             else f"the coarse front of prior.*: {plan}, {lean}; nearest {depth_m:.3f} m "
             "over task.region"
         )  # fmt: skip
-    if p.touch_map is not None:
+    if p.touch_map is not None and p.plan_from_touch_map and config.task.scope == "front":
+        told += f"; planned on the surface the touch map {p.touch_map} felt, with its normals"
+    elif p.touch_map is not None:
         told += f"; the normals of the touch map {p.touch_map}"
     return told
