@@ -95,6 +95,15 @@ def test_the_station_plan_puts_its_middle_patches_on_the_felt_depth(tmp_path: Pa
     assert max(middle_depths_m(told_plan)) < 0.03  # planned on the told shape, far from it
 
 
+def test_the_felt_lean_is_carried_past_the_outermost_felt_cells(tmp_path: Path) -> None:
+    """Half a pad above the top track the surface leans on as felt, not as told."""
+    slope = 0.24  # about 13.5 deg
+    shape = _planned(tmp_path, lambda u, v: slope * (v - 1.0))
+    above_m = 0.06  # past the felt grid's top (1.5 m), within EXTEND_M of it
+    v_m = FELT_V_M[1] + above_m
+    np.testing.assert_allclose(shape.point(0.0, v_m).depth_m, slope * (v_m - 1.0), atol=1e-9)
+
+
 def test_planning_from_a_touch_map_needs_one() -> None:
     with pytest.raises(ConfigError, match=r"prior\.plan_from_touch_map: needs prior\.touch_map"):
         planned_front(load_config(None, ["prior.plan_from_touch_map=true"]))
