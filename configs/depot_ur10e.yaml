@@ -53,10 +53,12 @@ control:
   disturbance_observer_delay_s: 0.006
   # Retuned on the patch for friction with 2 ms each way (BENCHMARKS.md, "Depot profile"):
   # with the defaults the first contact shakes the arm to its torque limits within 0.1 s.
-  moment_kp: 150  # default 350 (configs/ur10e_500hz.yaml's 200 still saturated at contact)
-  moment_ki: 600  # default 1500
+  # Then with cabclean tune on the patch (2026-12-21, 12 trials): 150 / 600 / 15 and force_kd 20
+  # before; the whole front's force spread 0.48 N to 0.37 N, its max pad tilt 2.84 to 2.47 deg.
+  moment_kp: 160  # default 350 (configs/ur10e_500hz.yaml's 200 still saturated at contact)
+  moment_ki: 450  # default 1500
   moment_kd: 15  # default 25
-  force_kd: 20  # default 40: damping of tool-z velocity measured 2 ms late
+  force_kd: 26  # default 40: damping of tool-z velocity measured 2 ms late
 faults:
   # RTDE timing: 2 ms each way (e-Series latency, BENCHMARKS.md "The control rate of a real
   # arm"), +-0.5 ms jitter, 1 % late state packets, 1 % lost commands ("A real cell's errors").
