@@ -110,8 +110,9 @@ def plan(
         plan_clearances,
     )
     from cabclean.arm.reach import reach_problem, reach_to_dict, reaching_rail_hint
+    from cabclean.metrics.excluded import ExcludedStrips
     from cabclean.planning.felt_prior import planned_front
-    from cabclean.planning.job import front_plan
+    from cabclean.planning.job import front_plan, known_gaps
     from cabclean.planning.stations import (
         coverage_cells,
         plan_to_dict,
@@ -153,7 +154,8 @@ def plan(
         names = reaches[0].placement.reach.joint_names if reaches else ()
         tree["branch_switches"] = [switch_to_dict(s, names) for s in branches.switches]
     (out_dir / PLAN_JSON).write_text(json.dumps(tree, indent=1) + "\n")
-    (out_dir / PLAN_PNG).write_bytes(png_bytes(plan_figure(job, front)))
+    excluded = ExcludedStrips(*known_gaps(trial, gaps))
+    (out_dir / PLAN_PNG).write_bytes(png_bytes(plan_figure(job, front, excluded)))
     console.print(plan_table(job, reaches))
     target = job.target
     console.print(

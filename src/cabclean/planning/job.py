@@ -29,7 +29,7 @@ from cabclean.planning.stations import (
 )
 from cabclean.prior import CoarseShape, PriorKnowledge, expected_nearest_depth_m, vertical_plane
 from cabclean.rail import rail_axis_0
-from cabclean.scan_gaps import FOUND_WITHIN_M, scan_gaps
+from cabclean.scan_gaps import FOUND_WITHIN_M, ScanGaps, scan_gaps
 
 
 class PlannedJob(NamedTuple):
@@ -97,17 +97,26 @@ def with_branches(job: JobPlan, branches: BranchPlan) -> JobPlan:
 
 
 def _with_known_gaps(job: JobPlan, config: TrialConfig) -> JobPlan:
-    """The job told of the panel gaps ``prior.panel_gap_u_m``, ``_v_m`` and ``_width_m``, and
-    with ``prior.scan_gaps`` of those found in the scan across its target (``scan_gaps``), the
-    strips ``FOUND_WITHIN_M`` wider either side."""
+    """The job told of the panel gaps it knows of (``known_gaps``)."""
+    found = scan_gaps(config, job.target) if config.prior.scan_gaps else None
+    gap_u_m, gap_v_m, width_m = known_gaps(config, found)
+    return job._replace(gap_u_m=gap_u_m, gap_v_m=gap_v_m, gap_width_m=width_m)
+
+
+def known_gaps(
+    config: TrialConfig, found: ScanGaps | None
+) -> tuple[tuple[float, ...], tuple[float, ...], float]:
+    """The panel gaps ``prior.panel_gap_u_m``, ``_v_m`` and ``_width_m`` and those ``found``
+    in the scan across its target (``prior.scan_gaps``), the strips then ``FOUND_WITHIN_M``
+    wider either side: their u, their v and the strips' width."""
     prior = config.prior
     gap_u_m, gap_v_m = tuple(prior.panel_gap_u_m), tuple(prior.panel_gap_v_m)
-    width_m = prior.panel_gap_width_m
-    if prior.scan_gaps:
-        found = scan_gaps(config, job.target)
-        gap_u_m, gap_v_m = gap_u_m + found.u_m, gap_v_m + found.v_m
-        width_m += 2.0 * FOUND_WITHIN_M
-    return job._replace(gap_u_m=gap_u_m, gap_v_m=gap_v_m, gap_width_m=width_m)
+    if found is None:
+        return gap_u_m, gap_v_m, prior.panel_gap_width_m
+    return (
+        gap_u_m + found.u_m, gap_v_m + found.v_m,
+        prior.panel_gap_width_m + 2.0 * FOUND_WITHIN_M,
+    )  # fmt: skip
 
 
 def _with_touch_map(job: JobPlan, config: TrialConfig) -> JobPlan:

@@ -9,21 +9,27 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
+from matplotlib.artist import Artist
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from matplotlib.patches import Rectangle
 
 from cabclean.config import RegionConfig
+from cabclean.metrics.excluded import ExcludedStrips
 from cabclean.planning.stations import StationPlan
 from cabclean.prior import CoarseShape
+from cabclean.report.plots import CURVE_COLOURS, draw_strips
 
 _DPI = 110
 _OUTLINE_ABOVE_WASH_LINE_M = 0.35  # how far the outline's sides are drawn above the wash line
 
 
-def plan_figure(plan: StationPlan, front: CoarseShape) -> Figure:
-    """Patches coloured by station, their raster lines, the rail with its stations."""
+def plan_figure(
+    plan: StationPlan, front: CoarseShape, excluded: ExcludedStrips | None = None
+) -> Figure:
+    """Patches coloured by station, their raster lines, the rail with its stations, and the
+    panel gaps excluded from the target (told, or found in the scan), hatched."""
     figure = Figure(figsize=(10.0, 7.0), dpi=_DPI, layout="constrained")
     axes = figure.add_subplot()
     colours = [f"C{k % 10}" for k in range(len(plan.stations))]
@@ -42,6 +48,8 @@ def plan_figure(plan: StationPlan, front: CoarseShape) -> Figure:
         )  # fmt: skip
     _draw_outline(axes, front, plan)
     _draw_rail(axes, plan, front)
+    excluded = ExcludedStrips() if excluded is None else excluded
+    draw_strips(axes, excluded, plan.target)
     axes.set_aspect("equal")
     axes.set_xlabel("u = world y (m), across the cab")
     axes.set_ylabel("v = world z (m), above the rail")
@@ -54,13 +62,18 @@ def plan_figure(plan: StationPlan, front: CoarseShape) -> Figure:
         f"{times.rail_move_s / 60:.1f} min); covered {100 * plan.covered_fraction:.1f} %",
         fontsize=10,
     )
-    handles = [
+    handles: list[Artist] = [
         Line2D([], [], color="black", lw=1.5, label="outline (prior)"),
         Line2D([], [], color="#cb181d", lw=1.5, ls="-.", label="wash line"),
         Line2D([], [], color="grey", lw=1.0, ls=":", label="target area"),
         Line2D([], [], color="dimgrey", lw=4, alpha=0.5, label="rail"),
         Line2D([], [], color="C0", lw=0.8, label="raster, coloured by station"),
     ]
+    if excluded.present:
+        handles.append(
+            Rectangle((0, 0), 1, 1, fill=False, hatch="////", ec=CURVE_COLOURS["excluded"],
+                      label="excluded (panel gaps)")
+        )  # fmt: skip
     figure.legend(handles=handles, loc="outside lower center", ncols=len(handles), fontsize=9)
     return figure
 

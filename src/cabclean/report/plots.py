@@ -23,7 +23,7 @@ from cabclean.config import RegionConfig
 from cabclean.log import PHASES, TrialLog
 from cabclean.metrics.alignment import tilt_rad
 from cabclean.metrics.coverage import SoilRecord
-from cabclean.metrics.excluded import excluded_strips, strips_area_m2
+from cabclean.metrics.excluded import ExcludedStrips, excluded_strips, strips_area_m2
 from cabclean.metrics.job import (
     front_uv_m,
     patch_entries,
@@ -187,10 +187,15 @@ def draw_region(axes: Axes, meta: dict[str, Any]) -> None:
 def draw_excluded(axes: Axes, meta: dict[str, Any]) -> None:
     """The features excluded from the target region (``metrics.excluded``: the panel gaps the
     robot was told of), hatched within it and labelled with their area, if the log has any."""
-    strips, region = excluded_strips(meta), meta.get("region")
-    if not strips.present or region is None:
+    region = meta.get("region")
+    if region is not None:
+        draw_strips(axes, excluded_strips(meta), RegionConfig(**region))
+
+
+def draw_strips(axes: Axes, strips: ExcludedStrips, target: RegionConfig) -> None:
+    """Panel gaps' strips hatched within ``target``, one legend entry with their area."""
+    if not strips.present:
         return
-    target = RegionConfig(**region)
     half_m, label = 0.5 * strips.width_m, f"excluded, {strips_area_m2(strips, target):.4f} m²"
     boxes = [(u - half_m, target.v_min_m, strips.width_m, target.v_max_m - target.v_min_m)
              for u in strips.u_m]  # fmt: skip
