@@ -30,7 +30,7 @@ import numpy as np
 from cabclean.config import TaskConfig
 from cabclean.jit import MAT, VEC, args, kernel
 from cabclean.linalg import mat_vec
-from cabclean.planning.touch_map import TouchMap
+from cabclean.planning.touch_map import TouchMap, cell_window
 
 REACH_MARGIN_M = 0.01  # a marked cell this far beyond the pad's footprint is a gap crossed ...
 MARK_AHEAD_M = 0.03  # ... whose marks reach this far ahead of the leading edge that felt it
@@ -64,10 +64,7 @@ def gap_under_pad(
     ``reach_m`` of S along either of the map's axes."""
     centre = mat_vec(R_0M.T, p_0S - map_origin_0)
     rows, cols = lag_s.shape
-    row_0 = max(int((centre[1] - reach_m - v0_m) / cell_m), 0)
-    row_1 = min(int((centre[1] + reach_m - v0_m) / cell_m) + 1, rows)
-    col_0 = max(int((centre[0] - reach_m - u0_m) / cell_m), 0)
-    col_1 = min(int((centre[0] + reach_m - u0_m) / cell_m) + 1, cols)
+    row_0, row_1, col_0, col_1 = cell_window(centre, reach_m, u0_m, v0_m, cell_m, rows, cols)
     for row in range(row_0, row_1):
         if abs(v0_m + (row + 0.5) * cell_m - centre[1]) > reach_m:
             continue

@@ -33,7 +33,7 @@ from cabclean.config import TaskConfig
 from cabclean.jit import MAT, VEC, args, kernel
 from cabclean.linalg import dot, mat_vec
 from cabclean.planning.raster import RasterSample, ramp_time_s
-from cabclean.planning.touch_map import TouchMap
+from cabclean.planning.touch_map import TouchMap, cell_window
 from cabclean.prior import ReferencePlane
 
 EDGE_MARGIN_M = 0.01  # a felt edge slows the pad from this far before its leading edge meets it
@@ -248,10 +248,7 @@ def edge_near(
     centre = mat_vec(e_map.T, plane_origin_0 + mat_vec(e_uv, uv_m) - map_origin_0)
     reach_m = max(behind_m, ahead_m) + across_m
     rows, cols = lag_s.shape
-    row_0 = max(int((centre[1] - reach_m - v0_m) / cell_m), 0)
-    row_1 = min(int((centre[1] + reach_m - v0_m) / cell_m) + 1, rows)
-    col_0 = max(int((centre[0] - reach_m - u0_m) / cell_m), 0)
-    col_1 = min(int((centre[0] + reach_m - u0_m) / cell_m) + 1, cols)
+    row_0, row_1, col_0, col_1 = cell_window(centre, reach_m, u0_m, v0_m, cell_m, rows, cols)
     for row in range(row_0, row_1):
         dy = v0_m + (row + 0.5) * cell_m - centre[1]
         for col in range(col_0, col_1):

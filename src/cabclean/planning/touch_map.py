@@ -63,6 +63,21 @@ def touch_point_0(
     return p_0S - ((measured_n - setpoint_n) / stiffness_n_m) * z_0
 
 
+@kernel(inline=True)
+def cell_window(
+    centre_uv_m: np.ndarray, reach_m: float, u0_m: float, v0_m: float, cell_m: float,
+    rows: int, cols: int,
+) -> tuple[int, int, int, int]:  # fmt: skip
+    """The rows ``[row_0, row_1)`` and columns ``[col_0, col_1)`` of a grid of ``cell_m``
+    cells from (``u0_m``, ``v0_m``) whose centres may lie within ``reach_m`` of
+    ``centre_uv_m`` along both of its axes, clipped to its ``rows`` x ``cols``."""
+    row_0 = max(int((centre_uv_m[1] - reach_m - v0_m) / cell_m), 0)
+    row_1 = min(int((centre_uv_m[1] + reach_m - v0_m) / cell_m) + 1, rows)
+    col_0 = max(int((centre_uv_m[0] - reach_m - u0_m) / cell_m), 0)
+    col_1 = min(int((centre_uv_m[0] + reach_m - u0_m) / cell_m) + 1, cols)
+    return row_0, row_1, col_0, col_1
+
+
 class TouchMapRecord(NamedTuple):
     """``touch_map.npz`` as read back."""
 
