@@ -23,8 +23,9 @@ from cabclean.config import TrialConfig, load_config
 from cabclean.control.hybrid import HybridController, MotionTarget
 from cabclean.control.opspace import PointKinematics
 from cabclean.control.sensing import ContactWrenchEstimator
+from cabclean.planning.free_motion import smoothstep
 from cabclean.planning.job import plan_job
-from cabclean.planning.supervisor import facing_orientation, smoothstep
+from cabclean.planning.supervisor import facing_orientation
 from cabclean.sim.arm import MujocoArm, mujoco_reading
 from cabclean.sim.scene import Cell, build_cell
 

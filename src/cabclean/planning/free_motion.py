@@ -30,6 +30,13 @@ BOUNDARY_SHRINK = 1e-6  # a profile on a boundary of Ruckig's shapes is planned 
 TURN_LEVER_M = 0.25  # a time-optimal line's turn moves a point this far from S as fast as S
 
 
+def smoothstep(x: float) -> float:
+    """The 0 -> 1 smoothstep ``3 x^2 - 2 x^3`` at phase ``x`` (held at its ends): a ramp whose
+    rate starts and ends at zero."""
+    x = min(max(x, 0.0), 1.0)
+    return x * x * (3.0 - 2.0 * x)
+
+
 def minimum_jerk(x: float) -> tuple[float, float, float]:
     """Position, rate and acceleration of the 0 -> 1 minimum-jerk profile at phase ``x``."""
     x = min(max(x, 0.0), 1.0)

@@ -30,6 +30,7 @@ import numpy as np
 from cabclean.config import TaskConfig
 from cabclean.jit import MAT, VEC, args, kernel
 from cabclean.linalg import mat_vec
+from cabclean.planning.free_motion import smoothstep
 from cabclean.planning.touch_map import TouchMap, cell_window
 
 REACH_MARGIN_M = 0.01  # a marked cell this far beyond the pad's footprint is a gap crossed ...
@@ -131,10 +132,10 @@ class GapFeel:
     def share(self, t_s: float) -> float:
         """The set point's share at ``t_s``."""
         t0_s, share_0, share_1, duration_s = self._share
-        x = max((t_s - t0_s) / duration_s, 0.0)
+        x = (t_s - t0_s) / duration_s
         if x >= 1.0:
-            return share_1
-        return share_0 + (share_1 - share_0) * x * x * (3.0 - 2.0 * x)
+            return share_1  # exactly: ``steady_at`` asks for a whole set point
+        return share_0 + (share_1 - share_0) * smoothstep(x)
 
     def _mark(self, v_0: np.ndarray, p_0S: np.ndarray, R_0S: np.ndarray) -> None:
         """Mark the touch map's cells from the pad's leading edge to ``MARK_AHEAD_M`` ahead of

@@ -26,6 +26,7 @@ from cabclean.planning.free_motion import (
     free_line,
     retract_line,
     rotation_angle_rad,
+    smoothstep,
 )
 from cabclean.planning.gap_feel import GapFeel
 from cabclean.planning.learned_surface import SurfaceAhead
@@ -108,11 +109,6 @@ class Command(NamedTuple):
     tare: bool = False  # zero the F/T estimate now (the tool is at rest, facing the surface)
     gain_share: float = 1.0  # the force and moment loops' kp and ki at this share of theirs
     tilt_held: bool = False  # the moment loops hold the pad's tilt at ``target.R_0`` (a gap)
-
-
-def smoothstep(x: float) -> float:
-    x = min(max(x, 0.0), 1.0)
-    return x * x * (3.0 - 2.0 * x)
 
 
 def _slerp(R_a: np.ndarray, R_b: np.ndarray, s: float) -> np.ndarray:
