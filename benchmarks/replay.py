@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import copy
 import time
 from collections.abc import Callable
 
@@ -27,6 +28,19 @@ def record_and_time(
 
 def raw_physics_us(model: mujoco.MjModel, states: np.ndarray) -> float:
     """Microseconds per ``mj_step`` from each recorded state, with its recorded controls."""
+    return _stepped_us(model, states)
+
+
+def free_space_physics_us(model: mujoco.MjModel, states: np.ndarray) -> float:
+    """Microseconds per ``mj_step`` from the same states in free space: a copy of the model with
+    its contacts disabled and no gravity, the floor under any cell's physics (issue 34)."""
+    free = copy.deepcopy(model)
+    free.opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_CONTACT
+    free.opt.gravity[:] = 0.0
+    return _stepped_us(free, states)
+
+
+def _stepped_us(model: mujoco.MjModel, states: np.ndarray) -> float:
     data = mujoco.MjData(model)
     elapsed = 0.0
     for state in states:

@@ -22,7 +22,9 @@ factor (``reduced``: the prior cut to two stations of one patch, as in tests/tes
 heightfield's ``surface.resolution_m``, ``tool.pad_cells``): the cost of a model change is
 measured on the same footing as the default's.
 
-The physics is MuJoCo's step alone; with ``sim.cell_contact`` = ``tangent_plane`` (the
+The physics is MuJoCo's step alone, timed twice on the recorded states: as the cell steps, and
+in free space (a copy of the model with its contacts disabled and no gravity), the floor issue
+34 measures the compiled sweep against; with ``sim.cell_contact`` = ``tangent_plane`` (the
 default) the loop also puts each pad cell's plane under it before the step, and that cost,
 part of the loop's, is printed apart.
 
@@ -42,7 +44,7 @@ import time
 from pathlib import Path
 
 import numpy as np
-from replay import raw_physics_us, record_and_time
+from replay import free_space_physics_us, raw_physics_us, record_and_time
 
 from cabclean.config import TrialConfig, load_config
 from cabclean.jit import warm_up
@@ -75,7 +77,7 @@ def main() -> None:
             each.step(interrupt=False)
     print(f"the compiled sweep's kernel's warm-up: {twin.fast.warm_up():.2f} s")
     blocks = max(args.steps // BLOCK_STEPS, 1)
-    timed = np.empty((blocks, 3))  # per block: compiled, Python, physics (us per step)
+    timed = np.empty((blocks, 4))  # per block: compiled, Python, physics, free space (us/step)
     with tempfile.TemporaryDirectory() as folder:
         writer = logged(loop, config, Path(folder))
         (Path(folder) / "compiled").mkdir()
@@ -88,11 +90,15 @@ def main() -> None:
             )  # fmt: skip
             timed[k, 1] = control_us / loop.physics_per_control  # below 1 kHz: per physics step
             timed[k, 2] = raw_physics_us(loop.model, states)
+            timed[k, 3] = free_space_physics_us(loop.model, states)
         writer.close()
         twin_writer.close()
-    compiled_us, loop_us, raw_us = timed.sum(axis=0) / blocks
+    compiled_us, loop_us, raw_us, free_us = timed.sum(axis=0) / blocks
     given = f" ({', '.join(args.overrides)})" if args.overrides else ""
-    print(f"sweep on {args.surface}{given}: physics {raw_us:.1f} us/step")
+    print(
+        f"sweep on {args.surface}{given}: physics {raw_us:.1f} us/step; in free space (no "
+        f"contact, no gravity) {free_us:.1f} us/step: the contact physics {raw_us / free_us:.2f}x"
+    )
     for name, us, column in (
         ("compiled sweep", compiled_us, 0), ("trial loop in Python", loop_us, 1)
     ):  # fmt: skip
@@ -100,7 +106,8 @@ def main() -> None:
         block_ratios = timed[:, column] / timed[:, 2]
         print(
             f"  {name}: {us:.1f} us/step, ratio {us / raw_us:.2f} (median of the blocks' "
-            f"{np.median(block_ratios):.2f}), real-time factor {real_time_factor:.2f}"
+            f"{np.median(block_ratios):.2f}), {us / free_us:.2f}x free space, real-time factor "
+            f"{real_time_factor:.2f}"
         )
     if loop.cell.cell_planes is not None:
         print(f"  of the loop, placing the cells' planes: {placing_us(loop):.1f} us/step")
