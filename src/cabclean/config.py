@@ -493,6 +493,13 @@ class ControlConfig(_Section):
     moment_integral_limit_rad_s2: float = Field(20.0, ge=0, description="anti-windup clamp")
     posture_kp: float = Field(25.0, ge=0, description="1/s^2, null-space posture")
     posture_kd: float = Field(10.0, ge=0, description="1/s")
+    posture_follows_walk: bool = Field(
+        False,
+        description="an arm with more than six joints (task.scope: patch): the null-space "
+        "posture target is the start-pose search's IK walk's configuration at S's place on "
+        "the raster, the self-motion whose joint margins the placement check verified; "
+        "false: the start posture, held",
+    )
     singular_damping: float = Field(1e-4, gt=0, description="damped inverse near singularity")
     filter_cutoff_hz: float = Field(40.0, gt=0, le=400, description="F/T low-pass cutoff")
     identify_payload: bool = Field(
@@ -744,6 +751,14 @@ class TrialConfig(_Section):
             raise ValueError(
                 f"control.rate_hz: {self.control.rate_hz} Hz is not a whole fraction of the "
                 f"physics rate 1 / sim.timestep_s = {1.0 / self.sim.timestep_s:g} Hz"
+            )
+        return self
+
+    @model_validator(mode="after")
+    def _walk_of_a_patch(self) -> TrialConfig:
+        if self.control.posture_follows_walk and self.task.scope != "patch":
+            raise ValueError(
+                "control.posture_follows_walk: the walk is a single patch's (task.scope: patch)"
             )
         return self
 

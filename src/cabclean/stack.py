@@ -22,6 +22,7 @@ import numpy as np
 from cabclean.config import ControlConfig, SafetyConfig, TaskConfig, TrialConfig
 from cabclean.control.hybrid import ControlOutput, HybridController, HybridLawState, MotionTarget
 from cabclean.control.identification import PayloadEstimate
+from cabclean.control.posture import WalkPosture
 from cabclean.control.sensing import ContactWrenchEstimator, EstimatorState
 from cabclean.control.tool import ToolModel
 from cabclean.jit import MAT, VEC, args, kernel
@@ -226,10 +227,12 @@ class CleaningStack:
         joint_range_rad: np.ndarray,
         start_q_rad: np.ndarray,
         dt_s: float,
+        walk_posture: WalkPosture | None = None,
     ) -> None:
         """``torque_limit_nm`` and ``joint_range_rad`` (n, 2) are the robot's; the controller
         keeps ``safety.torque_limit_fraction`` of the torques and the start posture as the
-        posture target of a redundant arm."""
+        posture target of a redundant arm, or with ``walk_posture`` the first patch's walk's
+        configuration at S's place on its plane (``control.posture``)."""
         self.job = job
         self.task, self.safety, self.arm = task, safety, arm
         self.tool = tool
@@ -259,6 +262,7 @@ class CleaningStack:
         self._identify = control.identify_payload  # until the first step starts it
         self._identification: PayloadIdentification | None = None
         self.identified: PayloadEstimate | None = None  # what the start-up poses found
+        self._walk_posture = walk_posture
 
     def _supervisor(self, index: int) -> Supervisor:
         patch = self.job.patches[index]
@@ -341,6 +345,8 @@ class CleaningStack:
         stop, the supervisor's steady (``Supervisor.steady_step``), the set point held and the
         estimator and controller at its load; else None."""
         if self._transfer is not None or self._abort_reason is not None:
+            return None
+        if self._walk_posture is not None:  # the compiled law holds its posture target
             return None
         supervisor = self.supervisor.steady_step(t_s)
         if supervisor is None or self.force_n != supervisor.held_force_n:
@@ -428,6 +434,9 @@ class CleaningStack:
         if joint is not None:
             output = self.controller.joint_torque(state, dyn, *joint)
         else:
+            if self._walk_posture is not None and self._transfer is None:
+                plane = self.job.patches[self.patch_index].prior.plane
+                self.controller.posture_q_rad = self._walk_posture.at(plane.to_plane(kin.p_0)[:2])
             output = self.controller.torque(
                 state, dyn, kin, command.target, None if force_n is None else wrench_S,
                 0.0 if force_n is None else force_n, self.estimator.unfiltered_S,

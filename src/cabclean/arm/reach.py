@@ -91,15 +91,16 @@ def home_q(model: mujoco.MjModel, arm: ArmIndex, config: TrialConfig) -> np.ndar
     return model.key_qpos[key][arm.qpos_adr].copy()
 
 
-def start_configuration(
+def start_placement(
     model: mujoco.MjModel,
     arm: ArmIndex,
     tool: ToolModel,
     patch: PatchJob,
     config: TrialConfig,
-) -> np.ndarray:
-    """Joint angles with the pad facing the first patch's plane ``READY_BACKOFF_M`` behind its
-    approach start, on ``model`` (the world's copy of the arm, or the arm alone).
+) -> Placement:
+    """The start pose with the pad facing the first patch's plane ``READY_BACKOFF_M`` behind
+    its approach start, on ``model`` (the world's copy of the arm, or the arm alone), and its
+    walk along the patch's raster.
 
     The start pose must reach that patch's whole raster on its own IK branch, at the approach
     stand-off and at the contact depths ``contact_depths_m``, with every joint at least
@@ -108,7 +109,7 @@ def start_configuration(
     """
     placement = patch_placement(model, arm, tool, patch, config)
     check_placement(placement)
-    return placement.start.q_rad
+    return placement
 
 
 def patch_placement(
@@ -119,7 +120,7 @@ def patch_placement(
     config: TrialConfig,
 ) -> Placement:
     """The best start pose for the first patch and its walk along the patch's raster, as
-    ``start_configuration`` searches it, unchecked (PlacementError when no seed converges)."""
+    ``start_placement`` searches it, unchecked (PlacementError when no seed converges)."""
     prior = patch.prior
     pose = ToolPose(tool.p_NS(config.task.force_n), facing_orientation(prior.plane))
     raster_uv_m = patch.raster.vertices_uv_m

@@ -16,9 +16,11 @@ import mujoco
 import numpy as np
 
 from cabclean.arm.mjcf import ARM_PREFIX, ArmIndex, load_arm_spec
-from cabclean.arm.reach import start_configuration
+from cabclean.arm.placement import ReachReport
+from cabclean.arm.reach import start_placement
 from cabclean.arm.tool import FLANGE_SITE
 from cabclean.config import FaultConfig, RegionConfig, TrialConfig, per_joint
+from cabclean.control.posture import WalkPosture
 from cabclean.control.tool import ToolModel
 from cabclean.job import JobPlan
 from cabclean.prior import PriorKnowledge, vertical_plane
@@ -80,6 +82,8 @@ class Cell:
     soil_texture: SoilTexture
     rail: RailIndex | None  # the base's rail, or None for a fixed base
     job: JobPlan  # the patches in order, each with what its supervisor is told
+    walk_posture: WalkPosture | None = None  # a redundant arm's posture target along the
+    # first patch's raster (``control.posture_follows_walk``), or None: the start posture
 
     def place_cell_planes(self, data: mujoco.MjData) -> None:
         """Put the cells' planes under them: before every ``mj_step`` or ``mj_step1`` on
@@ -301,7 +305,7 @@ def _add_surroundings(spec: mujoco.MjSpec, region: RegionConfig) -> None:
 
 def build_cell(config: TrialConfig, job: JobPlan) -> Cell:
     """Compile the cell of ``build_spec`` and put the arm in its starting configuration, facing
-    the first patch (``arm.reach.start_configuration`` on the world's copy of the arm)."""
+    the first patch (``arm.reach.start_placement`` on the world's copy of the arm)."""
     spec, surface, job, pad, texture = build_spec(config, job)
     model = spec.compile()
     arm = ArmIndex.from_model(model, ARM_PREFIX + FLANGE_SITE)
@@ -323,11 +327,15 @@ def build_cell(config: TrialConfig, job: JobPlan) -> Cell:
             for i in cells
         ]
     )
-    start_q = (
-        start_configuration(model, arm, tool, job.patches[0], config)
+    placement = (
+        start_placement(model, arm, tool, job.patches[0], config)
         if job.start_q_rad is None
-        else job.start_q_rad
+        else None
     )
+    start_q = job.start_q_rad if placement is None else placement.start.q_rad
+    walk = None
+    if placement is not None and config.control.posture_follows_walk and len(arm.qpos_adr) > 6:
+        walk = walk_posture(placement.reach, job.patches[0].prior.nearest_depth_m)
     has_planes = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, plane_name(0)) >= 0
     planes = CellPlanes(model, cell_contact_geoms(pad), SURFACE_GEOM) if has_planes else None
     force, torque = (
@@ -338,8 +346,15 @@ def build_cell(config: TrialConfig, job: JobPlan) -> Cell:
         model, config, surface, arm, tool, pad, int(sensor[ARM_PREFIX + force]),
         int(sensor[ARM_PREFIX + torque]), touch_adr, touch_sites,
         int(sensor[CONTACT_SENSOR]), link_adr, planes, start_q, texture,
-        RailIndex.from_model(model), job,
+        RailIndex.from_model(model), job, walk,
     )  # fmt: skip
+
+
+def walk_posture(reach: ReachReport, contact_depth_m: float) -> WalkPosture:
+    """The posture target along ``reach``'s walk: its samples at ``contact_depth_m``, where
+    the pad meets the surface the prior expects."""
+    at_contact = np.abs(reach.uvd_m[:, 2] - contact_depth_m) < 1e-9
+    return WalkPosture(reach.uvd_m[at_contact, :2], reach.q_rad[at_contact])
 
 
 def write_scene_xml(config: TrialConfig, job: JobPlan, path: Path) -> Path:

@@ -111,6 +111,7 @@ class TrialLoop:
             arm=ArmLimits(names, config.robot.max_joint_speed_rad_s),
             torque_limit_nm=self.robot.torque_limit_nm,
             joint_range_rad=self.robot.joint_range_rad, start_q_rad=cell.start_q_rad, dt_s=dt,
+            walk_posture=cell.walk_posture,
         )  # fmt: skip
         self.soil = SoilMap(cell.soil_region, config.soil)
         faults = config.faults
