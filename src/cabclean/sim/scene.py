@@ -327,15 +327,12 @@ def build_cell(config: TrialConfig, job: JobPlan) -> Cell:
             for i in cells
         ]
     )
-    placement = (
-        start_placement(model, arm, tool, job.patches[0], config)
-        if job.start_q_rad is None
-        else None
-    )
-    start_q = job.start_q_rad if placement is None else placement.start.q_rad
-    walk = None
-    if placement is not None and config.control.posture_follows_walk and len(arm.qpos_adr) > 6:
-        walk = walk_posture(placement.reach, job.patches[0].prior.nearest_depth_m)
+    start_q, walk = job.start_q_rad, None
+    if start_q is None:
+        placement = start_placement(model, arm, tool, job.patches[0], config)
+        start_q = placement.start.q_rad
+        if config.control.posture_follows_walk and len(arm.qpos_adr) > 6:
+            walk = walk_posture(placement.reach, job.patches[0].prior.nearest_depth_m)
     has_planes = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, plane_name(0)) >= 0
     planes = CellPlanes(model, cell_contact_geoms(pad), SURFACE_GEOM) if has_planes else None
     force, torque = (
