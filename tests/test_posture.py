@@ -11,13 +11,14 @@ import pytest
 from cabclean.arm.mjcf import ArmIndex
 from cabclean.arm.placement import ReachReport
 from cabclean.cli.common import load_trial_config
-from cabclean.config import ConfigError, ControlConfig
+from cabclean.config import ConfigError, ControlConfig, TrialConfig
 from cabclean.control.hybrid import AxisGains, hybrid_law
 from cabclean.control.opspace import offset_point
 from cabclean.control.posture import WalkPosture
 from cabclean.planning.job import plan_job
 from cabclean.sim.arm import MujocoArm
-from cabclean.sim.scene import build_cell, walk_posture
+from cabclean.sim.scene import Cell, build_cell, walk_posture
+from cabclean.sim.trial import TrialLoop
 
 ROOT = Path(__file__).resolve().parents[1]
 ARM7_PLANE = ROOT / "configs/arm7_plane.yaml"
@@ -91,12 +92,19 @@ def test_a_changed_posture_target_leaves_the_task_acceleration_unchanged() -> No
     np.testing.assert_allclose(task_accel, 0.0, atol=1e-8 * np.linalg.norm(change_nm))
 
 
-def test_a_redundant_arms_cell_targets_the_walks_configuration_at_the_raster_start() -> None:
+@pytest.fixture(scope="module")
+def arm7_following() -> tuple[TrialConfig, Cell]:
     config, job = plan_job(load_trial_config(ARM7_PLANE, FOLLOW))
-    cell = build_cell(config, job)
+    return config, build_cell(config, job)
+
+
+def test_a_redundant_arms_cell_targets_the_walks_configuration_at_the_raster_start(
+    arm7_following: tuple[TrialConfig, Cell],
+) -> None:
+    config, cell = arm7_following
     assert cell.walk_posture is not None
-    prior = job.patches[0].prior
-    start_uv_m = job.patches[0].raster.vertices_uv_m[0]
+    prior = cell.job.patches[0].prior
+    start_uv_m = cell.job.patches[0].raster.vertices_uv_m[0]
     # independent: that configuration's forward kinematics put S at the raster's start, at the
     # depth where the prior expects the surface
     data = mujoco.MjData(cell.model)
@@ -108,6 +116,22 @@ def test_a_redundant_arms_cell_targets_the_walks_configuration_at_the_raster_sta
     )
     expected_0 = prior.plane.to_world(*start_uv_m, prior.nearest_depth_m)
     np.testing.assert_allclose(p_0S, expected_0, atol=1e-4)
+
+
+def test_each_control_step_targets_the_walk_where_the_step_found_s(
+    arm7_following: tuple[TrialConfig, Cell],
+) -> None:
+    config, cell = arm7_following
+    assert cell.walk_posture is not None
+    loop = TrialLoop(config, cell)
+    plane = cell.job.patches[0].prior.plane
+    at = [loop._col[name] for name in ("px_m", "py_m", "pz_m")]
+    for _ in range(5):
+        row = loop.step(interrupt=False)
+        uv_m = plane.to_plane(np.array([row[k] for k in at]))[:2]  # S as the step logged it
+        target_q = loop.stack.controller.posture_q_rad
+        np.testing.assert_allclose(target_q, cell.walk_posture.at(uv_m), atol=1e-12)
+    assert np.max(np.abs(target_q - cell.start_q_rad)) > 0.1  # not the start posture
 
 
 def test_a_six_joint_arm_has_no_walk_target_with_the_key_on() -> None:
