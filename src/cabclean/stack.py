@@ -434,7 +434,7 @@ class CleaningStack:
         if joint is not None:
             output = self.controller.joint_torque(state, dyn, *joint)
         else:
-            if self._walk_posture is not None and self._transfer is None:
+            if self._walk_posture is not None:  # a single patch's: no transfers
                 plane = self.job.patches[self.patch_index].prior.plane
                 self.controller.posture_q_rad = self._walk_posture.at(plane.to_plane(kin.p_0)[:2])
             output = self.controller.torque(
