@@ -668,6 +668,21 @@ class SimConfig(_Section):
         "figures; with sim.cell_contact: tangent_plane only); false: every step in Python, the "
         "reference",
     )
+    station_processes: int | Literal["auto"] = Field(
+        1,
+        description="a whole-front job's stations: 1, in turn in this process, the rail moving "
+        "between them (the reference); N > 1, each apart from its own start pose at its place "
+        "on the rail, N processes at once (at most one a station; or the Dask cluster of "
+        "cabclean run --scheduler), their logs, soil and touch maps merged in plan order (a "
+        "station no longer feels the edges the ones before it felt); auto: one process a core",
+    )
+
+    @field_validator("station_processes")
+    @classmethod
+    def _at_least_one(cls, value: int | str) -> int | str:
+        if isinstance(value, int) and value < 1:
+            raise ValueError("must be >= 1 (or auto)")
+        return value
 
 
 class SoilConfig(_Section):

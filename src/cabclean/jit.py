@@ -146,9 +146,14 @@ def cache_filled() -> bool:
 
 def compile_processes() -> int:
     """The processes a warm-up on an unfilled cache compiles in: one a core this process may
-    run on (its CPU affinity, where the system has one); one without a cache to share."""
+    run on (``cores``); one without a cache to share."""
     if _CACHE_FOLDER is None:
         return 1
+    return cores()
+
+
+def cores() -> int:
+    """The cores this process may run on: its CPU affinity, where the system has one."""
     if hasattr(os, "sched_getaffinity"):
         return max(len(os.sched_getaffinity(0)), 1)
     return os.cpu_count() or 1

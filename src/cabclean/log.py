@@ -218,14 +218,21 @@ def _parquet_writer(path: Path, schema: pa.Schema) -> pq.ParquetWriter:
     )  # fmt: skip
 
 
-def join_logs(paths: Sequence[Path], path: Path, rows_per_group: int = ROWS_PER_GROUP) -> None:
+def join_logs(
+    paths: Sequence[Path], path: Path, rows_per_group: int = ROWS_PER_GROUP,
+    shifts_s: Sequence[float] | None = None,
+) -> None:  # fmt: skip
     """Write the parts of one log (``LogWriter.next_file``), in order, as the single file
     ``LogWriter`` would have written: the same rows in row groups of ``rows_per_group``. One
-    part and a row group's worth are held in memory at a time."""
+    part and a row group's worth are held in memory at a time. ``shifts_s``: a time for each
+    part, added to its ``t_s`` (stations run apart, each from time 0: ``parallel_job``)."""
     writer: pq.ParquetWriter | None = None
     pending: pa.Table | None = None
-    for part in paths:
+    for index, part in enumerate(paths):
         table = pq.read_table(part)
+        if shifts_s is not None:
+            t_s = table.column("t_s").to_numpy() + shifts_s[index]
+            table = table.set_column(table.schema.get_field_index("t_s"), "t_s", pa.array(t_s))
         writer = writer or _parquet_writer(Path(path), table.schema)
         pending = table if pending is None else pa.concat_tables([pending, table])
         whole = len(pending) - len(pending) % rows_per_group

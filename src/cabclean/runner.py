@@ -10,6 +10,7 @@ stopped by anything goes on from its folder's checkpoint (``sim.checkpoint``) wh
 
 from __future__ import annotations
 
+import time
 from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
 from pathlib import Path
@@ -17,19 +18,27 @@ from typing import Any
 
 import numpy as np
 
-from cabclean.config import RegionConfig, TrialConfig, dump_config
+from cabclean.config import ConfigError, RegionConfig, TrialConfig, dump_config
 from cabclean.jit import cache_filled, compile_processes, loop_kernels, warm_up
 from cabclean.metrics.recovery import add_recoveries
 from cabclean.metrics.scan import SCAN_TRUTH_CELL_M
 from cabclean.metrics.score import metrics_before_the_loop, score_run_dir, write_metrics
+from cabclean.parallel_job import (
+    apart_metrics,
+    merge_stations,
+    processes_for,
+    run_stations,
+    stations_apart,
+)
 from cabclean.planning.job import plan_job
 from cabclean.prior import CoarseShape
 from cabclean.prior_scan import scan_prior
 from cabclean.run_files import CONFIG_FILE, SCAN_TRUTH_FILE, TrialResult
 from cabclean.signals import installed_stop_requests
 from cabclean.sim.checkpoint import remove_parts, resume_from, start_afresh
+from cabclean.sim.scene import Cell, build_cell
 from cabclean.sim.surfaces import Surface
-from cabclean.sim.trial import LiveView, TrialRun
+from cabclean.sim.trial import LiveView, TrialOutcome, TrialRun
 from cabclean.sim.video import FrameSink
 from cabclean.stop_reasons import INTERRUPTED
 
@@ -41,8 +50,12 @@ def run_trial(
     viewer: bool = False,
     resume: bool = False,
     live: LiveView | None = None,
+    scheduler: str | None = None,
 ) -> TrialResult:
     """Run one cleaning trial and write its folder: config, log, soil, metrics, report.
+
+    With ``sim.station_processes`` above 1, a whole-front job's stations run apart, in that
+    many processes or as tasks of the Dask cluster at ``scheduler`` (``parallel_job``).
 
     With ``resume``, go on with the whole-front job of ``out_dir`` from the first patch its
     checkpoint does not count finished (``sim.checkpoint.resume_from``; ConfigError if it has
@@ -74,17 +87,25 @@ def run_trial(
                 (out_dir / CONFIG_FILE).write_text(dump_config(cell_config))
                 if progress:
                     print(job.base_placed, flush=True)
-            trial = TrialRun(config, cell_config, job, out_dir, start)
-            jit_warmup_s = kernels_s + trial.warmup_s  # and the compiled sweep's kernel
+            apart = stations_apart(config, job, scheduler)
+            if apart and (resume or viewer or live is not None):
+                raise ConfigError(
+                    "sim.station_processes: stations run apart cannot be resumed, viewed or "
+                    "streamed: set it to 1"
+                )
+            trial = None if apart else TrialRun(config, cell_config, job, out_dir, start)
+            cell = build_cell(cell_config, job) if trial is None else trial.cell
+            sweep_s = 0.0 if trial is None else trial.warmup_s  # the compiled sweep's kernel
+            jit_warmup_s = kernels_s + sweep_s
         if config.prior.scan is not None:
             cab = config.surface.cab_front
             true_gaps = (cab.panel_gap_u_m, cab.panel_gap_v_m) if config.prior.scan_gaps else None
             save_scan_truth(
-                out_dir / SCAN_TRUTH_FILE, scan_prior(config), trial.cell.surface,
-                trial.cell.job.target, true_gaps,
+                out_dir / SCAN_TRUTH_FILE, scan_prior(config), cell.surface, cell.job.target,
+                true_gaps,
             )  # fmt: skip
         if progress and compiling:
-            print(_compiled(kernels_s, trial.warmup_s), flush=True)
+            print(_compiled(kernels_s, sweep_s), flush=True)
         if progress:
             print(f"kernels ready in {jit_warmup_s:.1f} s", flush=True)
         held = requests is not None and requests.hold()  # the loop answers the first signal
@@ -93,6 +114,8 @@ def run_trial(
             write_metrics(out_dir, metrics_before_the_loop(INTERRUPTED))
         raise
     try:
+        if trial is None:
+            return _run_apart(config, cell_config, cell, out_dir, jit_warmup_s, progress, scheduler)
         return _run_and_score(trial, config, out_dir, jit_warmup_s, progress, viewer, live)
     finally:
         if requests is not None:
@@ -143,17 +166,47 @@ def _run_and_score(
         raise
     finally:
         outcome = trial.finish(error)
-        metrics = score_run_dir(
-            out_dir, outcome.status, outcome.abort_reason, outcome.wall_s, jit_warmup_s
-        )
-        metrics.update(outcome.counts)
-        add_recoveries(metrics, outcome.recovery)
-        metrics["timing"]["compiled_steps"] = outcome.compiled_steps
-        if outcome.identification is not None:
-            metrics["identification"] = outcome.identification
-        write_metrics(out_dir, metrics)
+        metrics = _scored(outcome, out_dir, jit_warmup_s)
         if outcome.status != "aborted":
             remove_parts(out_dir)  # nothing is left to resume
+    return _reported(config, outcome, metrics, out_dir)
+
+
+def _run_apart(
+    config: TrialConfig, cell_config: TrialConfig, cell: Cell, out_dir: Path,
+    jit_warmup_s: float, progress: bool, scheduler: str | None,
+) -> TrialResult:  # fmt: skip
+    """Run the job's stations apart (``parallel_job``), merge their folders into the job's,
+    score it and write its metrics (and report); the wall time is the stations' runs', their
+    processes' starts and cells included."""
+    started_s = time.perf_counter()
+    runs = run_stations(config, cell_config, cell.job, out_dir, scheduler, progress)
+    outcome = merge_stations(runs, config, cell, out_dir, time.perf_counter() - started_s)
+    metrics = _scored(outcome, out_dir, jit_warmup_s)
+    processes = "dask" if scheduler is not None else processes_for(config, cell.job)
+    metrics["stations_apart"] = apart_metrics(runs, processes)
+    write_metrics(out_dir, metrics)
+    return _reported(config, outcome, metrics, out_dir)
+
+
+def _scored(outcome: TrialOutcome, out_dir: Path, jit_warmup_s: float) -> dict[str, Any]:
+    """The folder's metrics with what the loop counted, written to ``metrics.json``."""
+    metrics = score_run_dir(
+        out_dir, outcome.status, outcome.abort_reason, outcome.wall_s, jit_warmup_s
+    )
+    metrics.update(outcome.counts)
+    add_recoveries(metrics, outcome.recovery)
+    metrics["timing"]["compiled_steps"] = outcome.compiled_steps
+    if outcome.identification is not None:
+        metrics["identification"] = outcome.identification
+    write_metrics(out_dir, metrics)
+    return metrics
+
+
+def _reported(
+    config: TrialConfig, outcome: TrialOutcome, metrics: dict[str, Any], out_dir: Path
+) -> TrialResult:
+    """The report, if asked for, and the trial's result."""
     if config.output.report:
         from cabclean.report import write_report
 

@@ -239,6 +239,7 @@ class CleaningStack:
         self.touch_map.mark_gaps(job.gap_u_m, job.gap_v_m)  # known before (prior.panel_gap_*)
         self.patch_index = 0
         self.patch_started_s = 0.0
+        self.last_patch_index = len(job.patches) - 1  # the job ends after this one
         self.supervisor = self._supervisor(0)
         self.recoveries: list[dict[str, Any]] = []  # every stop recovered from, in order
         self.skipped: list[dict[str, Any]] = []  # each skip's stretches, on the cab's plane
@@ -296,7 +297,7 @@ class CleaningStack:
 
     @property
     def finished(self) -> bool:
-        last = self.patch_index == len(self.job.patches) - 1
+        last = self.patch_index == self.last_patch_index
         stopped = self.supervisor.phase == Phase.ABORT
         return self._abort_reason is not None or (self.supervisor.finished and (last or stopped))
 
@@ -311,6 +312,13 @@ class CleaningStack:
         self._start_patch(index, t_s)
         self._earlier_patches = earlier
         self.recoveries, self.skipped = list(recoveries), list(skipped)
+
+    def run_apart(self, patches: range) -> None:
+        """Clean ``patches`` alone, the first from time 0, and end after the last: one station
+        of the job run apart from the others (``cabclean.parallel_job``), the robot at that
+        station's start and the touch map holding nothing its predecessors felt."""
+        self._start_patch(patches.start, 0.0)
+        self.last_patch_index = patches.stop - 1
 
     @property
     def completed(self) -> bool:
@@ -576,19 +584,7 @@ class CleaningStack:
         """``metrics.json``'s ``recoveries`` (count, by cause, each) and ``skipped`` (each skip's
         stretches of pass the pad never travelled: their outlines, area and the share of it
         the pads stopped at either end did not reach, ``left_m2``, and their sums)."""
-        causes = Counter(str(event["cause"]) for event in self.recoveries)
-        return {
-            "recoveries": {
-                "count": len(self.recoveries), "by_cause": dict(sorted(causes.items())),
-                "events": list(self.recoveries),
-            },
-            "skipped": {
-                "count": len(self.skipped),
-                "area_m2": round(sum(area["area_m2"] for area in self.skipped), 6),
-                "left_m2": round(sum(area["left_m2"] for area in self.skipped), 6),
-                "areas": list(self.skipped),
-            },
-        }  # fmt: skip
+        return recovery_metrics(self.recoveries, self.skipped)
 
     def _start_patch(self, index: int, t_s: float, supervisor: Supervisor | None = None) -> None:
         self._earlier_patches = self.patch_counts
@@ -703,6 +699,26 @@ def _estimate_dict(times: PlanTimes) -> dict[str, float]:
     return {
         "sweep_s": times.sweep_s, "turn_s": times.turn_s, "transition_s": times.transition_s,
         "move_s": times.move_s, "rail_s": times.rail_move_s, "total_s": times.total_s,
+    }  # fmt: skip
+
+
+def recovery_metrics(
+    recoveries: Sequence[dict[str, Any]], skipped: Sequence[dict[str, Any]]
+) -> dict[str, dict[str, Any]]:
+    """``CleaningStack.recovery_metrics`` of the stops recovered from and the strips skipped,
+    in order."""
+    causes = Counter(str(event["cause"]) for event in recoveries)
+    return {
+        "recoveries": {
+            "count": len(recoveries), "by_cause": dict(sorted(causes.items())),
+            "events": list(recoveries),
+        },
+        "skipped": {
+            "count": len(skipped),
+            "area_m2": round(sum(area["area_m2"] for area in skipped), 6),
+            "left_m2": round(sum(area["left_m2"] for area in skipped), 6),
+            "areas": list(skipped),
+        },
     }  # fmt: skip
 
 

@@ -31,6 +31,7 @@ import yaml
 from matplotlib import patheffects
 from matplotlib.figure import Figure  # its own Agg canvas: no pyplot, no global state
 
+from cabclean.cluster import dask_client
 from cabclean.config import ConfigError, TrialConfig, load_config
 from cabclean.metrics.score import read_metrics
 from cabclean.metrics.verdict import DEFAULT_TOLERANCES, figure
@@ -313,17 +314,9 @@ def sigterm_as_interrupt() -> Iterator[None]:
 
 
 def _run_dask(points: Sequence[SweepPoint], sweep_dir: Path, scheduler: str) -> Iterator[Row]:
-    try:
-        from dask.distributed import Client
-        from dask.distributed import as_completed as dask_completed
-    except ImportError as exc:
-        raise ConfigError(
-            "--scheduler: Dask is not installed; pip install 'cabclean[cluster]'"
-        ) from exc
-    try:
-        client = Client(scheduler)
-    except (OSError, ValueError, TypeError) as exc:
-        raise ConfigError(f"--scheduler {scheduler}: cannot connect ({exc})") from exc
+    client = dask_client(scheduler)
+    from dask.distributed import as_completed as dask_completed
+
     with client:
         futures = client.map(run_point, points, sweep_dir=sweep_dir, pure=False)
         by_key = {future.key: point for future, point in zip(futures, points, strict=True)}

@@ -467,10 +467,12 @@ def simulated_trial(
     requests: StopRequests,
     resume: bool = False,
     live: LiveView | None = None,
+    scheduler: str | None = None,
 ) -> None:
     """Run one trial, print its verdict, and exit with the status the outcome calls for;
     with ``resume``, go on with the whole-front job stopped in ``out`` (``resumed_config``);
-    ``live``: a view the loop writes snapshots into (``cabclean run --web``)."""
+    ``live``: a view the loop writes snapshots into (``cabclean run --web``); ``scheduler``:
+    the Dask cluster a job's stations run apart on (``sim.station_processes``)."""
     from cabclean.runner import run_trial
 
     try:
@@ -484,7 +486,10 @@ def simulated_trial(
             console.print(assumed_line(config), soft_wrap=True)
             if not resume and config.safety.link_clearance_m is not None:
                 print_warnings(link_clearance_warnings(config))
-            result = run_trial(config, out, progress=True, viewer=viewer, resume=resume, live=live)
+            result = run_trial(
+                config, out, progress=True, viewer=viewer, resume=resume, live=live,
+                scheduler=scheduler,
+            )  # fmt: skip
         judge_and_exit(result, requests)
     except KeyboardInterrupt:
         exit_interrupted(where_interrupted(out))

@@ -12,6 +12,7 @@ from cabclean.cli.common import (
     WEB_INSTALL_HINT,
     ConfigArg,
     OutOption,
+    SchedulerOption,
     SetOption,
     assumed_line,
     console,
@@ -87,6 +88,7 @@ def run(
         int,
         typer.Option("--port", help="With --web: the port (the next free one if taken; 0: any)."),
     ] = 8080,
+    scheduler: SchedulerOption = None,
 ) -> None:
     """Run one cleaning trial and judge it by the paper's criteria.
 
@@ -99,7 +101,8 @@ def run(
     interrupted by Ctrl-C or SIGTERM at any moment, loading included (the arm retracts and
     metrics.json is still written; a second stops at once). A whole-front job checkpoints as
     each patch begins; --resume RUN_DIR goes on from there and writes the files of a job that
-    was never stopped.
+    was never stopped. With sim.station_processes above 1 its stations run apart, in that many
+    processes, or with --scheduler as tasks of a Dask cluster.
     """
     with stop_requests() as requests:  # first: a background run's Ctrl-C counts while loading
         if resume is not None:
@@ -120,7 +123,9 @@ def run(
                 "--rail drives a real rail: it needs --robot", param_hint="--rail"
             )
         if not web:
-            simulated_trial(config, overrides, out or default_out(), False, requests)
+            simulated_trial(
+                config, overrides, out or default_out(), False, requests, scheduler=scheduler
+            )
             return
         try:
             from cabclean.web.live import LiveServer

@@ -299,9 +299,10 @@ def _add_surroundings(spec: mujoco.MjSpec, region: RegionConfig) -> None:
     overview.fovy = 50.0
 
 
-def build_cell(config: TrialConfig, job: JobPlan) -> Cell:
+def build_cell(config: TrialConfig, job: JobPlan, first_patch: int = 0) -> Cell:
     """Compile the cell of ``build_spec`` and put the arm in its starting configuration, facing
-    the first patch (``arm.reach.start_configuration`` on the world's copy of the arm)."""
+    patch ``first_patch``, the first (``arm.reach.start_configuration`` on the world's copy of
+    the arm); another: a station's first, run apart with the base at that station."""
     spec, surface, job, pad, texture = build_spec(config, job)
     model = spec.compile()
     arm = ArmIndex.from_model(model, ARM_PREFIX + FLANGE_SITE)
@@ -324,8 +325,8 @@ def build_cell(config: TrialConfig, job: JobPlan) -> Cell:
         ]
     )
     start_q = (
-        start_configuration(model, arm, tool, job.patches[0], config)
-        if job.start_q_rad is None
+        start_configuration(model, arm, tool, job.patches[first_patch], config)
+        if job.start_q_rad is None or first_patch > 0
         else job.start_q_rad
     )
     has_planes = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, plane_name(0)) >= 0

@@ -420,15 +420,20 @@ class TrialRun:
         job: JobPlan,
         out_dir: Path,
         start: Checkpoint | None = None,
+        apart: range | None = None,
     ) -> None:
         """``cell_config`` and ``job``: the job planner's (``planning.job.plan_job(config)``);
-        ``start``: the checkpoint a resumed job goes on from."""
-        self.cell = build_cell(cell_config, job)
+        ``start``: the checkpoint a resumed job goes on from; ``apart``: the patches of one
+        station run alone from its start pose, from time 0 (``CleaningStack.run_apart``), with
+        ``cell_config``'s base at that station."""
+        self.cell = build_cell(cell_config, job, 0 if apart is None else apart.start)
         self.config = config
         self.out_dir = out_dir
         self.start = start
         self.in_parts = config.task.scope == "front"
         self.loop = TrialLoop(config, self.cell, start)
+        if apart is not None:
+            self.loop.stack.run_apart(apart)
         if start is not None:
             restore_maps(out_dir, start, self.loop.soil, self.loop.stack.touch_map)
             self.loop.stack.start_at(
