@@ -86,7 +86,7 @@ def in_tmp(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
 
 # --- help --------------------------------------------------------------------------------------
 OPTIONS = {
-    "run": ["CONFIG", "--set", "--out"],
+    "run": ["CONFIG", "--set", "--out", "--scheduler"],
     "view": ["CONFIG", "--set", "--out"],
     "sweep": ["CONFIG", "--set", "--grid", "--out", "--workers", "--scheduler", "--best"],
     "plan": ["CONFIG", "--set", "--out"],
@@ -161,6 +161,11 @@ BAD_INPUT = [
         "robot.mjcf: hinge joint 'joint5' has the range [0.3, 0.3], empty or of zero width",
     ),
     (["view", "--set", "task.force_n=0"], "task.force_n: Input should be greater than 0"),
+    (["run", "--set", "sim.station_processes=0"], "sim.station_processes: Value error, must be"),
+    (
+        ["run", "{files}/tiny.yaml", "--scheduler", "tcp://127.0.0.1:1"],
+        "--scheduler runs a job's stations as Dask tasks: set sim.station_processes",
+    ),
     (["sweep"], "--grid: the grid is empty"),
     (["sweep", "--grid", "task.force_n="], "--grid task.force_n: no values"),
     (["sweep", "--grid", "task.force_n"], "--grid 'task.force_n': expected key.path=value1"),

@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import multiprocessing
 import shutil
+import time
 from collections.abc import Callable, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from pathlib import Path
@@ -31,8 +32,8 @@ from typing import Any, NamedTuple
 import mujoco
 import numpy as np
 
+from cabclean import jit  # no kernels here: kept out of the kernels' cache digest
 from cabclean.config import ConfigError, TrialConfig
-from cabclean.jit import cores, warm_up
 from cabclean.job import JobPlan
 from cabclean.log import join_logs
 from cabclean.planning.touch_map import TouchMap
@@ -56,7 +57,9 @@ class StationRun(NamedTuple):
     status: str  # ``CleaningStack.status``
     abort_reason: str | None
     end_s: float  # its simulated time at the end, from 0 at its start
+    start_wall_s: float  # its start's wall time: kernels loaded, cell built, log opened
     wall_s: float  # its loop's wall time
+    loop_cpu_s: float  # its loop's CPU time (its process's)
     compiled_steps: int
     counts: PatchCounts
     recoveries: tuple[dict[str, Any], ...]
@@ -100,7 +103,7 @@ def processes_for(config: TrialConfig, job: JobPlan) -> int:
     """The processes the stations run in: ``sim.station_processes`` (auto: one a core), at
     most one a station."""
     wanted = config.sim.station_processes
-    return min(cores() if wanted == "auto" else int(wanted), job.stations)
+    return min(jit.cores() if wanted == "auto" else int(wanted), job.stations)
 
 
 def station_cell_config(cell_config: TrialConfig, job: JobPlan, first: int) -> TrialConfig:
@@ -120,7 +123,8 @@ def run_station(
 ) -> StationRun:
     """Run one station apart into ``folder``: its kernels loaded, its cell built with the base
     at the station, the loop from its start pose, its log and maps written (no images)."""
-    warm_up()
+    started_s = time.perf_counter()
+    jit.warm_up()
     output = config.output.model_copy(update={"images": False, "report": False, "video": False})
     quiet = config.model_copy(update={"output": output})
     folder.mkdir(parents=True, exist_ok=True)
@@ -128,6 +132,7 @@ def run_station(
         quiet, station_cell_config(cell_config, job, patches.start), job, folder, apart=patches
     )
     trial.open()
+    start_wall_s, cpu_started_s = time.perf_counter() - started_s, time.process_time()
     error: str | None = None
     try:
         trial.run(False, False, None)
@@ -135,13 +140,14 @@ def run_station(
         error = f"error: {type(exc).__name__}: {exc}"
         raise
     finally:
+        loop_cpu_s = time.process_time() - cpu_started_s
         outcome = trial.finish(error)
     stack, soil = trial.loop.stack, trial.loop.soil.grids
     felt = stack.touch_map.grids
     return StationRun(
         patches, outcome.status, outcome.abort_reason, float(trial.loop.data.time),
-        outcome.wall_s, outcome.compiled_steps, stack.patch_counts, tuple(stack.recoveries),
-        tuple(stack.skipped), soil.removed, soil.pressed,
+        start_wall_s, outcome.wall_s, loop_cpu_s, outcome.compiled_steps, stack.patch_counts,
+        tuple(stack.recoveries), tuple(stack.skipped), soil.removed, soil.pressed,
         (felt.felt_count, felt.point_sum, felt.normal_sum, felt.last_seen_s, felt.lag_s),
     )  # fmt: skip
 
@@ -313,7 +319,8 @@ def apart_metrics(runs: Sequence[StationRun], processes: int | str) -> dict[str,
         "stations": [
             {
                 "patches": [run.patches.start, run.patches.stop - 1], "status": run.status,
-                "sim_time_s": round(run.end_s, 4), "loop_wall_s": round(run.wall_s, 3),
+                "sim_time_s": round(run.end_s, 4), "start_wall_s": round(run.start_wall_s, 3),
+                "loop_wall_s": round(run.wall_s, 3), "loop_cpu_s": round(run.loop_cpu_s, 3),
             }
             for run in runs
         ],
