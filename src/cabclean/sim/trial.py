@@ -431,6 +431,7 @@ class TrialRun:
         self.out_dir = out_dir
         self.start = start
         self.in_parts = config.task.scope == "front"
+        self.apart = apart is not None
         self.loop = TrialLoop(config, self.cell, start)
         if apart is not None:
             self.loop.stack.run_apart(apart)
@@ -569,7 +570,8 @@ class TrialRun:
 
     def finish(self, error: str | None) -> TrialOutcome:
         """Close the log (a job's parts joined into ``trial.parquet``), save the soil map and the
-        after images; ``error`` ended the loop."""
+        after images; ``error`` ended the loop. A station apart leaves the touch map's exports
+        and truth to the job, which makes them of the merged map (``parallel_job``)."""
         loop = self.loop
         self._writer.close()
         wall_s = self._wall_s()
@@ -577,11 +579,12 @@ class TrialRun:
             self._join_parts()
         loop.soil.save(self.out_dir / SOIL_FILE)
         loop.stack.touch_map.save(self.out_dir / TOUCH_MAP_FILE)
-        loop.stack.touch_map.save_exports(self.out_dir)
-        save_touch_truth(
-            self.out_dir / TOUCH_TRUTH_FILE, loop.cell.surface, loop.stack.touch_map,
-            0.5 * self.config.tool.pad_width_m,
-        )  # fmt: skip
+        if not self.apart:
+            loop.stack.touch_map.save_exports(self.out_dir)
+            save_touch_truth(
+                self.out_dir / TOUCH_TRUTH_FILE, loop.cell.surface, loop.stack.touch_map,
+                0.5 * self.config.tool.pad_width_m,
+            )  # fmt: skip
         if self._images is not None:
             if self.config.output.images:
                 self._images.save_after(self.out_dir, loop.data, loop.soil)
