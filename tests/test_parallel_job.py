@@ -1,11 +1,11 @@
 """A whole-front job's stations run apart (``sim.station_processes``), then merged into one folder.
 
-The reduced front of ``test_job`` (two stations of one patch each, at 0.2 m/s) runs serially
-and with its stations in two processes; the second station also runs alone in this process. The
-first station apart is the serial job's first station row for row, since both start from the
-same pose; the second, from its own start pose, is the same wherever it runs, and the job's
-files are its stations' merged: one clock, the soil removed summed, the felt points added.
-"""
+The reduced front of ``test_job`` (two stations of one patch each, at 0.2 m/s) runs serially,
+with its stations in two processes and as Dask tasks; the second station also runs alone in
+this process. The first station apart is the serial job's first station row for row, since both
+start from the same pose; the second, from its own start pose, is the same wherever it runs, and
+the job's files are its stations' merged: one clock, the soil removed summed, the felt points
+added."""
 
 from __future__ import annotations
 
@@ -155,6 +155,20 @@ def test_the_touch_map_apart_holds_every_stations_felt_points(apart: TrialResult
     second = count_2 > 0
     assert np.allclose(job_seen_s[second], seen_2_s[second] + first_end_s, rtol=0, atol=1e-3)
     assert np.array_equal(job_seen_s[~second], seen_1_s[~second], equal_nan=True)
+
+
+def test_dask_tasks_write_the_files_of_the_local_processes(
+    apart: TrialResult, tmp_path: Path
+) -> None:
+    distributed = pytest.importorskip("dask.distributed")
+    config = config_of("sim.station_processes=2")
+    with distributed.LocalCluster(
+        n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None
+    ) as cluster:
+        on_dask = run_trial(config, tmp_path, progress=False, scheduler=cluster.scheduler_address)
+    assert on_dask.metrics["stations_apart"]["processes"] == "dask"
+    for name in ("trial.parquet", "soil.npz", "touch_map.npz"):
+        assert (tmp_path / name).read_bytes() == (apart.out_dir / name).read_bytes(), name
 
 
 def test_one_process_a_station_is_the_serial_job_by_default() -> None:

@@ -170,11 +170,12 @@ def run_stations(
         if progress:
             print(_station_line(job, run), flush=True)
 
-    if scheduler is not None:
-        return _on_dask(tasks, scheduler, done)
     processes = processes_for(config, job)
     if progress:
-        print(f"{len(tasks)} stations apart in {processes} processes", flush=True)
+        where = f"{processes} processes" if scheduler is None else f"the Dask cluster {scheduler}"
+        print(f"{len(tasks)} stations apart on {where}", flush=True)
+    if scheduler is not None:
+        return _on_dask(tasks, scheduler, done)
     return _in_processes(tasks, processes, done)
 
 
@@ -226,12 +227,15 @@ def _on_dask(
         from dask.distributed import as_completed
 
         futures = [client.submit(run_station, *task, pure=False) for task in tasks]
+        runs: dict[str, StationRun] = {}
         try:
             for future in as_completed(futures):
-                done(future.result())
-        finally:
+                runs[future.key] = future.result()
+                done(runs[future.key])
+        except BaseException:
             client.cancel(futures)
-        return [future.result() for future in futures]
+            raise
+        return [runs[future.key] for future in futures]
 
 
 def merge_stations(
