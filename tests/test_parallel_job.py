@@ -21,6 +21,7 @@ from cabclean.parallel_job import STATIONS_DIR, run_station, station_patches, st
 from cabclean.planning.job import plan_job
 from cabclean.run_files import TrialResult
 from cabclean.runner import run_trial
+from cabclean.sim.scene import build_cell
 
 REDUCED_FRONT = [  # test_job's: two columns of one row, two stations of one patch
     "prior.width_m=1.0",
@@ -53,7 +54,8 @@ def second_here(tmp_path_factory: pytest.TempPathFactory) -> TrialLog:
     config = config_of("sim.station_processes=2")
     cell_config, job = plan_job(config)
     folder = tmp_path_factory.mktemp("second") / "S2"
-    run_station(config, cell_config, job, station_patches(job)[1], folder)
+    start_q_rad = build_cell(cell_config, job).start_q_rad  # the job's, whose branch it keeps
+    run_station(config, cell_config, job, station_patches(job)[1], folder, start_q_rad)
     return read_log(folder / "trial.parquet")
 
 

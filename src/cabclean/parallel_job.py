@@ -3,11 +3,13 @@
 Once the plan is fixed, a station needs nothing of the ones before it but where they left the
 robot and what the touch map felt. Run apart (``sim.station_processes`` above 1), each station
 starts as the job's first does: the pad facing its first patch behind the approach start
-(``arm.reach.start_configuration``), the base at the station's rail coordinate, at time 0, the
-touch map empty (``CleaningStack.run_apart``); it ends at its last patch's lift-off, with no
-transfer or rail move after it. Each writes its folder under ``stations/`` (``S1``, ...), in a
-process of its own (spawned: MuJoCo does not survive a fork reliably) or on a Dask worker that
-sees the run folder at the same path.
+(``arm.reach.start_configuration``) on the IK branch of the job's start pose, which the serial
+job's arm keeps through its transfers, the base at the station's rail coordinate, at time 0,
+at rest, the touch map empty (``CleaningStack.run_apart``); it ends at its last patch's
+lift-off, with no transfer or rail move after it. Each writes its folder under ``stations/``
+(``S1``, ...), in a process of its own (spawned: MuJoCo does not survive a fork reliably; a
+script that runs a job so needs ``if __name__ == "__main__"``) or on a Dask worker that sees
+the run folder at the same path.
 
 The job's folder then gets the files of a serial job: ``trial.parquet``, the stations' logs in
 plan order, each one's ``t_s`` shifted to start where the one before ended (``log.join_logs``);
@@ -119,18 +121,21 @@ def station_cell_config(cell_config: TrialConfig, job: JobPlan, first: int) -> T
 
 
 def run_station(
-    config: TrialConfig, cell_config: TrialConfig, job: JobPlan, patches: range, folder: Path
-) -> StationRun:
+    config: TrialConfig, cell_config: TrialConfig, job: JobPlan, patches: range, folder: Path,
+    branch_q_rad: np.ndarray,
+) -> StationRun:  # fmt: skip
     """Run one station apart into ``folder``: its kernels loaded, its cell built with the base
-    at the station, the loop from its start pose, its log and maps written (no images)."""
+    at the station, the arm in its first patch's start pose on the IK branch of
+    ``branch_q_rad`` (the job's start pose, whose branch the serial job keeps), the loop from
+    there, its log and maps written (no images)."""
     started_s = time.perf_counter()
     jit.warm_up()
     output = config.output.model_copy(update={"images": False, "report": False, "video": False})
     quiet = config.model_copy(update={"output": output})
     folder.mkdir(parents=True, exist_ok=True)
-    trial = TrialRun(
-        quiet, station_cell_config(cell_config, job, patches.start), job, folder, apart=patches
-    )
+    cell_config = station_cell_config(cell_config, job, patches.start)
+    branch = None if patches.start == 0 else branch_q_rad  # the first: the job's own start
+    trial = TrialRun(quiet, cell_config, job, folder, apart=patches, branch_q_rad=branch)
     trial.open()
     start_wall_s, cpu_started_s = time.perf_counter() - started_s, time.process_time()
     error: str | None = None
@@ -154,15 +159,16 @@ def run_station(
 
 def run_stations(
     config: TrialConfig, cell_config: TrialConfig, job: JobPlan, out_dir: Path,
-    scheduler: str | None = None, progress: bool = True,
+    start_q_rad: np.ndarray, scheduler: str | None = None, progress: bool = True,
 ) -> list[StationRun]:  # fmt: skip
-    """Every station of ``job`` apart, in ``processes_for`` processes or on the Dask cluster
-    at ``scheduler``; their runs in plan order. The first Ctrl-C or SIGTERM is passed on to
-    the stations as SIGTERM, which each answers with its retract."""
+    """Every station of ``job`` apart (``run_station``, on the branch of the job's start pose
+    ``start_q_rad``), in ``processes_for`` processes or on the Dask cluster at ``scheduler``;
+    their runs in plan order. The first Ctrl-C or SIGTERM is passed on to the stations as
+    SIGTERM, which each answers with its retract."""
     folder = Path(out_dir).resolve() / STATIONS_DIR
     shutil.rmtree(folder, ignore_errors=True)  # an earlier run's
     tasks = [
-        (config, cell_config, job, patches, folder / f"S{index + 1}")
+        (config, cell_config, job, patches, folder / f"S{index + 1}", start_q_rad)
         for index, patches in enumerate(station_patches(job))
     ]
 
@@ -188,7 +194,7 @@ def _station_line(job: JobPlan, run: StationRun) -> str:
     )
 
 
-Task = tuple[TrialConfig, TrialConfig, JobPlan, range, Path]
+Task = tuple[TrialConfig, TrialConfig, JobPlan, range, Path, np.ndarray]
 
 
 def _in_processes(

@@ -180,7 +180,9 @@ def _run_apart(
     score it and write its metrics (and report); the wall time is the stations' runs', their
     processes' starts and cells included."""
     started_s = time.perf_counter()
-    runs = run_stations(config, cell_config, cell.job, out_dir, scheduler, progress)
+    runs = run_stations(
+        config, cell_config, cell.job, out_dir, cell.start_q_rad, scheduler, progress
+    )
     outcome = merge_stations(runs, config, cell, out_dir, time.perf_counter() - started_s)
     metrics = _scored(outcome, out_dir, jit_warmup_s)
     processes = "dask" if scheduler is not None else processes_for(config, cell.job)

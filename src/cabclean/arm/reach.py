@@ -97,6 +97,7 @@ def start_configuration(
     tool: ToolModel,
     patch: PatchJob,
     config: TrialConfig,
+    branch_q_rad: np.ndarray | None = None,
 ) -> np.ndarray:
     """Joint angles with the pad facing the first patch's plane ``READY_BACKOFF_M`` behind its
     approach start, on ``model`` (the world's copy of the arm, or the arm alone).
@@ -104,9 +105,12 @@ def start_configuration(
     The start pose must reach that patch's whole raster on its own IK branch, at the approach
     stand-off and at the contact depths ``contact_depths_m``, with every joint at least
     ``MIN_JOINT_MARGIN_RAD`` from its limits: otherwise the placement is at fault, and the
-    PlacementError says where and which joint.
+    PlacementError says where and which joint. With ``branch_q_rad``, the start pose the IK
+    solve from that posture reaches, on its branch, not the best of the search's seeds (a
+    station run apart keeps the job's branch, which the serial job's arm carries through the
+    transfers).
     """
-    placement = patch_placement(model, arm, tool, patch, config)
+    placement = patch_placement(model, arm, tool, patch, config, branch_q_rad)
     check_placement(placement)
     return placement.start.q_rad
 
@@ -117,16 +121,22 @@ def patch_placement(
     tool: ToolModel,
     patch: PatchJob,
     config: TrialConfig,
+    branch_q_rad: np.ndarray | None = None,
 ) -> Placement:
     """The best start pose for the first patch and its walk along the patch's raster, as
-    ``start_configuration`` searches it, unchecked (PlacementError when no seed converges)."""
+    ``start_configuration`` searches it (from ``branch_q_rad`` alone, if given), unchecked
+    (PlacementError when no seed converges)."""
     prior = patch.prior
     pose = ToolPose(tool.p_NS(config.task.force_n), facing_orientation(prior.plane))
     raster_uv_m = patch.raster.vertices_uv_m
     approach_depth_m = prior.expected_start_depth_m - config.task.standoff_m
     start_u_m, start_v_m = (float(x) for x in raster_uv_m[0])
     start_uvd_m = (start_u_m, start_v_m, approach_depth_m - READY_BACKOFF_M)
-    seeds = start_seeds_rad(model, arm, home_q(model, arm, config))
+    seeds = (
+        start_seeds_rad(model, arm, home_q(model, arm, config))
+        if branch_q_rad is None
+        else np.asarray(branch_q_rad, dtype=float)[None, :]
+    )
     depths_m = (approach_depth_m, *contact_depths_m(prior.nearest_depth_m))
     wrench = contact_wrench(config, tool)
     return place_arm(

@@ -299,10 +299,14 @@ def _add_surroundings(spec: mujoco.MjSpec, region: RegionConfig) -> None:
     overview.fovy = 50.0
 
 
-def build_cell(config: TrialConfig, job: JobPlan, first_patch: int = 0) -> Cell:
+def build_cell(
+    config: TrialConfig, job: JobPlan, first_patch: int = 0,
+    branch_q_rad: np.ndarray | None = None,
+) -> Cell:  # fmt: skip
     """Compile the cell of ``build_spec`` and put the arm in its starting configuration, facing
     patch ``first_patch``, the first (``arm.reach.start_configuration`` on the world's copy of
-    the arm); another: a station's first, run apart with the base at that station."""
+    the arm); another: a station's first, run apart with the base at that station, on the IK
+    branch of ``branch_q_rad`` (the job's start) if given."""
     spec, surface, job, pad, texture = build_spec(config, job)
     model = spec.compile()
     arm = ArmIndex.from_model(model, ARM_PREFIX + FLANGE_SITE)
@@ -325,7 +329,7 @@ def build_cell(config: TrialConfig, job: JobPlan, first_patch: int = 0) -> Cell:
         ]
     )
     start_q = (
-        start_configuration(model, arm, tool, job.patches[first_patch], config)
+        start_configuration(model, arm, tool, job.patches[first_patch], config, branch_q_rad)
         if job.start_q_rad is None or first_patch > 0
         else job.start_q_rad
     )

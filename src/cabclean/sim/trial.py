@@ -421,12 +421,15 @@ class TrialRun:
         out_dir: Path,
         start: Checkpoint | None = None,
         apart: range | None = None,
+        branch_q_rad: np.ndarray | None = None,
     ) -> None:
         """``cell_config`` and ``job``: the job planner's (``planning.job.plan_job(config)``);
         ``start``: the checkpoint a resumed job goes on from; ``apart``: the patches of one
         station run alone from its start pose, from time 0 (``CleaningStack.run_apart``), with
-        ``cell_config``'s base at that station."""
-        self.cell = build_cell(cell_config, job, 0 if apart is None else apart.start)
+        ``cell_config``'s base at that station and the arm on the IK branch of
+        ``branch_q_rad``, if given (``sim.scene.build_cell``)."""
+        first = 0 if apart is None else apart.start
+        self.cell = build_cell(cell_config, job, first, branch_q_rad)
         self.config = config
         self.out_dir = out_dir
         self.start = start
