@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import multiprocessing
 import shutil
+import signal
 import time
 from collections.abc import Callable, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
@@ -41,7 +42,7 @@ from cabclean.log import join_logs
 from cabclean.planning.touch_map import TouchMap
 from cabclean.rail import base_position_m
 from cabclean.run_files import LOG_FILE, SOIL_FILE, TOUCH_MAP_FILE, TOUCH_TRUTH_FILE
-from cabclean.signals import signals_as_stop_requests
+from cabclean.signals import Interrupted, signals_as_stop_requests
 from cabclean.sim.checkpoint import partial_path, remove_parts, replace_whole
 from cabclean.sim.render import ImageRecorder
 from cabclean.sim.scene import Cell
@@ -128,6 +129,14 @@ def run_station(
     at the station, the arm in its first patch's start pose on the IK branch of
     ``branch_q_rad`` (the job's start pose, whose branch the serial job keeps), the loop from
     there, its log and maps written (no images)."""
+    with signals_as_stop_requests():  # a SIGTERM before the loop: a stop at its first step
+        return _run_station(config, cell_config, job, patches, folder, branch_q_rad)
+
+
+def _run_station(
+    config: TrialConfig, cell_config: TrialConfig, job: JobPlan, patches: range, folder: Path,
+    branch_q_rad: np.ndarray,
+) -> StationRun:  # fmt: skip
     started_s = time.perf_counter()
     jit.warm_up()
     output = config.output.model_copy(update={"images": False, "report": False, "video": False})
@@ -200,7 +209,13 @@ Task = tuple[TrialConfig, TrialConfig, JobPlan, range, Path, np.ndarray]
 def _in_processes(
     tasks: Sequence[Task], processes: int, done: Callable[[StationRun], None]
 ) -> list[StationRun]:
-    pool = ProcessPoolExecutor(processes, mp_context=multiprocessing.get_context("spawn"))
+    """The stations in ``processes`` spawned processes, which leave Ctrl-C to this one: it
+    passes the first Ctrl-C or SIGTERM on as SIGTERM, and starts no station after it. A
+    station that could not answer it (stopped before its loop, or never started) makes the
+    job ``Interrupted``."""
+    pool = ProcessPoolExecutor(
+        processes, mp_context=multiprocessing.get_context("spawn"), initializer=_no_ctrl_c
+    )
     futures: list[Future[StationRun]] = [pool.submit(run_station, *task) for task in tasks]
     passed_on = False
     try:
@@ -212,16 +227,26 @@ def _in_processes(
                     done(future.result())
                 if requests.count > 0 and not passed_on:
                     passed_on = True
+                    for future in pending:
+                        future.cancel()  # those not started
                     for worker in multiprocessing.active_children():
                         worker.terminate()  # SIGTERM: the station's loop stops and retracts
-    except BaseException:
+    except BaseException as exc:
         pool.shutdown(wait=False, cancel_futures=True)
         for worker in multiprocessing.active_children():
             worker.terminate()
+        if passed_on and not isinstance(exc, KeyboardInterrupt):
+            raise Interrupted from exc
         raise
     finally:
         pool.shutdown(wait=True, cancel_futures=True)
     return [future.result() for future in futures]
+
+
+def _no_ctrl_c() -> None:
+    """A station's process ignores Ctrl-C, which the terminal sends to every process of the
+    run: the job's process passes it on as SIGTERM, once."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
 def _on_dask(

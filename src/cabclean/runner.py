@@ -180,9 +180,13 @@ def _run_apart(
     score it and write its metrics (and report); the wall time is the stations' runs', their
     processes' starts and cells included."""
     started_s = time.perf_counter()
-    runs = run_stations(
-        config, cell_config, cell.job, out_dir, cell.start_q_rad, scheduler, progress
-    )
+    try:
+        runs = run_stations(
+            config, cell_config, cell.job, out_dir, cell.start_q_rad, scheduler, progress
+        )
+    except KeyboardInterrupt:  # a station stopped before it could answer: no figures
+        write_metrics(out_dir, metrics_before_the_loop(INTERRUPTED))
+        raise
     outcome = merge_stations(runs, config, cell, out_dir, time.perf_counter() - started_s)
     metrics = _scored(outcome, out_dir, jit_warmup_s)
     processes = "dask" if scheduler is not None else processes_for(config, cell.job)
