@@ -303,9 +303,14 @@ def _add_surroundings(spec: mujoco.MjSpec, region: RegionConfig) -> None:
     overview.fovy = 50.0
 
 
-def build_cell(config: TrialConfig, job: JobPlan) -> Cell:
+def build_cell(
+    config: TrialConfig, job: JobPlan, first_patch: int = 0,
+    branch_q_rad: np.ndarray | None = None,
+) -> Cell:  # fmt: skip
     """Compile the cell of ``build_spec`` and put the arm in its starting configuration, facing
-    the first patch (``arm.reach.start_placement`` on the world's copy of the arm)."""
+    patch ``first_patch``, the first (``arm.reach.start_placement`` on the world's copy of the
+    arm); another: a station's first, run apart with the base at that station, on the IK branch
+    of ``branch_q_rad`` (the job's start) if given."""
     spec, surface, job, pad, texture = build_spec(config, job)
     model = spec.compile()
     arm = ArmIndex.from_model(model, ARM_PREFIX + FLANGE_SITE)
@@ -328,11 +333,12 @@ def build_cell(config: TrialConfig, job: JobPlan) -> Cell:
         ]
     )
     start_q, walk = job.start_q_rad, None
-    if start_q is None:
-        placement = start_placement(model, arm, tool, job.patches[0], config)
+    if start_q is None or first_patch > 0:
+        patch = job.patches[first_patch]
+        placement = start_placement(model, arm, tool, patch, config, branch_q_rad)
         start_q = placement.start.q_rad
         if config.control.posture_follows_walk and len(arm.qpos_adr) > 6:
-            walk = walk_posture(placement.reach, job.patches[0].prior.nearest_depth_m)
+            walk = walk_posture(placement.reach, patch.prior.nearest_depth_m)
     has_planes = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, plane_name(0)) >= 0
     planes = CellPlanes(model, cell_contact_geoms(pad), SURFACE_GEOM) if has_planes else None
     force, torque = (

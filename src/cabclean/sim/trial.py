@@ -421,15 +421,24 @@ class TrialRun:
         job: JobPlan,
         out_dir: Path,
         start: Checkpoint | None = None,
+        apart: range | None = None,
+        branch_q_rad: np.ndarray | None = None,
     ) -> None:
         """``cell_config`` and ``job``: the job planner's (``planning.job.plan_job(config)``);
-        ``start``: the checkpoint a resumed job goes on from."""
-        self.cell = build_cell(cell_config, job)
+        ``start``: the checkpoint a resumed job goes on from; ``apart``: the patches of one
+        station run alone from its start pose, from time 0 (``CleaningStack.run_apart``), with
+        ``cell_config``'s base at that station and the arm on the IK branch of
+        ``branch_q_rad``, if given (``sim.scene.build_cell``)."""
+        first = 0 if apart is None else apart.start
+        self.cell = build_cell(cell_config, job, first, branch_q_rad)
         self.config = config
         self.out_dir = out_dir
         self.start = start
         self.in_parts = config.task.scope == "front"
+        self.apart = apart is not None
         self.loop = TrialLoop(config, self.cell, start)
+        if apart is not None:
+            self.loop.stack.run_apart(apart)
         if start is not None:
             restore_maps(out_dir, start, self.loop.soil, self.loop.stack.touch_map)
             self.loop.stack.start_at(
@@ -565,7 +574,8 @@ class TrialRun:
 
     def finish(self, error: str | None) -> TrialOutcome:
         """Close the log (a job's parts joined into ``trial.parquet``), save the soil map and the
-        after images; ``error`` ended the loop."""
+        after images; ``error`` ended the loop. A station apart leaves the touch map's exports
+        and truth to the job, which makes them of the merged map (``parallel_job``)."""
         loop = self.loop
         self._writer.close()
         wall_s = self._wall_s()
@@ -573,11 +583,12 @@ class TrialRun:
             self._join_parts()
         loop.soil.save(self.out_dir / SOIL_FILE)
         loop.stack.touch_map.save(self.out_dir / TOUCH_MAP_FILE)
-        loop.stack.touch_map.save_exports(self.out_dir)
-        save_touch_truth(
-            self.out_dir / TOUCH_TRUTH_FILE, loop.cell.surface, loop.stack.touch_map,
-            0.5 * self.config.tool.pad_width_m,
-        )  # fmt: skip
+        if not self.apart:
+            loop.stack.touch_map.save_exports(self.out_dir)
+            save_touch_truth(
+                self.out_dir / TOUCH_TRUTH_FILE, loop.cell.surface, loop.stack.touch_map,
+                0.5 * self.config.tool.pad_width_m,
+            )  # fmt: skip
         if self._images is not None:
             if self.config.output.images:
                 self._images.save_after(self.out_dir, loop.data, loop.soil)
