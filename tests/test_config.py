@@ -90,6 +90,11 @@ def test_a_patch_above_the_wash_line_is_refused() -> None:
     assert "task.region.v_max_m" in message and "wash_line_m" in message
 
 
+def test_a_patch_lower_than_the_pad_is_refused() -> None:
+    message = error_of(None, ["task.patch_max_height_m=0.08"])
+    assert "task.patch_max_height_m" in message and "tool.pad_width_m" in message
+
+
 def test_a_whole_front_job_ignores_the_patch_region() -> None:
     config = load_config(None, ["surface.wash_line_m=1.0"])
     assert config.task.scope == "front" and config.task.region.v_max_m > 1.0

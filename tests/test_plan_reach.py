@@ -13,7 +13,16 @@ from cabclean.arm.mjcf import ARM_PREFIX
 from cabclean.arm.placement import MIN_JOINT_MARGIN_RAD
 from cabclean.arm.reach import PatchReach, arm_on_base, reach_plan, reach_problem
 from cabclean.config import RailConfig, load_config
-from cabclean.planning.stations import Rail, StationPlan, plan_stations
+from cabclean.planning.felt_prior import planned_front
+from cabclean.planning.job import front_plan
+from cabclean.planning.stations import (
+    COVERAGE_CELL_M,
+    Rail,
+    StationPlan,
+    coverage_cells,
+    plan_stations,
+    uncovered_strips,
+)
 from cabclean.prior import CoarsePoint, CoarseShape, ReferencePlane, front_prior
 
 NARROW_FRONT = ["prior.width_m=0.7"]  # one station of four patches, bottom edge to wash line
@@ -33,6 +42,26 @@ def test_every_patch_from_the_bottom_edge_to_the_wash_line_is_reached(narrow) ->
     plan, reaches = narrow
     assert len(reaches) == len(plan.patches) == 4
     assert [reach_problem(reach) for reach in reaches] == [None] * 4
+
+
+def test_taller_patches_halve_the_narrow_fronts_rows_and_are_each_reached() -> None:
+    # The target 1.49 m high shares 2 cm seams: ceil((1.49 - 0.02) / (0.78 - 0.02)) = 2 rows
+    # of (1.49 + 0.02) / 2 = 0.755 m on the cab's plane; each raster region (in its own plane)
+    # within the key, every patch walked from the station. The top patch's plane leans back
+    # less than the front's top, so its capped region leaves the target's two top corners
+    # uncovered, one 5 mm cell each: within the verdict's widest strip.
+    config = load_config(None, [*NARROW_FRONT, "task.patch_max_height_m=0.78"])
+    plan = front_plan(config)
+    assert [len(station.patches) for station in plan.stations] == [2]
+    for patch in plan.patches:
+        assert patch.area.v_max_m - patch.area.v_min_m == pytest.approx(0.755)
+        assert 0.4 < patch.region.v_max_m - patch.region.v_min_m <= 0.78
+    cells = coverage_cells(planned_front(config), plan.target, plan.patches, plan.pad_width_m)
+    for strip in uncovered_strips(cells):
+        assert "top" in strip.edges
+        assert strip.box.u_max_m - strip.box.u_min_m == pytest.approx(COVERAGE_CELL_M)
+        assert strip.box.v_max_m - strip.box.v_min_m == pytest.approx(COVERAGE_CELL_M)
+    assert [reach_problem(reach) for reach in reach_plan(config, plan)] == [None, None]
 
 
 def test_the_walks_put_the_pad_on_each_patch_plane_facing_it(narrow) -> None:

@@ -366,6 +366,16 @@ class TaskConfig(_Section):
         40.0, gt=0, le=400.0, description="jerk bound of the ruckig free moves"
     )
     retract_m: float = Field(0.08, gt=0, description="lift-off distance along -n")
+    patch_max_width_m: float = Field(
+        0.6, gt=0,
+        description="the whole front's patches: the widest raster region, in its own plane, "
+        "the station plan asks of one base position (the fewest columns that fit it)",
+    )  # fmt: skip
+    patch_max_height_m: float = Field(
+        0.4, gt=0,
+        description="the whole front's patches: the highest raster region, in its own plane "
+        "(the fewest rows that fit it); taller patches mean fewer transitions and free moves",
+    )  # fmt: skip
     recovery: RecoveryConfig = Field(
         RecoveryConfig(), description="re-approach or skip after a stop in contact"
     )
@@ -745,6 +755,16 @@ class TrialConfig(_Section):
                 f"control.rate_hz: {self.control.rate_hz} Hz is not a whole fraction of the "
                 f"physics rate 1 / sim.timestep_s = {1.0 / self.sim.timestep_s:g} Hz"
             )
+        return self
+
+    @model_validator(mode="after")
+    def _patches_hold_the_pad(self) -> TrialConfig:
+        for key in ("patch_max_width_m", "patch_max_height_m"):
+            if getattr(self.task, key) < self.tool.pad_width_m:
+                raise ValueError(
+                    f"task.{key}: {getattr(self.task, key)} m is less than the pad "
+                    f"(tool.pad_width_m = {self.tool.pad_width_m} m)"
+                )
         return self
 
     @model_validator(mode="after")

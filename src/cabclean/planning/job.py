@@ -21,6 +21,7 @@ from cabclean.planning.raster import RasterPlan, plan_for_task
 from cabclean.planning.reconfigure import JointMove
 from cabclean.planning.stations import (
     TRANSFER_CLEARANCE_M,
+    PatchLimits,
     Rail,
     StationPlan,
     coarse_normal_0,
@@ -148,7 +149,8 @@ def front_plan(config: TrialConfig, front: CoarseShape | None = None) -> Station
         keys=("robot.rail.start_m", "robot.rail.end_m"),
     )  # fmt: skip
     front = planned_front(config) if front is None else front
-    return plan_stations(front, planning_rail, config.task, config.tool.pad_width_m)
+    limits = PatchLimits(config.task.patch_max_width_m, config.task.patch_max_height_m)
+    return plan_stations(front, planning_rail, config.task, config.tool.pad_width_m, limits)
 
 
 def front_job(plan: StationPlan, front: CoarseShape, rail: RailConfig) -> JobPlan:
