@@ -1,6 +1,6 @@
 # The whole front inside a wash slot (issue 33): the default job (configs/cab_front.yaml) at
 # the fastest settings found that meet every bound of the default job on the default cab.
-# Measured 2026-12-21: 337.0 s of robot time (5.6 min, 0.69 m2/min), 28 of 28 criteria met
+# Measured 2026-12-21: 336.8 s of robot time (5.6 min, 0.690 m2/min), 28 of 28 criteria met
 # (381.4 s with the station plan's 0.4 m patches, 8 cm pitch and 0.1 m/s first passes); the
 # issue's 279 s is not reached (BENCHMARKS.md, the wash slot).
 #

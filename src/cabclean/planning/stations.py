@@ -85,8 +85,9 @@ class Rail:
 class PatchLimits:
     """The most one base position is asked to serve.
 
-    ``max_width_m`` x ``max_height_m`` bounds each raster's region in its own plane (the default
-    patch of 0.6 m x 0.4 m is reached by the UR10e from a base 0.8 m in front); ``reach_m``
+    ``max_width_m`` x ``max_height_m`` bounds each raster's region in its own plane
+    (``task.patch_max_width_m``, ``task.patch_max_height_m``; the default patch of 0.6 m x 0.4 m
+    is reached by the UR10e from a base 0.8 m in front); ``reach_m``
     bounds the distance of every raster vertex from the station's base, a necessary condition
     only (the UR10e's 1.3 m reach at the flange, plus its 0.18 m shoulder and the 0.17 m tool).
     """
