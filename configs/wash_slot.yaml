@@ -1,6 +1,6 @@
 # The whole front inside a wash slot (issue 33): the default job (configs/cab_front.yaml) at
 # the fastest settings found that meet every bound of the default job on the default cab.
-# Measured 2026-12-21: 336.8 s of robot time (5.6 min, 0.690 m2/min), 28 of 28 criteria met
+# Measured 2026-12-21: 330.0 s of robot time (5.5 min, 0.704 m2/min), 28 of 28 criteria met
 # (381.4 s with the station plan's 0.4 m patches, 8 cm pitch and 0.1 m/s first passes); the
 # issue's 279 s is not reached (BENCHMARKS.md, the wash slot).
 #
@@ -17,8 +17,10 @@ task:
   patch_max_height_m: 0.78  # two rows of patches instead of four: 10 transitions, not 20
   max_accel_m_s2: 0.75  # the raster's ramps (1.0 / 10 tilts the pad 3.53 deg)
   max_jerk_m_s3: 7.5
-  step_accel_m_s2: 0.6  # the steps between passes (1.0 / 10 tilts 4.01 deg stepping down
-  step_jerk_m_s3: 6.0  # onto the windscreen's lower edge in the top row's middle patches)
+  step_accel_m_s2: 1.0  # the steps between passes
+  step_jerk_m_s3: 10.0
+  top_row_step_accel_m_s2: 0.6  # the top row's (1.0 / 10 tilts 4.01 deg there, stepping down
+  top_row_step_jerk_m_s3: 6.0  # onto the windscreen's lower edge in the middle patches)
   free_motion: ruckig  # free moves, transfers and lift-offs time-optimal (0.8 m/s, 4 m/s2, 40 m/s3)
   approach_speed_m_s: 0.08
   standoff_m: 0.04

@@ -358,3 +358,23 @@ def test_the_top_row_speed_leaves_the_other_rows_as_planned() -> None:
     np.testing.assert_array_equal(other.segment_duration_s, base.segment_duration_s)
     np.testing.assert_array_equal(other.segment_speed_m_s, base.segment_speed_m_s)
     assert base.segment_speed_m_s[0] == 0.1
+
+
+def test_a_top_row_patch_steps_within_the_top_row_step_bounds_and_the_others_within_theirs() -> (
+    None
+):
+    task = TaskConfig(
+        region=DEFAULT, speed_m_s=0.2, max_accel_m_s2=ACCEL, max_jerk_m_s3=JERK,
+        step_accel_m_s2=4 * ACCEL, step_jerk_m_s3=4 * JERK, top_row_step_accel_m_s2=ACCEL / 2,
+        top_row_step_jerk_m_s3=JERK / 2,
+    )  # fmt: skip
+    top, other = plan_for_task(task, PAD, top_row=True), plan_for_task(task, PAD)
+    np.testing.assert_array_equal(top.segment_duration_s[::2], other.segment_duration_s[::2])
+    for p, accel_bound, jerk_bound in ((top, ACCEL / 2, JERK / 2), (other, 4 * ACCEL, 4 * JERK)):
+        times_s = np.arange(0.0, p.duration_s + DT, DT)
+        on_step = (np.searchsorted(p.segment_start_s, times_s, side="right") - 1) % 2 == 1
+        _, _, uv_ddot = sampled(p)
+        accel = np.linalg.norm(uv_ddot, axis=1)
+        jerk = np.linalg.norm(np.diff(uv_ddot, axis=0), axis=1) / DT
+        assert 0.6 * accel_bound < accel[on_step].max() <= accel_bound * (1 + 1e-9)
+        assert jerk[on_step[1:] & on_step[:-1]].max() <= jerk_bound * (1 + 1e-6)

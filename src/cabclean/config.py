@@ -274,6 +274,17 @@ class TaskConfig(_Section):
         None, gt=0, description="jerk bound of the raster's steps between passes; null: "
         "max_jerk_m_s3",
     )  # fmt: skip
+    top_row_step_accel_m_s2: float | None = Field(
+        None, gt=0,
+        description="acceleration bound of the steps between passes in the whole front's top "
+        "row, where a step down onto the windscreen's lower edge tilts the pad; null: "
+        "step_accel_m_s2",
+    )  # fmt: skip
+    top_row_step_jerk_m_s3: float | None = Field(
+        None, gt=0,
+        description="jerk bound of the steps between passes in the whole front's top row; "
+        "null: step_jerk_m_s3",
+    )  # fmt: skip
     edge_speed_m_s: float = Field(
         0.1, gt=0, le=1.0,
         description="speed where a pass nears an edge felt on an earlier pass (edge_lag_s); "

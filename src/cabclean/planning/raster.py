@@ -261,13 +261,14 @@ def plan_for_task(
 ) -> RasterPlan:
     """The raster a task configuration asks for (``plan_raster`` with its keys); a ``top_row``
     patch at ``task.top_row_speed_m_s``, its first pass, under no pass felt before, at
-    ``task.first_pass_speed_m_s``."""
+    ``task.first_pass_speed_m_s``, its steps within ``task.top_row_step_*``."""
+    step_accel_m_s2, step_jerk_m_s3 = task.step_accel_m_s2, task.step_jerk_m_s3
+    if top_row:
+        step_accel_m_s2 = task.top_row_step_accel_m_s2 or step_accel_m_s2
+        step_jerk_m_s3 = task.top_row_step_jerk_m_s3 or step_jerk_m_s3
     step_bounds = None
-    if task.step_accel_m_s2 is not None or task.step_jerk_m_s3 is not None:
-        step_bounds = (
-            task.step_accel_m_s2 or task.max_accel_m_s2,
-            task.step_jerk_m_s3 or task.max_jerk_m_s3,
-        )
+    if step_accel_m_s2 is not None or step_jerk_m_s3 is not None:
+        step_bounds = (step_accel_m_s2 or task.max_accel_m_s2, step_jerk_m_s3 or task.max_jerk_m_s3)
     speed_m_s = task.speed_m_s
     if top_row and task.top_row_speed_m_s is not None:
         speed_m_s = min(speed_m_s, task.top_row_speed_m_s)
