@@ -769,16 +769,6 @@ class TrialConfig(_Section):
         return self
 
     @model_validator(mode="after")
-    def _patches_hold_the_pad(self) -> TrialConfig:
-        for key in ("patch_max_width_m", "patch_max_height_m"):
-            if getattr(self.task, key) < self.tool.pad_width_m:
-                raise ValueError(
-                    f"task.{key}: {getattr(self.task, key)} m is less than the pad "
-                    f"(tool.pad_width_m = {self.tool.pad_width_m} m)"
-                )
-        return self
-
-    @model_validator(mode="after")
     def _region_below_wash_line(self) -> TrialConfig:
         top_m = self.surface.wash_line_m - self.task.wash_line_margin_m
         if self.task.scope == "patch" and self.task.region.v_max_m > top_m + 1e-9:
@@ -787,6 +777,16 @@ class TrialConfig(_Section):
                 f"surface.wash_line_m less task.wash_line_margin_m ({top_m:.3f} m): the pad's "
                 "upper edge would reach it"
             )
+        return self
+
+    @model_validator(mode="after")
+    def _patches_hold_the_pad(self) -> TrialConfig:
+        for key in ("patch_max_width_m", "patch_max_height_m"):
+            if getattr(self.task, key) < self.tool.pad_width_m:
+                raise ValueError(
+                    f"task.{key}: {getattr(self.task, key)} m is less than the pad "
+                    f"(tool.pad_width_m = {self.tool.pad_width_m} m)"
+                )
         return self
 
 
