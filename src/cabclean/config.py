@@ -274,6 +274,17 @@ class TaskConfig(_Section):
         None, gt=0, description="jerk bound of the raster's steps between passes; null: "
         "max_jerk_m_s3",
     )  # fmt: skip
+    top_row_step_accel_m_s2: float | None = Field(
+        None, gt=0,
+        description="acceleration bound of the steps between passes in the whole front's top "
+        "row, where a step down onto the windscreen's lower edge tilts the pad; null: "
+        "step_accel_m_s2",
+    )  # fmt: skip
+    top_row_step_jerk_m_s3: float | None = Field(
+        None, gt=0,
+        description="jerk bound of the steps between passes in the whole front's top row; "
+        "null: step_jerk_m_s3",
+    )  # fmt: skip
     edge_speed_m_s: float = Field(
         0.1, gt=0, le=1.0,
         description="speed where a pass nears an edge felt on an earlier pass (edge_lag_s); "
@@ -366,6 +377,16 @@ class TaskConfig(_Section):
         40.0, gt=0, le=400.0, description="jerk bound of the ruckig free moves"
     )
     retract_m: float = Field(0.08, gt=0, description="lift-off distance along -n")
+    patch_max_width_m: float = Field(
+        0.6, gt=0,
+        description="the whole front's patches: the widest raster region, in its own plane, "
+        "the station plan asks of one base position (the fewest columns that fit it)",
+    )  # fmt: skip
+    patch_max_height_m: float = Field(
+        0.4, gt=0,
+        description="the whole front's patches: the highest raster region, in its own plane "
+        "(the fewest rows that fit it); taller patches mean fewer transitions and free moves",
+    )  # fmt: skip
     recovery: RecoveryConfig = Field(
         RecoveryConfig(), description="re-approach or skip after a stop in contact"
     )
@@ -786,6 +807,16 @@ class TrialConfig(_Section):
                 f"surface.wash_line_m less task.wash_line_margin_m ({top_m:.3f} m): the pad's "
                 "upper edge would reach it"
             )
+        return self
+
+    @model_validator(mode="after")
+    def _patches_hold_the_pad(self) -> TrialConfig:
+        for key in ("patch_max_width_m", "patch_max_height_m"):
+            if getattr(self.task, key) < self.tool.pad_width_m:
+                raise ValueError(
+                    f"task.{key}: {getattr(self.task, key)} m is less than the pad "
+                    f"(tool.pad_width_m = {self.tool.pad_width_m} m)"
+                )
         return self
 
 
