@@ -10,7 +10,13 @@ import pytest
 from cabclean.config import load_config
 from cabclean.control.hybrid import held_tilt_wrench
 from cabclean.control.sensing import LowPass
-from cabclean.planning.gap_feel import MARK_AHEAD_M, REACH_MARGIN_M, GapFeel, cop_behind_m
+from cabclean.planning.gap_feel import (
+    MARK_AHEAD_M,
+    REACH_MARGIN_M,
+    STEP_MATCH_M,
+    GapFeel,
+    cop_behind_m,
+)
 from cabclean.planning.job import plan_job
 from cabclean.planning.pace import RasterClock
 from cabclean.planning.supervisor import Phase
@@ -128,6 +134,43 @@ def test_a_felt_gap_marks_the_touch_maps_cells_under_the_pads_leading_edge():
     assert u_m.min() >= 0.5 * PAD_WIDTH_M - touch.cell_m  # from the leading edge ...
     assert u_m.max() <= 0.5 * PAD_WIDTH_M + MARK_AHEAD_M + touch.cell_m  # ... to MARK_AHEAD_M
     assert v_m.min() <= -0.04 and v_m.max() >= 0.04  # across the whole pad
+
+
+TRAILING = CELLS_XY_M[:, 0] < -0.03  # the column behind, moving along tool x
+RISEN_S = wrench_of(np.where(TRAILING, 1.2, 0.5))  # moving along -x, ground rising ahead
+LOST_S = wrench_of(np.where(LEADING, 0.0, 0.7))  # moving along +x, the leading column lost
+PASS_BESIDE_M = 0.08  # the default raster's passes, a pad's width less its 20 % overlap apart
+
+
+def feel_down_after_up(up_uv_dot_m_s: np.ndarray) -> GapFeel:
+    """A pass at v = 0 feels ground rising with its leading edge at u = 0.05 m moving at
+    ``up_uv_dot_m_s``; the pass beside, moving along +u, loses its leading cells' support with
+    its leading edge there too."""
+    gap = feel()
+    up_centre_u_m = 0.05 - 0.5 * PAD_WIDTH_M * float(np.sign(up_uv_dot_m_s[0]))
+    assert cop_behind_m(RISEN_S, up_uv_dot_m_s, I3, I3, 2.0) * np.sign(up_uv_dot_m_s[0]) > 0
+    gap.step(0.0, RISEN_S, up_uv_dot_m_s, I3, np.array([up_centre_u_m, 0.0, 0.0]), I3)
+    gap.step(1.0, LOST_S, ALONG_U, I3, np.array([0.0, -PASS_BESIDE_M, 0.0]), I3)
+    return gap
+
+
+def test_a_support_lost_where_the_pass_beside_felt_ground_rise_the_other_way_is_a_step():
+    gap = feel_down_after_up(-ALONG_U)
+    assert gap.felt == 0 and not gap.crossing
+    assert not np.isinf(gap.touch_map.lag_s).any()
+
+
+def test_a_support_lost_where_ground_rose_moving_the_same_way_is_a_gap():
+    gap = feel_down_after_up(ALONG_U)  # a gap's far wall, met as the pass beside crossed it
+    assert gap.felt == 1 and gap.crossing
+
+
+def test_a_support_lost_beyond_the_match_from_where_ground_rose_is_a_gap():
+    gap = feel()
+    far_u_m = 0.05 + STEP_MATCH_M + 0.01 + 0.5 * PAD_WIDTH_M  # its leading edge past the match
+    gap.step(0.0, RISEN_S, -ALONG_U, I3, np.array([far_u_m, 0.0, 0.0]), I3)
+    gap.step(1.0, LOST_S, ALONG_U, I3, np.array([0.0, -PASS_BESIDE_M, 0.0]), I3)
+    assert gap.felt == 1 and gap.crossing
 
 
 def test_a_brake_reaches_its_rate_in_its_time_past_the_rasters_bounds():

@@ -19,6 +19,14 @@ itself and the moment loops hold the pad's tilt (``control.hybrid.held_tilt_wren
 edge pace (``planning.pace``) slows the passes beside from further still. A step up moves the
 centre of pressure ahead, and a curve the moment loops follow moves it by their lag only
 (``pace.felt_lag_s``).
+
+A gap drops the leading cells whichever way the pad crosses it; a step only going down it. So
+the ground felt rising ahead (the centre of pressure as far ahead of the centre, out of a
+crossing) is kept where the leading edge met it, and a support lost within ``STEP_MATCH_M`` of
+such a place along the motion and a pad width across it, met moving the other way, is that
+step's edge going down, not a gap: nothing is marked. On the default front a top patch's first
+pass climbs out of the windscreen recess over its side edge (4.0 mm ahead) and the pass below
+drops back in (3.1 mm behind), which alone read as a gap.
 """
 
 from __future__ import annotations
@@ -36,6 +44,7 @@ from cabclean.planning.touch_map import TouchMap, cell_window
 REACH_MARGIN_M = 0.01  # a marked cell this far beyond the pad's footprint is a gap crossed ...
 MARK_AHEAD_M = 0.03  # ... whose marks reach this far ahead of the leading edge that felt it
 MARK_STEP_M = 0.005  # between the points marked
+STEP_MATCH_M = 0.04  # a support lost this near (along) where ground rose the other way: a step
 
 
 @kernel(args(VEC, VEC, MAT, MAT, "float64"), inline=True)
@@ -96,6 +105,7 @@ class GapFeel:
         self.felt = 0  # gaps felt (crossings begun by the feel)
         self.R_held_0: np.ndarray | None = None  # the pad's orientation as the crossing began
         self._share = (0.0, 1.0, 1.0, 1.0)  # a smoothstep: start, from, to, duration
+        self._risen: list[np.ndarray] = []  # the leading edge's (u, v) and way where ground rose
 
     def steady_at(self, t_s: float) -> bool:
         """Whether at ``t_s`` it neither crosses nor eases the set point: a compiled sweep's
@@ -108,15 +118,20 @@ class GapFeel:
     ) -> bool:  # fmt: skip
         """One sweep step, the reference moving at ``uv_dot_m_s`` on the plane of axes ``R_0P``:
         whether a crossing begins. Out of one, with the set point whole, a support lost ahead
-        marks the gap; in one the held tilt keeps the centre of pressure off, and while the set
+        marks the gap, unless it is a step's edge felt rising the other way (ground rising
+        ahead is kept for that); in one the held tilt keeps the centre of pressure off, and while the set
         point is eased or ramps back the moments settle (at half of 10 N, 0.02 N m reads 4 mm):
         neither marks anything."""
         was_crossing = self.crossing
         if not was_crossing and self.share(t_s) == 1.0:
             behind_m = cop_behind_m(wrench_S, uv_dot_m_s, R_0P, R_0S, self.least_force_n)
-            if behind_m > self.offset_m:
-                self.felt += 1
-                self._mark(R_0P[:, :2] @ uv_dot_m_s, p_0S, R_0S)
+            if abs(behind_m) > self.offset_m:
+                lead_uv_m, along_uv = self._leading_edge(R_0P[:, :2] @ uv_dot_m_s, p_0S, R_0S)
+                if behind_m < 0.0:  # the ground rises ahead: where, and which way
+                    self._risen.append(np.concatenate([lead_uv_m, along_uv]))
+                elif not self._step_down(lead_uv_m, along_uv):
+                    self.felt += 1
+                    self._mark(R_0P[:, :2] @ uv_dot_m_s, p_0S, R_0S)
         touch = self.touch_map
         self.crossing = gap_under_pad(
             touch.lag_s, touch.u0_m, touch.v0_m, touch.cell_m, touch.plane.origin_m,
@@ -137,13 +152,35 @@ class GapFeel:
             return share_1  # exactly: ``steady_at`` asks for a whole set point
         return share_0 + (share_1 - share_0) * smoothstep(x)
 
+    def _leading_edge(
+        self, v_0: np.ndarray, p_0S: np.ndarray, R_0S: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """The pad's leading edge's centre on the touch map's plane, (u, v), and the unit way
+        it moves there."""
+        along_0 = _along_face(v_0, R_0S)
+        plane = self.touch_map.plane
+        lead_uv_m = plane.to_plane((p_0S + self.half_width_m * along_0)[None])[0, :2]
+        along_uv = plane.R_0P[:, :2].T @ along_0
+        return lead_uv_m, along_uv / np.linalg.norm(along_uv)
+
+    def _step_down(self, lead_uv_m: np.ndarray, along_uv: np.ndarray) -> bool:
+        """Whether ground was felt rising near the leading edge, moving the other way: within
+        ``STEP_MATCH_M`` along the motion and a pad width across it."""
+        if not self._risen:
+            return False
+        risen = np.array(self._risen)
+        offset_m = risen[:, :2] - lead_uv_m
+        along_m = offset_m @ along_uv
+        across_m = offset_m[:, 0] * along_uv[1] - offset_m[:, 1] * along_uv[0]
+        back = risen[:, 2:] @ along_uv < 0.0
+        near = (np.abs(along_m) <= STEP_MATCH_M) & (np.abs(across_m) <= 2.0 * self.half_width_m)
+        return bool(np.any(back & near))
+
     def _mark(self, v_0: np.ndarray, p_0S: np.ndarray, R_0S: np.ndarray) -> None:
         """Mark the touch map's cells from the pad's leading edge to ``MARK_AHEAD_M`` ahead of
         it, across its width, as a felt gap."""
-        normal_0 = R_0S[:, 2]
-        along_0 = v_0 - np.dot(v_0, normal_0) * normal_0
-        along_0 = along_0 / np.linalg.norm(along_0)
-        across_0 = np.cross(normal_0, along_0)
+        along_0 = _along_face(v_0, R_0S)
+        across_0 = np.cross(R_0S[:, 2], along_0)
         across_m = np.linspace(
             -self.half_width_m, self.half_width_m, round(2.0 * self.half_width_m / MARK_STEP_M) + 1
         )
@@ -151,3 +188,10 @@ class GapFeel:
         lead_0 = p_0S + self.half_width_m * along_0
         offsets_0 = ahead_m[:, None, None] * along_0 + across_m[None, :, None] * across_0
         self.touch_map.mark_edge((lead_0 + offsets_0).reshape(-1, 3))
+
+
+def _along_face(v_0: np.ndarray, R_0S: np.ndarray) -> np.ndarray:
+    """The unit way along the pad's face of the world velocity ``v_0``."""
+    normal_0 = R_0S[:, 2]
+    along_0 = v_0 - np.dot(v_0, normal_0) * normal_0
+    return along_0 / np.linalg.norm(along_0)

@@ -12,8 +12,8 @@ through ``jit.void_call`` on the model's and data's addresses, and the same kern
 path calls, in the same order. Python runs only between chunks.
 
 A step that would be anything else (a limit broken, the contact lost, the raster's end, an edge
-felt ahead, a gap felt under the pad's leading cells (``planning.gap_feel``), the time budget
-spent, a state MuJoCo found bad) is handed back before the kernel changes any state but the
+felt ahead, a gap felt under the pad's leading cells or ground felt rising ahead
+(``planning.gap_feel``), the time budget spent, a state MuJoCo found bad) is handed back before the kernel changes any state but the
 cells' planes and MuJoCo's first half step, both of which the Python path redoes to the same
 values; ``TrialLoop.step`` then runs it. The log, the soil and the touch map come out the same
 to the last digit (``tests/test_fast_sweep.py``). The Python path stays the reference and the
@@ -493,9 +493,9 @@ def _sweep_steps(
                     c[_EDGE_AHEAD_M], c[_EDGE_ACROSS_M], c[_EDGE_LAG_S], t_s - c[_OWN_PASS_S],
                 )  # fmt: skip
                 hand_back = near == 1  # the pass is to slow down: the Python path ramps
-            if not hand_back and c[_GAP_ACTIVE] > 0.0:  # a gap felt or reached: the Python
+            if not hand_back and c[_GAP_ACTIVE] > 0.0:  # a gap felt or reached, or ground
                 behind_m = cop_behind_m(wrench_S, uv_dot_m_s, R_0P, R_0S, c[_GAP_LEAST_N])
-                hand_back = behind_m > c[_GAP_OFFSET_M] or gap_under_pad(  # path brakes
+                hand_back = abs(behind_m) > c[_GAP_OFFSET_M] or gap_under_pad(  # risen: Python's
                     lag_s, u0_m, v0_m, map_cell_m, map_origin_0, R_0M, p_0S, c[_GAP_REACH_M]
                 )
         if hand_back:  # the step is the Python path's: undo the estimate
