@@ -19,7 +19,16 @@ ratio ``r`` (at least 1, at most ``MAX_RATIO``). With ``task.adaptive_contact``:
   included. With an unmodelled payload and a delay the moment loops at their whole gains shake
   the pad whatever the force (seed 1, trial 0 of the soak: 0.6 kg and 2 ms, the moments growing
   to 1.1 N m in 0.1 s until the shoulder's torque saturates; halving the moment loops' gains
-  throughout completes it).
+  throughout completes it);
+- a contact found whose filtered force then stays under ``safety.contact_lost_n`` for the
+  contact debounce was no touch: the supervisor approaches again from where the tool is, the
+  touch forgotten (``forget``). In the 300-trial soak (seed 1) six trials with an untold payload
+  of 1.2-1.5 kg found a contact 0.4-0.6 s before the pad met anything: the approach slowed to
+  its share of the speed at a touch of the sensor's noise, the payload's inertia read as a few
+  newtons more along the tool axis, and the filtered force passed the threshold. Under hybrid
+  control in free air the force loop then drove the pad onto the surface, the moment loops
+  tilting it up to 27 deg, and the true force passed the limit for 12-39 ms while the sensor,
+  the payload's weight now partly along the tilted axis, read it up to 11 N low.
 """
 
 from __future__ import annotations
@@ -60,6 +69,12 @@ class FirstContact:
         if travel_m - travel_0 >= FELT_AFTER_M:
             stiffness_n_m = (force_n - force_0) / (travel_m - travel_0)
             self.ratio = min(max(stiffness_n_m / self.pad_stiffness_n_m, 1.0), MAX_RATIO)
+
+    def forget(self) -> None:
+        """The touch was none (the supervisor found no contact hold after it): the next
+        approach step starts afresh, the stiffness unread."""
+        self._touch = None
+        self.ratio = 1.0
 
     @property
     def speed_share(self) -> float:
