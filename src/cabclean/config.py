@@ -281,8 +281,9 @@ class TaskConfig(_Section):
     )  # fmt: skip
     first_pass_speed_m_s: float | None = Field(
         None, gt=0, le=1.0,
-        description="speed of the first pass of each patch in the whole front's top row, which "
-        "no pass felt before (edge_speed_m_s slows the others near felt edges); null: speed_m_s",
+        description="speed of the first pass of a single patch and of each patch in the whole "
+        "front's top row, which no pass felt before (edge_speed_m_s slows the others near felt "
+        "edges); null: speed_m_s",
     )  # fmt: skip
     top_row_speed_m_s: float | None = Field(
         None, gt=0, le=1.0,

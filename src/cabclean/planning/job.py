@@ -56,7 +56,7 @@ def plan_job(config: TrialConfig) -> PlannedJob:
             vertical_plane(), config.task.region, config.surface.wash_line_m,
             expected_nearest_depth_m(config),
         )  # fmt: skip
-        raster = plan_for_task(config.task, config.tool.pad_width_m)
+        raster = plan_for_task(config.task, config.tool.pad_width_m, single=True)
         estimate = PlanTimes(
             raster.duration_s - raster.turn_s, raster.turn_s, transition_s(config.task), 0.0, 0.0
         )

@@ -257,11 +257,12 @@ def timed_raster(
 
 
 def plan_for_task(
-    task: TaskConfig, pad_width_m: float, start_at_high_u: bool = False, top_row: bool = False
-) -> RasterPlan:
+    task: TaskConfig, pad_width_m: float, start_at_high_u: bool = False, top_row: bool = False,
+    single: bool = False,
+) -> RasterPlan:  # fmt: skip
     """The raster a task configuration asks for (``plan_raster`` with its keys); a ``top_row``
     patch at ``task.top_row_speed_m_s``, its first pass, under no pass felt before, at
-    ``task.first_pass_speed_m_s``."""
+    ``task.first_pass_speed_m_s``, as a ``single`` patch's first pass."""
     step_bounds = None
     if task.step_accel_m_s2 is not None or task.step_jerk_m_s3 is not None:
         step_bounds = (
@@ -274,5 +275,5 @@ def plan_for_task(
     return plan_raster(
         task.region, pad_width_m, task.overlap, task.passes, speed_m_s,
         task.max_accel_m_s2, task.max_jerk_m_s3, start_at_high_u, step_bounds,
-        task.first_pass_speed_m_s if top_row else None,
+        task.first_pass_speed_m_s if top_row or single else None,
     )  # fmt: skip
