@@ -50,8 +50,13 @@ logs, the count of unfinished ones is printed, and a rerun into the same folder 
 A trial that breaks one is written to ``OUT/breaks/NAME.yaml`` (its resolved configuration; the
 seed and index in its name), to become a regression test. The table goes to ``OUT/soak.md``.
 
+Every trial also gets ``FIXED`` after its draw (``--job-defaults``: not): the gap feel
+(``task.gap_feel``, not on the UR's built-in sensor), the adaptive first contact
+(``task.adaptive_contact``) and a first pass at 0.05 m/s (``task.first_pass_speed_m_s``).
+
     python benchmarks/soak.py --trials 300 --seed 1 [--workers 2] [--scheduler tcp://...]
                               [--tries 2] [--set KEY=VALUE] [--depot [--resumes 3]]
+                              [--job-defaults]
 """
 
 from __future__ import annotations
@@ -105,6 +110,11 @@ JOINT_FRICTION_NM = (8.0, 8.0, 6.0, 2.0, 2.0, 2.0)  # a UR10e's joints (BENCHMAR
 JOINT_VISCOUS_NM_S = (10.0, 10.0, 6.0, 2.0, 2.0, 2.0)
 SENSOR_KINDS = ("ideal", "external", "ur_builtin")
 KILL_AFTER_S = 0.3  # a resume's kill comes up to this long after its first checkpoint
+# Every trial's keys after its draw (unless --job-defaults): the gap felt as the pad reaches it,
+# the first contact adapted to the stiffness felt, and a first pass over unfelt ground slow
+# enough that the arm's momentum after a snag's stop carries the force little past the limit.
+FIXED = ("task.gap_feel=true", "task.adaptive_contact=true", "task.first_pass_speed_m_s=0.05")
+NOISY_MOMENTS = "sensor.kind=ur_builtin"  # the gap feel would read this sensor's noise as gaps
 
 
 def _uniform(rng: np.random.Generator, low: float, high: float) -> float:
@@ -184,6 +194,14 @@ def _realism(seed: int, index: int) -> list[str]:
                  f"faults.late_packet_rate={_uniform(rng, 0.0, 0.02)}",
                  f"faults.missed_cycle_rate={_uniform(rng, 0.0, 0.02)}"]  # fmt: skip
     return sets
+
+
+def fixed_keys(drawn: list[str]) -> list[str]:
+    """``FIXED`` for a draw: without the gap feel on the UR's built-in sensor, whose moments
+    are too noisy for it (docs/design.md)."""
+    if NOISY_MOMENTS in drawn:
+        return [key for key in FIXED if not key.startswith("task.gap_feel=")]
+    return list(FIXED)
 
 
 def deterministic(sets: list[str]) -> bool:
@@ -444,7 +462,11 @@ def main() -> None:
     )  # fmt: skip
     parser.add_argument(
         "--set", action="append", default=[], metavar="KEY=VALUE",
-        help="a configuration key for every trial, after its draw and --tries",
+        help="a configuration key for every trial, after its draw, --tries and FIXED",
+    )  # fmt: skip
+    parser.add_argument(
+        "--job-defaults", action="store_true",
+        help=f"leave out the keys every trial gets after its draw: {', '.join(FIXED)}",
     )  # fmt: skip
     parser.add_argument(
         "--depot", action="store_true",
@@ -459,7 +481,8 @@ def main() -> None:
     points, drawn = [], {}
     for index in range(args.trials):
         drawn_keys = draw(args.seed, index, out / "surfaces", args.depot)
-        overrides = [*drawn_keys, f"task.recovery.tries={args.tries}", *args.set]
+        fixed = [] if args.job_defaults else fixed_keys(drawn_keys)
+        overrides = [*drawn_keys, f"task.recovery.tries={args.tries}", *fixed, *args.set]
         try:
             config = load_config(None, overrides)
         except ConfigError as exc:  # a draw outside what the configuration admits is a defect

@@ -168,7 +168,7 @@ def test_a_contact_that_does_not_hold_approaches_again_from_rest_where_the_tool_
 
 
 def test_without_adaptive_contact_a_contact_found_stays_found() -> None:
-    supervisor, commands = false_touch(TASK)
+    _, commands = false_touch(TASK)
     phases = [command.phase for command in commands]
     assert Phase.APPROACH not in phases[phases.index(Phase.CONTACT) :]
 

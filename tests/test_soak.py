@@ -157,6 +157,15 @@ def test_every_draw_is_a_valid_configuration_and_every_kind_is_drawn(tmp_path: P
     assert kinds == set(soak.KINDS)
 
 
+def test_every_trial_gets_the_fixed_keys_and_the_builtin_sensor_no_gap_feel() -> None:
+    assert soak.fixed_keys(["task.scope=patch"]) == list(soak.FIXED)
+    on_ur = soak.fixed_keys(["task.scope=patch", "sensor.kind=ur_builtin"])
+    assert "task.gap_feel=true" in soak.FIXED and "task.gap_feel=true" not in on_ur
+    assert set(on_ur) == set(soak.FIXED) - {"task.gap_feel=true"}
+    config = load_config(None, soak.fixed_keys([]))
+    assert config.task.gap_feel and config.task.adaptive_contact
+
+
 def test_the_depot_soaks_patches_are_the_plain_soaks_with_the_realism_items_added(
     tmp_path: Path,
 ) -> None:

@@ -119,9 +119,9 @@ class GapFeel:
         """One sweep step, the reference moving at ``uv_dot_m_s`` on the plane of axes ``R_0P``:
         whether a crossing begins. Out of one, with the set point whole, a support lost ahead
         marks the gap, unless it is a step's edge felt rising the other way (ground rising
-        ahead is kept for that); in one the held tilt keeps the centre of pressure off, and while the set
-        point is eased or ramps back the moments settle (at half of 10 N, 0.02 N m reads 4 mm):
-        neither marks anything."""
+        ahead is kept for that); in one the held tilt keeps the centre of pressure off, and
+        while the set point is eased or ramps back the moments settle (at half of 10 N, 0.02
+        N m reads 4 mm): neither marks anything."""
         was_crossing = self.crossing
         if not was_crossing and self.share(t_s) == 1.0:
             behind_m = cop_behind_m(wrench_S, uv_dot_m_s, R_0P, R_0S, self.least_force_n)

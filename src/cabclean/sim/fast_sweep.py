@@ -13,11 +13,12 @@ path calls, in the same order. Python runs only between chunks.
 
 A step that would be anything else (a limit broken, the contact lost, the raster's end, an edge
 felt ahead, a gap felt under the pad's leading cells or ground felt rising ahead
-(``planning.gap_feel``), the time budget spent, a state MuJoCo found bad) is handed back before the kernel changes any state but the
-cells' planes and MuJoCo's first half step, both of which the Python path redoes to the same
-values; ``TrialLoop.step`` then runs it. The log, the soil and the touch map come out the same
-to the last digit (``tests/test_fast_sweep.py``). The Python path stays the reference and the
-readable form; this module is its compiled twin for the steady sweep.
+(``planning.gap_feel``), the time budget spent, a state MuJoCo found bad) is handed back before
+the kernel changes any state but the cells' planes and MuJoCo's first half step, both of which
+the Python path redoes to the same values; ``TrialLoop.step`` then runs it. The log, the soil
+and the touch map come out the same to the last digit (``tests/test_fast_sweep.py``). The
+Python path stays the reference and the readable form; this module is its compiled twin for
+the steady sweep.
 
 A step is the kernel's when the loop (``SweepLoop.steady_step``: one physics step per control
 step, no sensor fault or delay, the rail at rest) and the stack (``CleaningStack.steady_step``,
