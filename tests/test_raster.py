@@ -358,3 +358,16 @@ def test_the_top_row_speed_leaves_the_other_rows_as_planned() -> None:
     np.testing.assert_array_equal(other.segment_duration_s, base.segment_duration_s)
     np.testing.assert_array_equal(other.segment_speed_m_s, base.segment_speed_m_s)
     assert base.segment_speed_m_s[0] == 0.1
+
+
+def test_a_single_patch_runs_its_first_pass_alone_at_the_first_pass_speed() -> None:
+    task = TaskConfig(
+        region=DEFAULT, speed_m_s=0.3, max_accel_m_s2=ACCEL, max_jerk_m_s3=JERK,
+        first_pass_speed_m_s=0.05,
+    )  # fmt: skip
+    single = plan_for_task(task, PAD, single=True)
+    below_the_top_row = plan_for_task(task, PAD)
+    assert single.segment_speed_m_s[0] == 0.05 and below_the_top_row.segment_speed_m_s[0] == 0.3
+    np.testing.assert_array_equal(
+        single.segment_speed_m_s[1:], below_the_top_row.segment_speed_m_s[1:]
+    )
