@@ -22,7 +22,7 @@ from cabclean.planning.first_contact import (
     FirstContact,
 )
 from cabclean.planning.raster import plan_for_task
-from cabclean.planning.supervisor import Command, Phase, Supervisor, facing_orientation
+from cabclean.planning.supervisor import Phase, Supervisor, facing_orientation
 from cabclean.robot import ArmDynamics, RobotState
 
 PAD_N_M = 3000.0
@@ -129,48 +129,30 @@ def test_a_shake_in_the_transition_carries_its_cut_into_the_sweep() -> None:
     assert commands[-1].gain_share == LEAST_SHARE
 
 
-def false_touch(task: TaskConfig) -> tuple[Supervisor, list[Command]]:
-    """A supervisor whose approach, moving, reads 3 N for 6 ms (over the 2 N threshold for its
-    5 ms debounce: a contact found) and nothing after, the tool at rest at ``TOOL_M``."""
-    supervisor = Supervisor(
-        PRIOR, plan_for_task(task, 0.1), task, SafetyConfig(), ARM, PAD_M, pad_stiffness_n_m=PAD_N_M
-    )  # fmt: skip
-    t, commands, moving_from = 0.0, [], None
-    while t < 3.0:
-        command = supervisor.step(_observation(t, 0.0, TOOL_M))
-        if moving_from is None and command.phase == Phase.APPROACH and command.target.v_0[0] > 0:
-            moving_from = t
-        commands.append(command)
-        t += 0.001
-        if moving_from is not None and t > moving_from + 0.3:
-            break
-    for _ in range(6):
-        commands.append(supervisor.step(_observation(t, 3.0, TOOL_M)))
-        t += 0.001
-    for _ in range(20):
-        commands.append(supervisor.step(_observation(t, 0.0, TOOL_M)))
-        t += 0.001
-    return supervisor, commands
-
-
 TOOL_M = np.array([0.0, 0.45, 1.15])
 
 
-def test_a_contact_that_does_not_hold_approaches_again_from_rest_where_the_tool_is() -> None:
-    supervisor, commands = false_touch(TASK.model_copy(update={"adaptive_contact": True}))
-    phases = [command.phase for command in commands]
-    found = phases.index(Phase.CONTACT)
-    again = found + phases[found:].index(Phase.APPROACH)
-    assert again - found <= 6  # the force under contact_lost_n for the 5 ms debounce
-    first_again = commands[again].target
-    assert np.allclose(first_again.p_0, TOOL_M) and np.allclose(first_again.v_0, 0.0)
-    assert supervisor.phase == Phase.APPROACH and not supervisor.first_contact.touched
+def approach_speeds(task: TaskConfig, touch_at: int | None) -> list[float]:
+    """The approach's commanded speeds from its first moving step, the sensor reading 1.5 N
+    (a touch: over half the 2 N threshold, under it) from the ``touch_at``-th on."""
+    supervisor = Supervisor(
+        PRIOR, plan_for_task(task, 0.1), task, SafetyConfig(), ARM, PAD_M, pad_stiffness_n_m=PAD_N_M
+    )  # fmt: skip
+    t, speeds, force = 0.0, [], 0.0
+    while len(speeds) < 150:
+        command = supervisor.step(_observation(t, force, TOOL_M))
+        if command.phase == Phase.APPROACH and command.target.v_0[0] > 0:
+            speeds.append(float(np.linalg.norm(command.target.v_0)))
+            force = 1.5 if touch_at is not None and len(speeds) >= touch_at else 0.0
+        t += 0.001
+    return speeds
 
 
-def test_without_adaptive_contact_a_contact_found_stays_found() -> None:
-    _, commands = false_touch(TASK)
-    phases = [command.phase for command in commands]
-    assert Phase.APPROACH not in phases[phases.index(Phase.CONTACT) :]
+def test_a_touch_in_the_approachs_ramp_never_speeds_it_up() -> None:
+    task = TASK.model_copy(update={"adaptive_contact": True})
+    touched, untouched = approach_speeds(task, 40), approach_speeds(task, None)
+    assert untouched[40] < 0.5 * task.approach_speed_m_s  # the ramp still rising
+    assert np.all(np.array(touched) <= np.array(untouched) + 1e-12)
 
 
 def test_the_gain_share_scales_the_force_and_moment_loops_and_the_compiled_sweeps_too() -> None:

@@ -7,7 +7,12 @@ the arm's position loop). Against the pad's own stiffness, as the robot knows it
 ratio ``r`` (at least 1, at most ``MAX_RATIO``). With ``task.adaptive_contact``:
 
 - the approach goes on at ``1 / sqrt(r)`` of its speed from the touch (an impact's force
-  rises as ``v sqrt(k m)``);
+  rises as ``v sqrt(k m)``), of the speed its ramp has reached if the touch comes in the ramp.
+  It was the share of the cruise speed: a touch of the sensor's noise in the ramp stepped the
+  speed up (10.7 to 25.5 mm/s in 9 ms, seed 1's trial 48 of the soak), an untold payload's
+  inertia (1.2-1.5 kg) read as a push past the contact threshold, and hybrid control in free air
+  drove the pad onto the surface 0.4-0.6 s later, the moment loops tilting it up to 27 deg: the
+  true force passed the limit for 12-39 ms in six trials of the 300;
 - the force ramp lasts ``sqrt(r)`` times as long (the force loop's natural frequency rises as
   ``sqrt(k)``);
 - the force and moment loops' proportional and integral gains start at
@@ -19,16 +24,7 @@ ratio ``r`` (at least 1, at most ``MAX_RATIO``). With ``task.adaptive_contact``:
   included. With an unmodelled payload and a delay the moment loops at their whole gains shake
   the pad whatever the force (seed 1, trial 0 of the soak: 0.6 kg and 2 ms, the moments growing
   to 1.1 N m in 0.1 s until the shoulder's torque saturates; halving the moment loops' gains
-  throughout completes it);
-- a contact found whose filtered force then stays under ``safety.contact_lost_n`` for the
-  contact debounce was no touch: the supervisor approaches again from where the tool is, the
-  touch forgotten (``forget``). In the 300-trial soak (seed 1) six trials with an untold payload
-  of 1.2-1.5 kg found a contact 0.4-0.6 s before the pad met anything: the approach slowed to
-  its share of the speed at a touch of the sensor's noise, the payload's inertia read as a few
-  newtons more along the tool axis, and the filtered force passed the threshold. Under hybrid
-  control in free air the force loop then drove the pad onto the surface, the moment loops
-  tilting it up to 27 deg, and the true force passed the limit for 12-39 ms while the sensor,
-  the payload's weight now partly along the tilted axis, read it up to 11 N low.
+  throughout completes it).
 """
 
 from __future__ import annotations
@@ -69,12 +65,6 @@ class FirstContact:
         if travel_m - travel_0 >= FELT_AFTER_M:
             stiffness_n_m = (force_n - force_0) / (travel_m - travel_0)
             self.ratio = min(max(stiffness_n_m / self.pad_stiffness_n_m, 1.0), MAX_RATIO)
-
-    def forget(self) -> None:
-        """The touch was none (the supervisor found no contact hold after it): the next
-        approach step starts afresh, the stiffness unread."""
-        self._touch = None
-        self.ratio = 1.0
 
     @property
     def speed_share(self) -> float:

@@ -283,7 +283,6 @@ class Supervisor:
             else None
         )
         self._touched_at: tuple[float, float] | None = None  # the last step's, from the touch
-        self._below_lost_s = 0.0  # in contact, the filtered force under contact_lost_n so long
         self._ramp_s = task.force_ramp_s  # the contact's force ramp
 
     def request_abort(self, reason: str, obs: Observation) -> None:
@@ -354,7 +353,7 @@ class Supervisor:
         if self.phase == Phase.APPROACH:
             return self._approach(obs, dt)
         if self.phase == Phase.CONTACT:
-            return self._contact(obs, dt)
+            return self._contact(obs)
         if self.phase == Phase.SWEEP:
             return self._sweep(obs, dt)
         return self._retract(obs)
@@ -403,7 +402,7 @@ class Supervisor:
             if self.first_contact is not None:
                 self._ramp_s = self.first_contact.ramp_s(self.task.force_ramp_s)
             self._enter(Phase.CONTACT, obs.t_s)
-            return self._contact(obs, dt)
+            return self._contact(obs)
         target = MotionTarget(p, speed * n, np.zeros(3), self.R_approach)
         tare = not self._tared and elapsed_s >= TARE_AT_S
         self._tared = self._tared or tare
@@ -418,9 +417,9 @@ class Supervisor:
         the speed (``planning.first_contact``), and the stiffness felt meanwhile."""
         first = self.first_contact
         assert first is not None, "with task.adaptive_contact"
-        if self._touched_at is not None:
+        if self._touched_at is not None:  # the share of the speed the ramp has reached
             t0_s, travel_0_m = self._touched_at
-            speed = self.task.approach_speed_m_s * first.speed_share
+            speed = speed * first.speed_share
             travel_m = travel_0_m + speed * (obs.t_s - t0_s)
             self._touched_at = (obs.t_s, travel_m)
         if self._tared:  # an untared force is no touch
@@ -429,9 +428,7 @@ class Supervisor:
             self._touched_at = (obs.t_s, travel_m)
         return travel_m, speed
 
-    def _contact(self, obs: Observation, dt: float) -> Command:
-        if self.first_contact is not None and self._touch_gone(obs, dt):
-            return self._approach_again(obs, dt)
+    def _contact(self, obs: Observation) -> Command:
         elapsed_s = obs.t_s - self._phase_t0_s
         ramp = smoothstep(elapsed_s / self._ramp_s)
         force_n = self._ramp_from_n + (self.task.force_n - self._ramp_from_n) * ramp
@@ -445,27 +442,6 @@ class Supervisor:
             progress = smoothstep(elapsed_s / transition_s)
             share = self.first_contact.gain_share(progress, obs.t_s, moment_nm)
         return Command(Phase.CONTACT, target, force_n, -1, self.start_uv_m, gain_share=share)
-
-    def _touch_gone(self, obs: Observation, dt: float) -> bool:
-        """Whether the filtered force has stayed under ``safety.contact_lost_n`` for
-        ``task.contact_debounce_s`` since the contact was found: the touch was none (noise, or
-        the inertia of a load the tool model lacks as the approach slowed at a false touch)."""
-        if obs.wrench_S[2] < self.safety.contact_lost_n:
-            self._below_lost_s += dt
-        else:
-            self._below_lost_s = 0.0
-        return self._below_lost_s >= self.task.contact_debounce_s
-
-    def _approach_again(self, obs: Observation, dt: float) -> Command:
-        """The approach anew from where the tool is, past its hold (the sensor is tared), its
-        speed ramped up from rest and the touch forgotten (``planning.first_contact``)."""
-        assert self.first_contact is not None, "with task.adaptive_contact"
-        self.first_contact.forget()
-        self._touched_at = None
-        self._above_threshold_s = self._below_lost_s = 0.0
-        self.p_start_0 = obs.p_0S.copy()
-        self._enter(Phase.APPROACH, obs.t_s - APPROACH_HOLD_S)
-        return self._approach(obs, dt)
 
     def _sweep(self, obs: Observation, dt: float) -> Command:
         """Follow the raster under hybrid control; where contact is lost, search for it.
