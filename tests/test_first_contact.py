@@ -129,6 +129,32 @@ def test_a_shake_in_the_transition_carries_its_cut_into_the_sweep() -> None:
     assert commands[-1].gain_share == LEAST_SHARE
 
 
+TOOL_M = np.array([0.0, 0.45, 1.15])
+
+
+def approach_speeds(task: TaskConfig, touch_at: int | None) -> list[float]:
+    """The approach's commanded speeds from its first moving step, the sensor reading 1.5 N
+    (a touch: over half the 2 N threshold, under it) from the ``touch_at``-th on."""
+    supervisor = Supervisor(
+        PRIOR, plan_for_task(task, 0.1), task, SafetyConfig(), ARM, PAD_M, pad_stiffness_n_m=PAD_N_M
+    )  # fmt: skip
+    t, speeds, force = 0.0, [], 0.0
+    while len(speeds) < 150:
+        command = supervisor.step(_observation(t, force, TOOL_M))
+        if command.phase == Phase.APPROACH and command.target.v_0[0] > 0:
+            speeds.append(float(np.linalg.norm(command.target.v_0)))
+            force = 1.5 if touch_at is not None and len(speeds) >= touch_at else 0.0
+        t += 0.001
+    return speeds
+
+
+def test_a_touch_in_the_approachs_ramp_never_speeds_it_up() -> None:
+    task = TASK.model_copy(update={"adaptive_contact": True})
+    touched, untouched = approach_speeds(task, 40), approach_speeds(task, None)
+    assert untouched[40] < 0.5 * task.approach_speed_m_s  # the ramp still rising
+    assert np.all(np.array(touched) <= np.array(untouched) + 1e-12)
+
+
 def test_the_gain_share_scales_the_force_and_moment_loops_and_the_compiled_sweeps_too() -> None:
     controller = HybridController(
         ControlConfig(), ToolModel.from_config(ToolConfig()), np.full(6, 1e6), np.zeros(6), 0.001

@@ -378,3 +378,16 @@ def test_a_top_row_patch_steps_within_the_top_row_step_bounds_and_the_others_wit
         jerk = np.linalg.norm(np.diff(uv_ddot, axis=0), axis=1) / DT
         assert 0.6 * accel_bound < accel[on_step].max() <= accel_bound * (1 + 1e-9)
         assert jerk[on_step[1:] & on_step[:-1]].max() <= jerk_bound * (1 + 1e-6)
+
+
+def test_a_single_patch_runs_its_first_pass_alone_at_the_first_pass_speed() -> None:
+    task = TaskConfig(
+        region=DEFAULT, speed_m_s=0.3, max_accel_m_s2=ACCEL, max_jerk_m_s3=JERK,
+        first_pass_speed_m_s=0.05,
+    )  # fmt: skip
+    single = plan_for_task(task, PAD, single=True)
+    below_the_top_row = plan_for_task(task, PAD)
+    assert single.segment_speed_m_s[0] == 0.05 and below_the_top_row.segment_speed_m_s[0] == 0.3
+    np.testing.assert_array_equal(
+        single.segment_speed_m_s[1:], below_the_top_row.segment_speed_m_s[1:]
+    )

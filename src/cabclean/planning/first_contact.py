@@ -7,7 +7,12 @@ the arm's position loop). Against the pad's own stiffness, as the robot knows it
 ratio ``r`` (at least 1, at most ``MAX_RATIO``). With ``task.adaptive_contact``:
 
 - the approach goes on at ``1 / sqrt(r)`` of its speed from the touch (an impact's force
-  rises as ``v sqrt(k m)``);
+  rises as ``v sqrt(k m)``), of the speed its ramp has reached if the touch comes in the ramp.
+  It was the share of the cruise speed: a touch of the sensor's noise in the ramp stepped the
+  speed up (10.7 to 25.5 mm/s in 9 ms, seed 1's trial 48 of the soak), an untold payload's
+  inertia (1.2-1.5 kg) read as a push past the contact threshold, and hybrid control in free air
+  drove the pad onto the surface 0.4-0.6 s later, the moment loops tilting it up to 27 deg: the
+  true force passed the limit for 12-39 ms in six trials of the 300;
 - the force ramp lasts ``sqrt(r)`` times as long (the force loop's natural frequency rises as
   ``sqrt(k)``);
 - the force and moment loops' proportional and integral gains start at

@@ -257,11 +257,13 @@ def timed_raster(
 
 
 def plan_for_task(
-    task: TaskConfig, pad_width_m: float, start_at_high_u: bool = False, top_row: bool = False
-) -> RasterPlan:
+    task: TaskConfig, pad_width_m: float, start_at_high_u: bool = False, top_row: bool = False,
+    single: bool = False,
+) -> RasterPlan:  # fmt: skip
     """The raster a task configuration asks for (``plan_raster`` with its keys); a ``top_row``
     patch at ``task.top_row_speed_m_s``, its first pass, under no pass felt before, at
-    ``task.first_pass_speed_m_s``, its steps within ``task.top_row_step_*``."""
+    ``task.first_pass_speed_m_s`` (as a ``single`` patch's first pass), its steps within
+    ``task.top_row_step_*``."""
     step_accel_m_s2, step_jerk_m_s3 = task.step_accel_m_s2, task.step_jerk_m_s3
     if top_row:
         step_accel_m_s2 = task.top_row_step_accel_m_s2 or step_accel_m_s2
@@ -275,5 +277,5 @@ def plan_for_task(
     return plan_raster(
         task.region, pad_width_m, task.overlap, task.passes, speed_m_s,
         task.max_accel_m_s2, task.max_jerk_m_s3, start_at_high_u, step_bounds,
-        task.first_pass_speed_m_s if top_row else None,
+        task.first_pass_speed_m_s if top_row or single else None,
     )  # fmt: skip

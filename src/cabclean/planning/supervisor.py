@@ -417,9 +417,9 @@ class Supervisor:
         the speed (``planning.first_contact``), and the stiffness felt meanwhile."""
         first = self.first_contact
         assert first is not None, "with task.adaptive_contact"
-        if self._touched_at is not None:
+        if self._touched_at is not None:  # the share of the speed the ramp has reached
             t0_s, travel_0_m = self._touched_at
-            speed = self.task.approach_speed_m_s * first.speed_share
+            speed = speed * first.speed_share
             travel_m = travel_0_m + speed * (obs.t_s - t0_s)
             self._touched_at = (obs.t_s, travel_m)
         if self._tared:  # an untared force is no touch
