@@ -679,11 +679,29 @@ class SimConfig(_Section):
     timestep_s: float = Field(0.001, gt=0, le=0.005, description="physics and control step")
     seed: int = Field(0, ge=0, description="seed of every random draw of the trial")
     log_every: int = Field(1, ge=1, description="log one step in this many")
-    cell_contact: Literal["tangent_plane", "heightfield"] = Field(
+    cell_contact: Literal["tangent_plane", "heightfield", "penalty"] = Field(
         "tangent_plane",
         description="each pad cell meets the heightfield's plane at its nearest point (one "
-        "contact), or the heightfield's prisms themselves (MuJoCo's, several contacts)",
+        "contact), or the heightfield's prisms themselves (MuJoCo's, several contacts), or "
+        "that plane as an explicit spring-damper with regularised Coulomb friction, no MuJoCo "
+        "contact (sim/penalty.py, the sim.penalty_* keys)",
     )
+    penalty_stiffness_n_m: float = Field(
+        1770.0, gt=0, le=20000.0,
+        description="sim.cell_contact: penalty, a cell's contact stiffness (the reference's "
+        "cell sinks 0.452 mm at its 0.80 N of 20 N); stable while sqrt(k / 0.01 kg) "
+        "sim.timestep_s stays well below 2",
+    )  # fmt: skip
+    penalty_damping_ns_m: float = Field(
+        4.0, ge=0, le=20.0,
+        description="sim.cell_contact: penalty, a cell's contact damping (damping ratio 0.46 "
+        "on a 0.01 kg cell); keep it times sim.timestep_s / 0.01 kg below 1",
+    )  # fmt: skip
+    penalty_slip_speed_m_s: float = Field(
+        0.01, gt=0, le=0.1,
+        description="sim.cell_contact: penalty, the sliding speed below which the friction "
+        "falls linearly to zero (no stick: a regularised Coulomb friction)",
+    )  # fmt: skip
     controller_model: Literal["world", "own"] = Field(
         "world",
         description="where the controller's dynamics (Eq. 1) come from: the world's own state "
@@ -694,8 +712,8 @@ class SimConfig(_Section):
     compiled_sweep: bool = Field(
         True,
         description="run the steady sweep's control steps in one compiled kernel (the same "
-        "figures; with sim.cell_contact: tangent_plane only); false: every step in Python, the "
-        "reference",
+        "figures; with sim.cell_contact: tangent_plane or penalty); false: every step in "
+        "Python, the reference",
     )
     station_processes: int | Literal["auto"] = Field(
         1,

@@ -101,6 +101,33 @@ def add_cell_planes(spec: mujoco.MjSpec, cell_geoms: list[str], surface_geom: st
         )  # fmt: skip
 
 
+class HeightfieldGrid(NamedTuple):
+    """A heightfield geom's samples and frame H, as ``tangent_planes`` and ``nearest_in_H``
+    read them."""
+
+    p_0H: np.ndarray  # (3,)
+    R_0H: np.ndarray  # (3, 3)
+    heights_m: np.ndarray  # (rows, cols) the samples' tops in H
+    dx_m: float
+    dy_m: float
+
+    @classmethod
+    def from_model(cls, model: mujoco.MjModel, surface_geom: str) -> HeightfieldGrid:
+        hfield_geom = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, surface_geom)
+        hfield = model.geom_dataid[hfield_geom]
+        nrow, ncol = int(model.hfield_nrow[hfield]), int(model.hfield_ncol[hfield])
+        size_x, size_y, size_z, _ = model.hfield_size[hfield]
+        start = model.hfield_adr[hfield]
+        elevation = model.hfield_data[start : start + nrow * ncol].reshape(nrow, ncol)
+        R_0H = np.zeros(9)
+        mujoco.mju_quat2Mat(R_0H, model.geom_quat[hfield_geom])
+        return cls(
+            np.array(model.geom_pos[hfield_geom], dtype=float), R_0H.reshape(3, 3),
+            np.ascontiguousarray(elevation, dtype=float) * size_z, 2.0 * size_x / (ncol - 1),
+            2.0 * size_y / (nrow - 1),
+        )  # fmt: skip
+
+
 class TangentPlaneArrays(NamedTuple):
     """What ``tangent_planes`` places the cells' planes with, in its order, for one ``MjData``."""
 
@@ -135,19 +162,9 @@ class CellPlanes:
         if mocap != list(range(mocap[0], mocap[0] + len(mocap))):
             raise ValueError("the cells' planes must be consecutive mocap bodies")
         self._mocap = slice(mocap[0], mocap[0] + len(mocap))
-        hfield_geom = mujoco.mj_name2id(model, geom, surface_geom)
-        hfield = model.geom_dataid[hfield_geom]
-        nrow, ncol = int(model.hfield_nrow[hfield]), int(model.hfield_ncol[hfield])
-        size_x, size_y, size_z, _ = model.hfield_size[hfield]
-        start = model.hfield_adr[hfield]
-        elevation = model.hfield_data[start : start + nrow * ncol].reshape(nrow, ncol)
-        self._heights_m = np.ascontiguousarray(elevation, dtype=float) * size_z
-        self._dx_m = 2.0 * size_x / (ncol - 1)
-        self._dy_m = 2.0 * size_y / (nrow - 1)
-        self._p_0H = np.array(model.geom_pos[hfield_geom], dtype=float)
-        R_0H = np.zeros(9)
-        mujoco.mju_quat2Mat(R_0H, model.geom_quat[hfield_geom])
-        self._R_0H = R_0H.reshape(3, 3)
+        grid = HeightfieldGrid.from_model(model, surface_geom)
+        self._p_0H, self._R_0H, self._heights_m = grid.p_0H, grid.R_0H, grid.heights_m
+        self._dx_m, self._dy_m = grid.dx_m, grid.dy_m
         self._reach_m = float(model.geom_size[self._spheres, 0].max()) + REACH_MARGIN_M
         self._data: mujoco.MjData | None = None
         self._geom_xpos = self._mocap_pos = self._mocap_quat = np.zeros((0, 3))
@@ -236,6 +253,67 @@ def _surface_under(
     return z, -slope_x / norm, -slope_y / norm, 1.0 / norm
 
 
+@kernel(inline=True)
+def nearest_in_H(
+    centre_0: np.ndarray, p_0H: np.ndarray, R_0H: np.ndarray, heights_m: np.ndarray,
+    dx_m: float, dy_m: float, reach_m: float,
+) -> tuple[float, float, float, float, float, float]:  # fmt: skip
+    """The heightfield's point nearest a sphere's centre ``centre_0`` (world) and the way out
+    there, both in frame H: (qx, qy, qz, nx, ny, nz).
+
+    ``heights_m[r, c]`` is the top of sample (row r, column c) at x = c dx - size_x,
+    y = r dy - size_y in the heightfield's frame H; MuJoCo cuts the square of rows r, r + 1 and
+    columns c, c + 1 along its diagonal (r, c) (r + 1, c + 1) (``mjc_ConvexHField``). Only the
+    triangles within ``reach_m`` of the centre are searched; with none, the point is
+    ``PLANE_AWAY_M`` beyond the reach straight behind the centre, the way out H's z; a centre
+    under the surface is pushed out along the face above.
+    """
+    nrow, ncol = heights_m.shape
+    size_x, size_y = 0.5 * dx_m * (ncol - 1), 0.5 * dy_m * (nrow - 1)
+    d0, d1, d2 = centre_0[0] - p_0H[0], centre_0[1] - p_0H[1], centre_0[2] - p_0H[2]
+    px = R_0H[0, 0] * d0 + R_0H[1, 0] * d1 + R_0H[2, 0] * d2
+    py = R_0H[0, 1] * d0 + R_0H[1, 1] * d1 + R_0H[2, 1] * d2
+    pz = R_0H[0, 2] * d0 + R_0H[1, 2] * d1 + R_0H[2, 2] * d2
+    c_lo = max(0, math.floor((px - reach_m + size_x) / dx_m))
+    c_hi = min(ncol - 1, math.ceil((px + reach_m + size_x) / dx_m))
+    r_lo = max(0, math.floor((py - reach_m + size_y) / dy_m))
+    r_hi = min(nrow - 1, math.ceil((py + reach_m + size_y) / dy_m))
+    best_d2 = math.inf
+    qx = qy = qz = 0.0
+    for r in range(r_lo, r_hi):
+        y0, y1 = r * dy_m - size_y, (r + 1) * dy_m - size_y
+        for c in range(c_lo, c_hi):
+            x0, x1 = c * dx_m - size_x, (c + 1) * dx_m - size_x
+            z00, z10 = heights_m[r, c], heights_m[r + 1, c]
+            z01, z11 = heights_m[r, c + 1], heights_m[r + 1, c + 1]
+            # the square's box: no point of its triangles is nearer than the box is
+            gx = max(x0 - px, 0.0, px - x1)
+            gy = max(y0 - py, 0.0, py - y1)
+            gz = max(min(z00, z10, z01, z11) - pz, 0.0, pz - max(z00, z10, z01, z11))
+            if gx * gx + gy * gy + gz * gz >= best_d2:
+                continue  # nothing in it beats the nearest point found so far
+            for half in range(2):
+                if half == 0:
+                    ax, ay, az, bx, by, bz = x0, y0, z00, x0, y1, z10
+                else:
+                    ax, ay, az, bx, by, bz = x0, y0, z00, x1, y0, z01
+                cx, cy, cz = x1, y1, z11
+                if max(az, bz, cz) < pz - reach_m:
+                    continue  # wholly below the sphere's reach
+                nx, ny, nz = _nearest_on_triangle(px, py, pz, ax, ay, az, bx, by, bz, cx, cy, cz)
+                dist2 = (px - nx) ** 2 + (py - ny) ** 2 + (pz - nz) ** 2
+                if dist2 < best_d2:
+                    best_d2 = dist2
+                    qx, qy, qz = nx, ny, nz
+    under_z, ux, uy, uz = _surface_under(px, py, heights_m, dx_m, dy_m, size_x, size_y)
+    if pz < under_z:  # under the surface: pushed out along the face above it
+        return px, py, under_z, ux, uy, uz
+    if best_d2 > reach_m * reach_m:  # out of reach: the point waits behind the sphere
+        return px, py, pz - reach_m - PLANE_AWAY_M, 0.0, 0.0, 1.0
+    out = max(math.sqrt(best_d2), 1e-12)
+    return qx, qy, qz, (px - qx) / out, (py - qy) / out, (pz - qz) / out
+
+
 @kernel(args(MAT, "int64[::1]", VEC, MAT, MAT, "float64", "float64", "float64", MAT, MAT))
 def tangent_planes(
     geom_xpos_0: np.ndarray,
@@ -249,66 +327,12 @@ def tangent_planes(
     plane_pos_0: np.ndarray,
     plane_quat: np.ndarray,
 ) -> None:
-    """Each sphere's plane: through the heightfield's nearest point, its z along the way out.
-
-    ``heights_m[r, c]`` is the top of sample (row r, column c) at x = c dx - size_x,
-    y = r dy - size_y in the heightfield's frame H; MuJoCo cuts the square of rows r, r + 1 and
-    columns c, c + 1 along its diagonal (r, c) (r + 1, c + 1) (``mjc_ConvexHField``). Only the
-    triangles within ``reach_m`` of a centre are searched; a sphere with none waits, its plane
-    ``PLANE_AWAY_M`` beyond it; a centre under the surface is pushed out along the face above.
-    """
-    nrow, ncol = heights_m.shape
-    size_x, size_y = 0.5 * dx_m * (ncol - 1), 0.5 * dy_m * (nrow - 1)
+    """Each sphere's plane: through the heightfield's nearest point (``nearest_in_H``), its z
+    along the way out; a sphere out of reach has its plane wait ``PLANE_AWAY_M`` beyond it."""
     for i in range(spheres.shape[0]):
-        # sphere i's centre (geom ``spheres[i]`` of ``geom_xpos_0``) in frame H
-        centre = geom_xpos_0[spheres[i]]
-        d0, d1, d2 = centre[0] - p_0H[0], centre[1] - p_0H[1], centre[2] - p_0H[2]
-        px = R_0H[0, 0] * d0 + R_0H[1, 0] * d1 + R_0H[2, 0] * d2
-        py = R_0H[0, 1] * d0 + R_0H[1, 1] * d1 + R_0H[2, 1] * d2
-        pz = R_0H[0, 2] * d0 + R_0H[1, 2] * d1 + R_0H[2, 2] * d2
-        c_lo = max(0, math.floor((px - reach_m + size_x) / dx_m))
-        c_hi = min(ncol - 1, math.ceil((px + reach_m + size_x) / dx_m))
-        r_lo = max(0, math.floor((py - reach_m + size_y) / dy_m))
-        r_hi = min(nrow - 1, math.ceil((py + reach_m + size_y) / dy_m))
-        best_d2 = math.inf
-        qx = qy = qz = 0.0
-        for r in range(r_lo, r_hi):
-            y0, y1 = r * dy_m - size_y, (r + 1) * dy_m - size_y
-            for c in range(c_lo, c_hi):
-                x0, x1 = c * dx_m - size_x, (c + 1) * dx_m - size_x
-                z00, z10 = heights_m[r, c], heights_m[r + 1, c]
-                z01, z11 = heights_m[r, c + 1], heights_m[r + 1, c + 1]
-                # the square's box: no point of its triangles is nearer than the box is
-                gx = max(x0 - px, 0.0, px - x1)
-                gy = max(y0 - py, 0.0, py - y1)
-                gz = max(min(z00, z10, z01, z11) - pz, 0.0, pz - max(z00, z10, z01, z11))
-                if gx * gx + gy * gy + gz * gz >= best_d2:
-                    continue  # nothing in it beats the nearest point found so far
-                for half in range(2):
-                    if half == 0:
-                        ax, ay, az, bx, by, bz = x0, y0, z00, x0, y1, z10
-                    else:
-                        ax, ay, az, bx, by, bz = x0, y0, z00, x1, y0, z01
-                    cx, cy, cz = x1, y1, z11
-                    if max(az, bz, cz) < pz - reach_m:
-                        continue  # wholly below the sphere's reach
-                    nx, ny, nz = _nearest_on_triangle(
-                        px, py, pz, ax, ay, az, bx, by, bz, cx, cy, cz
-                    )
-                    dist2 = (px - nx) ** 2 + (py - ny) ** 2 + (pz - nz) ** 2
-                    if dist2 < best_d2:
-                        best_d2 = dist2
-                        qx, qy, qz = nx, ny, nz
-        under_z, ux, uy, uz = _surface_under(px, py, heights_m, dx_m, dy_m, size_x, size_y)
-        if pz < under_z:  # under the surface: pushed out along the face above it
-            qx, qy, qz = px, py, under_z
-            nx, ny, nz = ux, uy, uz
-        elif best_d2 > reach_m * reach_m:  # out of reach: the plane waits behind the sphere
-            qx, qy, qz = px, py, pz - reach_m - PLANE_AWAY_M
-            nx, ny, nz = 0.0, 0.0, 1.0
-        else:
-            out = max(math.sqrt(best_d2), 1e-12)
-            nx, ny, nz = (px - qx) / out, (py - qy) / out, (pz - qz) / out
+        qx, qy, qz, nx, ny, nz = nearest_in_H(
+            geom_xpos_0[spheres[i]], p_0H, R_0H, heights_m, dx_m, dy_m, reach_m
+        )
         for k in range(3):
             plane_pos_0[i, k] = p_0H[k] + R_0H[k, 0] * qx + R_0H[k, 1] * qy + R_0H[k, 2] * qz
         wx = R_0H[0, 0] * nx + R_0H[0, 1] * ny + R_0H[0, 2] * nz

@@ -55,6 +55,7 @@ from cabclean.planning.touch_map import fuse_felt
 from cabclean.prior import ReferencePlane
 from cabclean.sim.arm import MujocoArm, mujoco_reading
 from cabclean.sim.contact import contact_top_m, links_force_n, tangent_planes
+from cabclean.sim.penalty import no_penalty, penalty_forces, penalty_sensed
 from cabclean.sim.soil import SOIL_EVERY, SoilMap, distances_m, sites_on_plane_uv, wipe
 from cabclean.stack import CleaningStack, SteadyStep, fill_row
 
@@ -139,7 +140,8 @@ _LAST_T_S, _SATURATED_S, _WAS_SATURATED, _STEPS, _PHYSICS_STEPS, _PLAN_T_S, _TIM
  _POSTURE_KP, _POSTURE_KD, _SOIL_CELL_M, _SOIL_THRESHOLD_PA, _SOIL_REMOVAL,
  _PLAN_DURATION_S, _TIMESTEP_S, _TRUE_F_COLUMN, _CONTACT_RADIUS_M,
  _TRUE_TOP_COLUMN, _TOOL_MASS_KG, _CONTROL_DT_S, _PAD_HALF_WIDTH_M,
- _TRUE_LINK_COLUMN, _GAP_ACTIVE, _GAP_OFFSET_M, _GAP_LEAST_N, _GAP_REACH_M) = range(45)  # fmt: skip
+ _TRUE_LINK_COLUMN, _GAP_ACTIVE, _GAP_OFFSET_M, _GAP_LEAST_N, _GAP_REACH_M,
+ _PENALTY) = range(46)  # fmt: skip
 _SWEEP = int(Phase.SWEEP)
 
 
@@ -214,8 +216,12 @@ class FastSweep:
         loop = self.loop
         m, d, cell, soil = loop.model, loop.data, loop.cell, loop.soil.grids
         sup, est, law, touch = stack.supervisor, stack.estimator, stack.law, stack.touch
-        planes = cell.cell_planes
-        assert planes is not None, "only with the cells' planes"
+        planes, penalty = cell.cell_planes, cell.cell_penalty
+        if planes is not None:
+            surface, pressed = planes.arrays(d), no_penalty(d)
+        else:
+            assert penalty is not None, "only with the cells' planes or penalty contact"
+            surface, pressed = penalty.surface_arrays(d), penalty.arrays(d)
         edges, plan = sup.edges, sup.plan
         dm, dd = self._dyn_model, self._dyn_data
         site = self._dyn_index.flange_site
@@ -243,12 +249,12 @@ class FastSweep:
             world.true_top_column, est.mass_kg, est.dt_s, sup.pad_half_width_m,
             world.true_link_column, float(gap is not None),
             gap.offset_m if gap is not None else 0.0, gap.least_force_n if gap is not None else 0.0,
-            gap.reach_m if gap is not None else 0.0,
+            gap.reach_m if gap is not None else 0.0, float(penalty is not None),
         ])  # fmt: skip
         world_io = (
-            *planes.arrays(d), d.sensordata, cell.force_adr, cell.torque_adr, d.warning.number,
+            *surface, d.sensordata, cell.force_adr, cell.torque_adr, d.warning.number,
             self._bad_warnings, cell.contact_force_adr, d.site_xpos, d.site_xmat,
-            cell.link_force_adr,
+            cell.link_force_adr, tuple(pressed),
         )  # fmt: skip
         arm = (
             d.qpos, d.qvel, d.ctrl, self._dofs, self._qpos_adr, self._actuators,
@@ -327,7 +333,20 @@ def _sweep_steps(
         all_site_xpos,
         all_site_xmat,
         link_force_adr,
+        pressed,
     ) = world
+    (
+        cell_bodies,
+        cell_roots,
+        xipos,
+        subtree_com,
+        cvel,
+        penalty_law,
+        xfrc_applied,
+        cell_force_0,
+        cell_normal_n,
+    ) = pressed
+    penalty = c[_PENALTY] > 0.0
     qpos, qvel, ctrl, dofs, qpos_adr, actuators, joint_range_rad = arm
     (
         own,
@@ -424,9 +443,14 @@ def _sweep_steps(
         if bad:
             break
         # --- the world's first half step and the robot's signals (TrialLoop.step) ---
-        tangent_planes(geom_xpos, spheres, p_0H, R_0H, heights_m, dx_m, dy_m, reach_m,
-                       mocap_pos, mocap_quat)  # fmt: skip
+        if not penalty:
+            tangent_planes(geom_xpos, spheres, p_0H, R_0H, heights_m, dx_m, dy_m, reach_m,
+                           mocap_pos, mocap_quat)  # fmt: skip
         void_call(calls.step1, (model, data))
+        if penalty:
+            penalty_forces(geom_xpos, spheres, p_0H, R_0H, heights_m, dx_m, dy_m, reach_m,
+                           cell_bodies, cell_roots, xipos, subtree_com, cvel, penalty_law,
+                           xfrc_applied, cell_force_0, cell_normal_n)  # fmt: skip
         reading_F = mujoco_reading(sensordata, force_adr, torque_adr)
         begun = True  # from here a step handed back is the Python path's to finish
         if not math.isfinite(reading_F.sum()):
@@ -535,6 +559,8 @@ def _sweep_steps(
             ctrl[actuators[a]] = tau[a]
             last_tau[a] = tau[a]
         void_call(calls.step2, (model, data))
+        if penalty:
+            penalty_sensed(sensordata, touch_adr, contact_force_adr, cell_force_0, cell_normal_n)
         s[_TIME_S] = t_s + c[_TIMESTEP_S]  # as mj_step2 advances it
         s[_PHYSICS_STEPS] += 1.0
         if int(s[_PHYSICS_STEPS]) % int(c[_SOIL_EVERY]) == 0:

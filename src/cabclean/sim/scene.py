@@ -24,8 +24,9 @@ from cabclean.control.posture import WalkPosture
 from cabclean.control.tool import ToolModel
 from cabclean.job import JobPlan
 from cabclean.prior import PriorKnowledge, vertical_plane
-from cabclean.sim.contact import CellPlanes, add_cell_planes, plane_name
+from cabclean.sim.contact import CellPlanes, add_cell_planes, mixed_pair_parameters, plane_name
 from cabclean.sim.ft_sensor import SENSORS
+from cabclean.sim.penalty import CellPenalty
 from cabclean.sim.rail import RailIndex, add_rail
 from cabclean.sim.soil import SoilMap, SoilTexture, add_soil_texture
 from cabclean.sim.surfaces import (
@@ -84,12 +85,30 @@ class Cell:
     job: JobPlan  # the patches in order, each with what its supervisor is told
     walk_posture: WalkPosture | None = None  # a redundant arm's posture target along the
     # first patch's raster (``control.posture_follows_walk``), or None: the start posture
+    cell_penalty: CellPenalty | None = None  # the cells' penalty contact (``sim.cell_contact``)
 
     def place_cell_planes(self, data: mujoco.MjData) -> None:
         """Put the cells' planes under them: before every ``mj_step`` or ``mj_step1`` on
         ``data``, which would otherwise meet them where they were."""
         if self.cell_planes is not None:
             self.cell_planes.place(data)
+
+    def press_cells(self, data: mujoco.MjData) -> None:
+        """The cells' penalty forces, if any: after every ``mj_step1``, before ``mj_step2``
+        (a whole ``mj_step`` must be split for them)."""
+        if self.cell_penalty is not None:
+            self.cell_penalty.press(data)
+
+    def sense_cells(self, data: mujoco.MjData) -> None:
+        """The touch sensors and the tool's contact sensor of the penalty forces, if any:
+        after every ``mj_step2``."""
+        if self.cell_penalty is not None:
+            self.cell_penalty.sense(data)
+
+    @property
+    def compiled_contact(self) -> bool:
+        """Whether the cells' contact is one the compiled sweep steps (``sim.fast_sweep``)."""
+        return self.cell_planes is not None or self.cell_penalty is not None
 
     @property
     def prior(self) -> PriorKnowledge:
@@ -169,13 +188,14 @@ def build_spec(config: TrialConfig, job: JobPlan, soil_texture: bool = True) -> 
     tangent_planes = config.sim.cell_contact == "tangent_plane"
     pad = add_tool(
         arm_spec, arm_spec.body(mount.body_name), mount.pos, mount.quat, tool_cfg,
-        payload_kg=scale.payload_kg, cells_meet_surface=not tangent_planes,
+        payload_kg=scale.payload_kg, cells_meet_surface=config.sim.cell_contact == "heightfield",
         flange_sensor=SENSORS[config.sensor.kind].at_flange,
     )  # fmt: skip
     spec.attach(arm_spec, prefix=ARM_PREFIX, frame=_base_frame(spec, config))
     if tangent_planes:
         add_cell_planes(spec, cell_contact_geoms(pad), SURFACE_GEOM)
-    # The tool touches nothing but the surface and, in its stead, the cells' planes.
+    # The tool touches nothing but the surface and, in its stead, the cells' planes (with the
+    # penalty contact the cells touch nothing: their forces are applied, ``sim.penalty``).
     spec.add_sensor(
         name=CONTACT_SENSOR, type=mujoco.mjtSensor.mjSENS_CONTACT,
         objtype=mujoco.mjtObj.mjOBJ_XBODY, objname=ARM_PREFIX + TOOL_BODY,
@@ -345,11 +365,19 @@ def build_cell(
         (FLANGE_FORCE_SENSOR, FLANGE_TORQUE_SENSOR) if at_flange
         else (FORCE_SENSOR, TORQUE_SENSOR)
     )  # fmt: skip
+    penalty = None
+    if config.sim.cell_contact == "penalty":
+        spheres = cell_contact_geoms(pad)
+        mixed = mixed_pair_parameters(spec.geom(spheres[0]), spec.geom(SURFACE_GEOM))
+        penalty = CellPenalty(
+            model, spheres, SURFACE_GEOM, mixed.friction[0], config.sim, touch_adr,
+            int(sensor[CONTACT_SENSOR]),
+        )  # fmt: skip
     return Cell(
         model, config, surface, arm, tool, pad, int(sensor[ARM_PREFIX + force]),
         int(sensor[ARM_PREFIX + torque]), touch_adr, touch_sites,
         int(sensor[CONTACT_SENSOR]), link_adr, planes, start_q, texture,
-        RailIndex.from_model(model), job, walk,
+        RailIndex.from_model(model), job, walk, penalty,
     )  # fmt: skip
 
 

@@ -143,9 +143,10 @@ class TrialLoop:
 
     def steady_step(self) -> LoopState | None:
         """The loop's part of its next step if that can be a compiled steady sweep's
-        (``FastSweep``): one physics step a control step on the cells' planes, no sensor fault
+        (``FastSweep``): one physics step a control step on the cells' planes or penalty
+        contact, no sensor fault
         or delay, the rail at rest; else None."""
-        if self.cell.cell_planes is None or self.physics_per_control != 1:
+        if not self.cell.compiled_contact or self.physics_per_control != 1:
             return None
         if not self.sensor_faults.clean or self.sensor_delay.steps or self.torque_delay.steps:
             return None
@@ -170,13 +171,14 @@ class TrialLoop:
 
         The stack runs once, then the physics steps ``physics_per_control`` times with its
         torque held (a zero-order hold, as a robot's controller holds a command between cycles).
-        ``begun``: the cells' planes are placed and MuJoCo's first half step is taken (by
-        ``FastSweep``, which handed the step back).
+        ``begun``: the cells' planes are placed, MuJoCo's first half step is taken and the
+        cells' penalty forces are applied (by ``FastSweep``, which handed the step back).
         """
         m, d, cell = self.model, self.data, self.cell
         if not begun:
             cell.place_cell_planes(d)
             mujoco.mj_step1(m, d)
+            cell.press_cells(d)
         reading, reading_t_s = self._sensed()
         self.robot.set_reading(reading, reading_t_s)
         state = self.robot.state()
@@ -235,9 +237,14 @@ class TrialLoop:
                 self.robot.apply_torque(tau_nm)
         if first:
             mujoco.mj_step2(m, d)
+        elif self.cell.cell_penalty is not None:  # its forces between the two halves
+            mujoco.mj_step1(m, d)
+            self.cell.press_cells(d)
+            mujoco.mj_step2(m, d)
         else:
             self.cell.place_cell_planes(d)
             mujoco.mj_step(m, d)
+        self.cell.sense_cells(d)
         self.physics_steps += 1
         if self.link is not None:
             self.link.record(d.time, self._raw_reading())
@@ -444,8 +451,8 @@ class TrialRun:
             self.loop.stack.start_at(
                 start.patches_finished, start.t_s, start.counts, start.recoveries, start.skipped
             )
-        self.compiled_sweep = (  # the kernel steps the cells on their planes alone
-            config.sim.compiled_sweep and self.cell.cell_planes is not None
+        self.compiled_sweep = (  # the kernel steps the cells on their planes or penalty alone
+            config.sim.compiled_sweep and self.cell.compiled_contact
         )
         self.warmup_s = self.loop.fast.warm_up() if self.compiled_sweep else 0.0
 
