@@ -25,8 +25,10 @@ measured on the same footing as the default's.
 The physics is MuJoCo's step alone, timed twice on the recorded states: as the cell steps, and
 in free space (a copy of the model with its contacts disabled and no gravity), the floor issue
 34 measures the compiled sweep against; with ``sim.cell_contact`` = ``tangent_plane`` (the
-default) the loop also puts each pad cell's plane under it before the step, and that cost,
-part of the loop's, is printed apart.
+default) the loop also puts each pad cell's plane under it before the step, and with
+``penalty`` (``sim/penalty.py``) it computes the cells' forces between the step's halves: that
+cost, part of the loop's, is printed apart (the recorded states hold the forces applied, so the
+physics replayed from them steps the same forces).
 
 The compiled kernels' warm-up (``cabclean.jit.warm_up``) is timed first and printed apart; it
 loads them from Numba's disk cache, or compiles them where the cache is empty. ``--cold`` also
@@ -111,6 +113,8 @@ def main() -> None:
         )
     if loop.cell.cell_planes is not None:
         print(f"  of the loop, placing the cells' planes: {placing_us(loop):.1f} us/step")
+    if loop.cell.cell_penalty is not None:
+        print(f"  of the loop, the cells' penalty forces: {pressing_us(loop):.1f} us/step")
     if args.job is not None:
         print(job_speed(args.job))
 
@@ -143,6 +147,16 @@ def placing_us(loop: TrialLoop, repeats: int = 2000) -> float:
     start = time.perf_counter()
     for _ in range(repeats):
         loop.cell.place_cell_planes(loop.data)
+    return (time.perf_counter() - start) / repeats * 1e6
+
+
+def pressing_us(loop: TrialLoop, repeats: int = 2000) -> float:
+    """Microseconds the loop spends each step on the cells' penalty forces (``sim.penalty``;
+    their sensors' writing after the step, a few additions, left out), in the sweep's last
+    pose (each press writes the same forces again)."""
+    start = time.perf_counter()
+    for _ in range(repeats):
+        loop.cell.press_cells(loop.data)
     return (time.perf_counter() - start) / repeats * 1e6
 
 

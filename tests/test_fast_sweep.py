@@ -93,6 +93,7 @@ def _same_trial(compiled: TrialResult, python: TrialResult) -> None:
         ("own_model", OWN_MODEL_PATCH),
         ("joint_friction", JOINT_FRICTION),
         ("gap_felt", [*GAP_PATCH, "task.gap_feel=true"]),
+        ("penalty", [*SHORT_PATCH, "sim.cell_contact=penalty"]),
     ],
 )
 def test_the_compiled_sweep_gives_the_python_loops_trial_to_the_last_digit(
@@ -110,7 +111,7 @@ def test_the_compiled_sweep_gives_the_python_loops_trial_to_the_last_digit(
 # the gap felt, 16 % on 2026-12-21: each pass crosses the gap in Python, the set point eased).
 KERNEL_SHARE = {
     "cab_patch": 0.99, "paced_step": 0.45, "reduced_front": 0.99, "snag": 0.99, "own_model": 0.99,
-    "joint_friction": 0.99, "gap_felt": 0.15,
+    "joint_friction": 0.99, "gap_felt": 0.15, "penalty": 0.99,
 }  # fmt: skip
 
 
@@ -151,8 +152,9 @@ class _Sink:
 def test_a_trial_on_the_heightfields_own_contacts_runs_every_step_in_python(
     tmp_path: Path,
 ) -> None:
-    """The kernel steps the cells on their planes alone: MuJoCo's heightfield contacts leave
-    the compiled sweep off, and the trial is built (it was an AssertionError at its start)."""
+    """The kernel steps the cells on their planes or their penalty contact alone: MuJoCo's
+    heightfield contacts leave the compiled sweep off, and the trial is built (it was an
+    AssertionError at its start)."""
     config = load_config(None, [*QUIET, *SHORT_PATCH, "sim.cell_contact=heightfield"])
     trial = TrialRun(config, *plan_job(config), tmp_path)
     assert trial.cell.cell_planes is None

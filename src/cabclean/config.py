@@ -687,14 +687,14 @@ class SimConfig(_Section):
         "contact (sim/penalty.py, the sim.penalty_* keys)",
     )
     penalty_stiffness_n_m: float = Field(
-        1770.0, gt=0, le=20000.0,
+        1615.0, gt=0, le=20000.0,
         description="sim.cell_contact: penalty, a cell's contact stiffness (the reference's "
-        "cell sinks 0.452 mm at its 0.80 N of 20 N); stable while sqrt(k / 0.01 kg) "
+        "cell at rest sinks 0.495 mm under its 0.80 N of 20 N); stable while sqrt(k / 0.01 kg) "
         "sim.timestep_s stays well below 2",
     )  # fmt: skip
     penalty_damping_ns_m: float = Field(
         4.0, ge=0, le=20.0,
-        description="sim.cell_contact: penalty, a cell's contact damping (damping ratio 0.46 "
+        description="sim.cell_contact: penalty, a cell's contact damping (damping ratio 0.48 "
         "on a 0.01 kg cell); keep it times sim.timestep_s / 0.01 kg below 1",
     )  # fmt: skip
     penalty_slip_speed_m_s: float = Field(

@@ -22,23 +22,26 @@ as they read MuJoCo's contacts, with no reader changed.
 
 The constants (``sim.penalty_*``) and why:
 
-- k = 1770 N/m: in the reference's sweep (patch, 20 N, 0.1 m/s) a cell carries 0.80 N and sinks
-  0.452 mm into its plane (MuJoCo's soft contact, ``solref`` 11 ms mixed), 1770 N/m. In series
-  with the cell's 120 N/m spring it leaves the pad's stiffness where it was.
-- c_d = 4 N s/m: the cell (m = 0.01 kg) on k and its spring (1890 N/m in all) has
-  omega = 435 rad/s, omega dt = 0.43 at 1 ms and 0.87 at 2 ms, within semi-implicit Euler's
-  bound of 2; c_d gives it a damping ratio of 0.46, and c_d dt / m = 0.4 and 0.8, below 1, so
+- k = 1615 N/m: pressed at rest with 20 N on a plate (the ramp's end), a reference cell
+  carries 0.800 N and sinks 0.495 mm into its plane (MuJoCo's soft contact, ``solref`` 11 ms
+  mixed): 1615 N/m, so the penalty pad sinks as deep. (Sliding at 0.1 m/s the same cell sinks
+  0.452 mm, 1770 N/m: MuJoCo's normal force is solved together with its friction's.)
+- c_d = 4 N s/m: the cell (m = 0.01 kg) on k and its 120 N/m spring (1735 N/m in all) has
+  omega = 417 rad/s, omega dt = 0.42 at 1 ms and 0.83 at 2 ms, within semi-implicit Euler's
+  bound of 2; c_d gives it a damping ratio of 0.48, and c_d dt / m = 0.4 and 0.8, below 1, so
   the explicit damping neither diverges (bound 2) nor flips the sign of the velocity each step.
-- v_s = 0.01 m/s: below it the friction is a viscous mu F_n / v_s, 7 N s/m a newton of F_n
-  over the pad's cells, whose explicit step (b dt / m_eff) stays below 2 for any part of the
-  arm the pad drags of 0.0035 kg a newton or more at 1 ms; above it (the sweep's 0.1 m/s) it is
-  Coulomb's.
+- v_s = 0.01 m/s: below it the friction is a viscous mu F_n / v_s, 35 N s/m a newton of F_n
+  (700 N s/m over the pad at 20 N), explicit too: b dt / m_eff stays below 2 for whatever the
+  pad drags sideways (the tool on the arm's wrist) of 0.35 kg or more at 1 ms, 0.7 kg at 2 ms.
+  The sweep slides at 0.1 m/s, where the friction is Coulomb's, mu F_n, and only its direction
+  turns with the velocity.
 
 Where it differs from the reference: the friction never sticks (a cell at rest on the surface
 creeps under a sideways force, at v_s F_t / (mu F_n)); MuJoCo's soft friction at 0.1 m/s
 reaches only 0.25 F_n of the cone's 0.35 F_n, this one 0.35 F_n; the force is linear in d where
-MuJoCo's impedance grows over the first mm (``surfaces.CONTACT_SOLIMP``); and the force of a
-step is that of the step's start (explicit), MuJoCo's that of its end (implicit).
+MuJoCo's impedance grows over the first mm (``surfaces.CONTACT_SOLIMP``); and the force is
+explicit, of the step's start, where MuJoCo's solver finds its contacts' forces together with
+the step's accelerations.
 """
 
 from __future__ import annotations

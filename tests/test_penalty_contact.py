@@ -1,0 +1,140 @@
+"""The cells' penalty contact (sim.penalty): its law on one ball, and the pad it makes on a plate
+against the reference, the cells' contacts on their tangent planes (sim.cell_contact)."""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+import pytest
+
+from cabclean.config import SimConfig, load_config
+from cabclean.planning.job import plan_job
+from cabclean.planning.supervisor import Phase
+from cabclean.sim.penalty import CellPenalty
+from cabclean.sim.scene import build_cell
+from cabclean.sim.surfaces import SURFACE_GEOM
+from cabclean.sim.trial import TrialLoop
+
+RADIUS_M = 0.008
+SIM = SimConfig(cell_contact="penalty")
+PLATE = [  # a flat plate, the robot told so: the pad pressed square on it
+    "task.scope=patch",
+    "surface.kind=plane",
+    "prior.plan_radius_m=null",
+    "prior.slope_deg=0",
+    "output.images=false",
+    "output.report=false",
+]
+
+
+def ball_over_flat_field() -> mujoco.MjModel:
+    """A free ball over a flat heightfield turned 90 degrees about world y: its top (at its
+    frame's origin, MuJoCo's elevations of a flat field being all 0) faces -x."""
+    spec = mujoco.MjSpec()
+    spec.add_hfield(name="field", size=[0.1, 0.1, 0.005, 0.05], nrow=11, ncol=11,
+                    userdata=[0.0] * 121)  # fmt: skip
+    spec.worldbody.add_geom(
+        name=SURFACE_GEOM, type=mujoco.mjtGeom.mjGEOM_HFIELD, hfieldname="field",
+        quat=[np.sqrt(0.5), 0.0, -np.sqrt(0.5), 0.0], contype=0, conaffinity=0,
+    )  # fmt: skip
+    ball = spec.worldbody.add_body(name="ball")
+    ball.add_freejoint()
+    ball.add_geom(name="ball", type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[RADIUS_M, 0, 0],
+                  pos=[0.0, 0.0, 0.01], mass=0.01, contype=0, conaffinity=0)  # fmt: skip
+    return spec.compile()
+
+
+def pressed_ball(depth_m: float, velocity_0: list[float]) -> tuple[CellPenalty, mujoco.MjData]:
+    """The ball ``depth_m`` into the field's top (x = 0), moving at ``velocity_0``, its penalty
+    forces pressed."""
+    model = ball_over_flat_field()
+    data = mujoco.MjData(model)
+    data.qpos[:3] = [-RADIUS_M + depth_m, 0.02, -0.01]  # the sphere's centre at z = 0
+    data.qvel[:3] = velocity_0
+    mujoco.mj_forward(model, data)
+    penalty = CellPenalty(model, ["ball"], SURFACE_GEOM, 0.35, SIM, np.zeros(1, np.int64), 0)
+    penalty.press(data)
+    return penalty, data
+
+
+def test_a_balls_normal_force_is_its_springs_and_dampers_along_the_way_out() -> None:
+    penalty, data = pressed_ball(0.0005, [0.02, 0.0, 0.0])  # pressing on at 20 mm/s
+    expected_n = SIM.penalty_stiffness_n_m * 0.0005 + SIM.penalty_damping_ns_m * 0.02
+    assert penalty.normal_n[0] == pytest.approx(expected_n, rel=1e-9)
+    assert data.xfrc_applied[1, 0] == pytest.approx(-expected_n, rel=1e-9)  # out is -x
+
+
+def test_a_sliding_balls_friction_is_coulombs_against_its_slide() -> None:
+    penalty, data = pressed_ball(0.0005, [0.0, 0.1, -0.1])  # sliding at 0.14 m/s
+    friction_0 = data.xfrc_applied[1, :3] * [0.0, 1.0, 1.0]  # its part along the surface
+    slide = np.array([0.0, 1.0, -1.0]) / np.sqrt(2.0)
+    np.testing.assert_allclose(friction_0, -0.35 * penalty.normal_n[0] * slide, rtol=1e-9)
+
+
+def test_friction_falls_linearly_below_the_slip_speed() -> None:
+    slow = 0.25 * SIM.penalty_slip_speed_m_s
+    penalty, data = pressed_ball(0.0005, [0.0, slow, 0.0])
+    assert data.xfrc_applied[1, 1] == pytest.approx(-0.35 * 0.25 * penalty.normal_n[0], rel=1e-9)
+
+
+def test_the_force_turns_the_ball_about_its_centre_of_mass_from_the_contact_point() -> None:
+    _, data = pressed_ball(0.0005, [0.0, 0.1, 0.0])
+    arm_m = np.array([0.00025, 0.02, 0.0]) - data.xipos[1]  # the depth's midpoint
+    np.testing.assert_allclose(
+        data.xfrc_applied[1, 3:], np.cross(arm_m, data.xfrc_applied[1, :3]), atol=1e-12
+    )
+
+
+def test_a_ball_clear_of_the_surface_feels_nothing() -> None:
+    assert pressed_ball(0.0001, [0.0, 0.0, 0.0])[0].normal_n[0] > 0.0  # pressed, it would
+    penalty, data = pressed_ball(-0.0001, [0.5, 0.0, 0.0])  # 0.1 mm off, coming on fast
+    assert penalty.normal_n[0] == 0.0 and not data.xfrc_applied.any()
+
+
+@pytest.fixture(scope="module")
+def pushed() -> dict[str, tuple[TrialLoop, np.ndarray]]:
+    """Each contact's trial on the plate at its first sweep step, the pad at rest at 20 N (the
+    ramp's end), and that step's log row."""
+    trials = {}
+    for contact in ("tangent_plane", "penalty"):
+        config = load_config(None, [*PLATE, f"sim.cell_contact={contact}"])
+        loop = TrialLoop(config, build_cell(*plan_job(config)))
+        row = loop.step(interrupt=False)
+        while loop.phase != Phase.SWEEP:
+            row = loop.step(interrupt=False)
+        trials[contact] = (loop, row.copy())
+    return trials
+
+
+def test_the_ft_sensor_reads_the_commanded_force_and_the_cells_penalty_forces(
+    pushed: dict[str, tuple[TrialLoop, np.ndarray]],
+) -> None:
+    loop, row = pushed["penalty"]
+    assert loop.data.ncon == 0  # no MuJoCo contact carries the pad
+    measured_n = row[loop._col["sensor_fz_n"]]  # the F/T sensor's, its gravity load taken off
+    assert measured_n == pytest.approx(row[loop._col["setpoint_n"]], rel=0.005)
+    assert loop.cell.cell_penalty is not None
+    assert measured_n == pytest.approx(loop.cell.cell_penalty.normal_n.sum(), rel=0.005)
+
+
+def test_the_cells_touch_sensors_and_the_true_force_read_the_penalty_forces(
+    pushed: dict[str, tuple[TrialLoop, np.ndarray]],
+) -> None:
+    loop, row = pushed["penalty"]
+    touch_n = loop.data.sensordata[loop.cell.touch_adr]
+    assert loop.cell.cell_penalty is not None
+    np.testing.assert_array_equal(touch_n, loop.cell.cell_penalty.normal_n)
+    true_0 = row[loop._col["true_fx_n"] : loop._col["true_fx_n"] + 3]
+    into_surface = loop.cell.surface.plane.R_0P[:, 2]  # the log's truth: the tool's force on it
+    assert true_0 @ into_surface == pytest.approx(touch_n.sum(), rel=1e-3)
+
+
+def test_the_penalty_pad_sinks_into_the_plate_as_deep_as_the_references(
+    pushed: dict[str, tuple[TrialLoop, np.ndarray]],
+) -> None:
+    def depth_m(contact: str) -> float:
+        loop, row = pushed[contact]
+        p_0S = row[loop._col["px_m"] : loop._col["px_m"] + 3]
+        return float(p_0S @ loop.cell.surface.plane.R_0P[:, 2])
+
+    assert depth_m("penalty") == pytest.approx(depth_m("tangent_plane"), abs=1e-5)
