@@ -1,12 +1,13 @@
 """The steady sweep compiled end to end (issue 14): many control steps in one kernel call.
 
 In the sweep, once the force has ramped up and while nothing is about to change, every control
-step of ``TrialLoop.step`` is the same sequence: the cells' planes, MuJoCo's first half step,
-the F/T reading, the arm's terms (the world's, or the controller's own model's at the measured
+step of ``TrialLoop.step`` is the same sequence: the cells' planes, MuJoCo's first half step
+(then, with ``sim.cell_contact: penalty``, the cells' penalty forces: ``sim.penalty``), the F/T
+reading, the arm's terms (the world's, or the controller's own model's at the measured
 state: ``sim.own_model``), the estimator (Eq. 8-11), S's kinematics, the supervisor's safety
 checks, the raster's sample and its projection (Sec. 3.2), the edge watch, the gap feel's
-centre of pressure, the hybrid law (Eq. 7), the touch map, MuJoCo's second half step, the soil
-and the log row.
+centre of pressure, the hybrid law (Eq. 7), the touch map, MuJoCo's second half step (and the
+penalty forces' sensors), the soil and the log row.
 ``FastSweep.run`` does up to a chunk of such steps in one compiled kernel that calls MuJoCo
 through ``jit.void_call`` on the model's and data's addresses, and the same kernels the Python
 path calls, in the same order. Python runs only between chunks.
@@ -14,8 +15,8 @@ path calls, in the same order. Python runs only between chunks.
 A step that would be anything else (a limit broken, the contact lost, the raster's end, an edge
 felt ahead, a gap felt under the pad's leading cells or ground felt rising ahead
 (``planning.gap_feel``), the time budget spent, a state MuJoCo found bad) is handed back before
-the kernel changes any state but the cells' planes and MuJoCo's first half step, both of which
-the Python path redoes to the same values; ``TrialLoop.step`` then runs it. The log, the soil
+the kernel changes any state but the cells' planes, MuJoCo's first half step and the penalty
+forces, which ``TrialLoop.step(begun=True)`` then goes on from. The log, the soil
 and the touch map come out the same to the last digit (``tests/test_fast_sweep.py``). The
 Python path stays the reference and the readable form; this module is its compiled twin for
 the steady sweep.
