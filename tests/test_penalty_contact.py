@@ -3,6 +3,8 @@ against the reference, the cells' contacts on their tangent planes (sim.cell_con
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import mujoco
 import numpy as np
 import pytest
@@ -138,3 +140,28 @@ def test_the_penalty_pad_sinks_into_the_plate_as_deep_as_the_references(
         return float(p_0S @ loop.cell.surface.plane.R_0P[:, 2])
 
     assert depth_m("penalty") == pytest.approx(depth_m("tangent_plane"), abs=1e-5)
+
+
+def test_a_control_step_holding_two_physics_steps_presses_the_cells_in_each() -> None:
+    """At 500 Hz on a 1 ms physics step the loop's second, held step is split about the
+    penalty forces too (``xfrc_applied`` would otherwise hold the first step's forces)."""
+    config = load_config(None, [*PLATE, "sim.cell_contact=penalty", "control.rate_hz=500"])
+    loop = TrialLoop(config, build_cell(*plan_job(config)))
+    penalty = loop.cell.cell_penalty
+    assert penalty is not None and loop.physics_per_control == 2
+    calls = {"press": 0, "sense": 0}
+
+    def counted(
+        name: str, call: Callable[[mujoco.MjData], None]
+    ) -> Callable[[mujoco.MjData], None]:
+        def counting(data: mujoco.MjData) -> None:
+            calls[name] += 1
+            call(data)
+
+        return counting
+
+    penalty.press = counted("press", penalty.press)  # type: ignore[method-assign]
+    penalty.sense = counted("sense", penalty.sense)  # type: ignore[method-assign]
+    for _ in range(3):
+        loop.step(interrupt=False)
+    assert calls == {"press": 6, "sense": 6} and loop.physics_steps == 6
