@@ -66,17 +66,22 @@ def test_a_balls_normal_force_is_its_springs_and_dampers_along_the_way_out() -> 
     assert data.xfrc_applied[1, 0] == pytest.approx(-expected_n, rel=1e-9)  # out is -x
 
 
-def test_a_sliding_balls_friction_is_coulombs_against_its_slide() -> None:
-    penalty, data = pressed_ball(0.0005, [0.0, 0.1, -0.1])  # sliding at 0.14 m/s
-    friction_0 = data.xfrc_applied[1, :3] * [0.0, 1.0, 1.0]  # its part along the surface
+def test_a_sliding_balls_friction_opposes_its_slide_and_nears_coulombs_as_it_speeds() -> None:
     slide = np.array([0.0, 1.0, -1.0]) / np.sqrt(2.0)
-    np.testing.assert_allclose(friction_0, -0.35 * penalty.normal_n[0] * slide, rtol=1e-9)
+    share = []  # of mu F_n, at 0.1, 1 and 10 m/s
+    for speed_m_s in (0.1, 1.0, 10.0):
+        penalty, data = pressed_ball(0.0005, list(speed_m_s * np.array([0.0, *slide[1:]])))
+        friction_0 = data.xfrc_applied[1, :3] * [0.0, 1.0, 1.0]  # its part along the surface
+        share.append(-(friction_0 @ slide) / (0.35 * penalty.normal_n[0]))
+        np.testing.assert_allclose(friction_0, (friction_0 @ slide) * slide, atol=1e-12)  # along it
+    v_s = SIM.penalty_slip_speed_m_s
+    assert share == pytest.approx([0.1 / (0.1 + v_s), 1.0 / (1.0 + v_s), 10.0 / (10.0 + v_s)])
+    assert share[0] < share[1] < share[2] < 1.0
 
 
-def test_friction_falls_linearly_below_the_slip_speed() -> None:
-    slow = 0.25 * SIM.penalty_slip_speed_m_s
-    penalty, data = pressed_ball(0.0005, [0.0, slow, 0.0])
-    assert data.xfrc_applied[1, 1] == pytest.approx(-0.35 * 0.25 * penalty.normal_n[0], rel=1e-9)
+def test_friction_is_half_coulombs_at_the_slip_speed() -> None:
+    penalty, data = pressed_ball(0.0005, [0.0, SIM.penalty_slip_speed_m_s, 0.0])
+    assert data.xfrc_applied[1, 1] == pytest.approx(-0.5 * 0.35 * penalty.normal_n[0], rel=1e-9)
 
 
 def test_the_force_turns_the_ball_about_its_centre_of_mass_from_the_contact_point() -> None:

@@ -698,9 +698,10 @@ class SimConfig(_Section):
         "on a 0.01 kg cell); keep it times sim.timestep_s / 0.01 kg below 1",
     )  # fmt: skip
     penalty_slip_speed_m_s: float = Field(
-        0.01, gt=0, le=0.1,
-        description="sim.cell_contact: penalty, the sliding speed below which the friction "
-        "falls linearly to zero (no stick: a regularised Coulomb friction)",
+        0.04, gt=0, le=0.1,
+        description="sim.cell_contact: penalty, v_s of the friction mu F_n |v| / (|v| + v_s): "
+        "0.04 gives what MuJoCo's soft friction gives the reference at 0.05-0.3 m/s (0.20-0.32 "
+        "F_n of its 0.35); a small v_s, Coulomb's friction smoothed near rest (no stick)",
     )  # fmt: skip
     controller_model: Literal["world", "own"] = Field(
         "world",

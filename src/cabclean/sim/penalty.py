@@ -8,7 +8,7 @@ the contact point p = c - (r - d / 2) n (MuJoCo's midpoint) moving at v (the cel
 ``cvel`` carried to p) the surface pushes with
 
     F_n = max(0, k d - c_d (n . v))          (a spring-damper; d's rate is -n . v)
-    F_t = -mu F_n v_t / max(|v_t|, v_s)      (Coulomb's, linear below the slip speed v_s)
+    F_t = -mu F_n v_t / (|v_t| + v_s)        (Coulomb's mu F_n well above the slip speed v_s)
 
 with v_t = v - (n . v) n and mu the pair's slide friction (``contact.mixed_pair_parameters``).
 The force goes to the cell's body as ``xfrc_applied``, with its moment about the body's centre
@@ -30,15 +30,20 @@ The constants (``sim.penalty_*``) and why:
   omega = 417 rad/s, omega dt = 0.42 at 1 ms and 0.83 at 2 ms, within semi-implicit Euler's
   bound of 2; c_d gives it a damping ratio of 0.48, and c_d dt / m = 0.4 and 0.8, below 1, so
   the explicit damping neither diverges (bound 2) nor flips the sign of the velocity each step.
-- v_s = 0.01 m/s: below it the friction is a viscous mu F_n / v_s, 35 N s/m a newton of F_n
-  (700 N s/m over the pad at 20 N), explicit too: b dt / m_eff stays below 2 for whatever the
-  pad drags sideways (the tool on the arm's wrist) of 0.35 kg or more at 1 ms, 0.7 kg at 2 ms.
-  The sweep slides at 0.1 m/s, where the friction is Coulomb's, mu F_n, and only its direction
-  turns with the velocity.
+- v_s = 0.04 m/s: the reference's friction is MuJoCo's soft one, whose force on a sliding
+  cell grows with its speed: 0.20, 0.25 and 0.32 F_n at 0.05, 0.1 and 0.3 m/s (its cone's mu
+  0.35; measured on the patch's sweep at those speeds), which mu |v_t| / (|v_t| + v_s) gives
+  with v_s = 0.0375, 0.040 and 0.028 m/s. 0.04 m/s matches the sweep's 0.1 m/s, and the patch's
+  figures with it (BENCHMARKS.md). As |v_t| falls to 0 it is a viscous mu F_n / v_s, 8.75 N s/m
+  a newton of F_n (175 N s/m over the pad at 20 N), explicit: b dt / m_eff stays below 2 for
+  whatever the pad drags sideways (the tool on the arm's wrist) of 0.09 kg or more at 1 ms,
+  0.18 kg at 2 ms. A small v_s makes it Coulomb's friction, smoothed only near rest; then
+  the pad drags 40 % harder at 0.1 m/s than the reference and damps less, and the figures part
+  (BENCHMARKS.md).
 
 Where it differs from the reference: the friction never sticks (a cell at rest on the surface
-creeps under a sideways force, at v_s F_t / (mu F_n)); MuJoCo's soft friction at 0.1 m/s
-reaches only 0.25 F_n of the cone's 0.35 F_n, this one 0.35 F_n; the force is linear in d where
+creeps under a sideways force, at about v_s F_t / (mu F_n)), though neither does MuJoCo's soft
+friction quite; the force is linear in d where
 MuJoCo's impedance grows over the first mm (``surfaces.CONTACT_SOLIMP``); and the force is
 explicit, of the step's start, where MuJoCo's solver finds its contacts' forces together with
 the step's accelerations.
@@ -202,7 +207,7 @@ def penalty_forces(
         if f_n <= 0.0:
             continue
         tx, ty, tz = vx - v_n * n0, vy - v_n * n1, vz - v_n * n2
-        drag = mu * f_n / max(math.sqrt(tx * tx + ty * ty + tz * tz), slip_m_s)
+        drag = mu * f_n / (math.sqrt(tx * tx + ty * ty + tz * tz) + slip_m_s)
         fx, fy, fz = f_n * n0 - drag * tx, f_n * n1 - drag * ty, f_n * n2 - drag * tz
         force_0[i, 0], force_0[i, 1], force_0[i, 2] = fx, fy, fz
         normal_n[i] = f_n
