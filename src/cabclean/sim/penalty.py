@@ -42,11 +42,12 @@ The constants (``sim.penalty_*``) and why:
   (BENCHMARKS.md).
 
 Where it differs from the reference: the friction never sticks (a cell at rest on the surface
-creeps under a sideways force, at about v_s F_t / (mu F_n)), though neither does MuJoCo's soft
-friction quite; the force is linear in d where
-MuJoCo's impedance grows over the first mm (``surfaces.CONTACT_SOLIMP``); and the force is
-explicit, of the step's start, where MuJoCo's solver finds its contacts' forces together with
-the step's accelerations.
+creeps under a sideways force, at about v_s F_t / (mu F_n)), though MuJoCo's soft friction is
+no hard stick either; the force is linear in d where MuJoCo's impedance grows over the first
+mm (``surfaces.CONTACT_SOLIMP``); and the force is explicit, of the step's start, where
+MuJoCo's solver finds its contacts' forces together with the step's accelerations. Writing
+the forces into the sensors' slots, rather than handing their readers an array, leaves every
+reader (the Python path's and the compiled sweep's) as it is.
 """
 
 from __future__ import annotations
