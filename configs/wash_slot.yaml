@@ -15,6 +15,8 @@ task:
   first_pass_speed_m_s: 0.2  # the top row's first passes, under no pass felt (0.25: 4.12 deg)
   overlap: 0.1  # 9 passes per 0.76 m patch, not 10 (0.05: 8, tilting 3.7 deg)
   patch_max_height_m: 0.78  # two rows of patches instead of four: 10 transitions, not 20
+  depth_allowance_m: 0.03  # the top pass and the outer passes reach the target's edges on a
+  # surface 3 cm deeper than told (the cab unlike its prior leaves a 10 mm strip along the top)
   max_accel_m_s2: 0.75  # the raster's ramps (1.0 / 10 tilts the pad 3.53 deg)
   max_jerk_m_s3: 7.5
   step_accel_m_s2: 1.0  # the steps between passes

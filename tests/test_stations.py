@@ -19,6 +19,7 @@ from cabclean.planning.stations import (
     PatchLimits,
     Rail,
     StationPlan,
+    coarse_depth_m,
     coverage_cells,
     plan_from_dict,
     plan_stations,
@@ -326,3 +327,63 @@ def test_an_uncovered_strip_names_the_target_edge_it_lies_along() -> None:
     assert "along the top edge, u from 0.010 to 0.025 m, v from 1.985 to 1.990 m" in (
         uncovered_text(top)
     )
+
+
+# --- a depth allowance: the truth deeper than the coarse shape (task.depth_allowance_m) ----------
+ALLOWANCE_M = 0.03
+
+
+def _allowing(depth_allowance_m: float) -> TaskConfig:
+    return TASK.model_copy(update={"depth_allowance_m": depth_allowance_m})
+
+
+def test_with_a_depth_allowance_the_top_rows_pad_reaches_the_target_top_that_much_deeper() -> None:
+    # Planes on the shape (no clearance): without the allowance the edge pressed 3 cm deeper
+    # stops 0.03 sin(16 deg) = 8.3 mm short of the top.
+    front = _leaning_plane(0.0)
+    plan = plan_stations(front, RAIL, _allowing(ALLOWANCE_M), PAD_M)
+    top_m = front.wash_line_m - TASK.wash_line_margin_m
+    for height_m in _top_edges_in_contact_m(plan, ALLOWANCE_M):
+        assert height_m == pytest.approx(top_m, abs=1e-6)
+
+
+def test_a_depth_allowance_keeps_the_top_rows_pad_on_its_plane_under_the_wash_line() -> None:
+    # 5 cm would raise the edge on the shape 13.8 mm above the target's top, past the line.
+    front = _leaning_plane(0.0)
+    plan = plan_stations(front, RAIL, _allowing(0.05), PAD_M)
+    for height_m in _top_edges_in_contact_m(plan, 0.0):
+        assert height_m == pytest.approx(front.wash_line_m - WASH_LINE_GUARD_M, abs=1e-9)
+
+
+def test_with_a_depth_allowance_the_outer_pads_reach_the_target_sides_that_much_deeper() -> None:
+    # The cab curves back to its sides: a pad pressed deeper lands further in.
+    plan = plan_stations(CAB, RAIL, _allowing(ALLOWANCE_M), PAD_M)
+    last = max(patch.column for patch in plan.patches)
+    for patch in plan.patches:
+        if patch.column not in (0, last):
+            continue
+        vertices = patch.raster.vertices_uv_m
+        outer = vertices[np.argmin(vertices[:, 0])] if patch.column == 0 else vertices.max(0)
+        side = -1.0 if patch.column == 0 else 1.0
+        edge_uv = outer + np.array([side * 0.5 * PAD_M, 0.0])
+        depth_m = coarse_depth_m(CAB, patch.plane, edge_uv) + ALLOWANCE_M
+        u_m = CAB.plane.to_plane(patch.plane.to_world(edge_uv[0], edge_uv[1], depth_m))[0]
+        target_u_m = plan.target.u_min_m if patch.column == 0 else plan.target.u_max_m
+        assert side * (u_m - target_u_m) >= -1e-3  # 8.7 mm short without the allowance
+
+
+def test_a_depth_allowance_raises_the_top_pass_alone() -> None:
+    # The passes below it keep their levels, and with them where they meet the front's features
+    # (the windscreen's lower edge). Limits the widened patches fit as well as the others (the
+    # default 0.6 m x 0.4 m would take a column and a row more).
+    limits = PatchLimits(max_width_m=0.65, max_height_m=0.78)
+    plain = plan_stations(CAB, RAIL, TASK, PAD_M, limits)
+    allowing = plan_stations(CAB, RAIL, _allowing(ALLOWANCE_M), PAD_M, limits)
+    for before, after in zip(plain.patches, allowing.patches, strict=True):
+        levels_before = np.unique(before.raster.vertices_uv_m[:, 1])
+        levels_after = np.unique(after.raster.vertices_uv_m[:, 1])
+        if before.row == 0:
+            assert levels_after[-1] > levels_before[-1] + 1e-3
+            assert levels_after[:-1] == pytest.approx(levels_before[:-1], abs=1e-9)
+        else:
+            assert levels_after == pytest.approx(levels_before, abs=1e-12)

@@ -336,6 +336,14 @@ class TaskConfig(_Section):
         description="the plan keeps the pad's upper edge this far below surface.wash_line_m "
         "(the top of task.region, or of the whole front's target area)",
     )  # fmt: skip
+    depth_allowance_m: float = Field(
+        0.0, ge=0, le=0.1,
+        description="the whole front's patches along the target's top and sides: their pads "
+        "are planned to reach those edges on a surface this much deeper than the coarse shape "
+        "along each patch's normal (pressed deeper on a front leaning back and curving back, a "
+        "pad lands lower and further in), the top still under the wash line on the patch's "
+        "plane; 0: on the coarse shape",
+    )  # fmt: skip
     surface_depth_m: float | None = Field(
         None,
         description="where the robot is told the surface starts along n over task.region "

@@ -157,6 +157,7 @@ def plan_raster(
     start_at_high_u: bool = False,
     step_bounds: tuple[float, float] | None = None,
     first_pass_speed_m_s: float | None = None,
+    top_lift_m: float = 0.0,
 ) -> RasterPlan:
     """The boustrophedon over ``region`` for a square pad of side ``pad_width_m``.
 
@@ -165,10 +166,15 @@ def plan_raster(
     first horizontal pass runs towards low u, the first vertical pass is the rightmost.
     ``step_bounds``: the acceleration and jerk bounds of the steps between passes (None: the
     passes' own); ``first_pass_speed_m_s``: the first pass's speed, if lower than the others'.
+    ``top_lift_m``: the region's top was raised so much (``planning.stations``' depth
+    allowance); horizontal passes stay where the region less it puts them, but for the top one,
+    which rises with it.
     """
     half = 0.5 * pad_width_m
     if passes == "horizontal":
-        levels = pass_levels_m(region.v_min_m, region.v_max_m, pad_width_m, overlap, True)
+        top_m = region.v_max_m - top_lift_m
+        levels = pass_levels_m(region.v_min_m, top_m, pad_width_m, overlap, True)
+        levels[0] += top_lift_m
         along = _span(region.u_min_m, region.u_max_m, half)
         vertices = _zigzag(levels, along[::-1] if start_at_high_u else along, horizontal=True)
     else:
@@ -258,12 +264,12 @@ def timed_raster(
 
 def plan_for_task(
     task: TaskConfig, pad_width_m: float, start_at_high_u: bool = False, top_row: bool = False,
-    single: bool = False,
+    single: bool = False, top_lift_m: float = 0.0,
 ) -> RasterPlan:  # fmt: skip
     """The raster a task configuration asks for (``plan_raster`` with its keys); a ``top_row``
     patch at ``task.top_row_speed_m_s``, its first pass, under no pass felt before, at
     ``task.first_pass_speed_m_s`` (as a ``single`` patch's first pass), its steps within
-    ``task.top_row_step_*``."""
+    ``task.top_row_step_*``; ``top_lift_m``: ``plan_raster``'s."""
     step_accel_m_s2, step_jerk_m_s3 = task.step_accel_m_s2, task.step_jerk_m_s3
     if top_row:
         step_accel_m_s2 = task.top_row_step_accel_m_s2 or step_accel_m_s2
@@ -277,5 +283,5 @@ def plan_for_task(
     return plan_raster(
         task.region, pad_width_m, task.overlap, task.passes, speed_m_s,
         task.max_accel_m_s2, task.max_jerk_m_s3, start_at_high_u, step_bounds,
-        task.first_pass_speed_m_s if top_row or single else None,
+        task.first_pass_speed_m_s if top_row or single else None, top_lift_m,
     )  # fmt: skip

@@ -22,6 +22,11 @@ its outline and the wash line. From it alone:
   end of its first pass nearer the cab's centre line and runs outward: a first pass has no pass
   above it whose touch tells where edges are (``planning.pace``), and the front's recesses (the
   windscreen's) lie inboard, so it climbs out of them rather than dropping in.
+- **Depth allowance** (``task.depth_allowance_m``, 0 by default): a truth deeper than the
+  coarse shape (a front leaning back or curving back more than told) meets a pad pressed along
+  n lower and further in, so the patches along the target's top and sides are widened to reach
+  those edges on a surface that much deeper (``_region_for_deeper``); the top row's top pass
+  alone rises, the passes below keep their levels.
 - **Stations**: one per column, the base on the rail where its u is the column centre's; each
   column is washed top to bottom (the dirty water runs onto what is still to clean), the
   stations in order along the rail.
@@ -218,6 +223,53 @@ def _region_in_plane(
     )  # fmt: skip
 
 
+class TargetEdges(NamedTuple):
+    """Which of the target's edges a patch's area lies on."""
+
+    low_u: bool
+    high_u: bool
+    top: bool
+
+
+def _region_for_deeper(
+    front: CoarseShape, plane: ReferencePlane, region: RegionConfig, edges: TargetEdges,
+    depth_allowance_m: float,
+) -> RegionConfig:  # fmt: skip
+    """``region`` (in ``plane``) widened at the target's ``edges`` so that its pads meet them on
+    a surface ``depth_allowance_m`` deeper along n than the coarse shape
+    (``task.depth_allowance_m``); the top no higher than ``WASH_LINE_GUARD_M`` under the wash
+    line on the plane itself.
+
+    Pressed ``d`` deeper, a pad's edge moves ``d n . e_u0`` across and ``d n . e_v0`` up the cab:
+    inwards at a side where the front curves back, down on a front leaning back (the normal
+    falling). A side or top that far further out in the plane's u or v (``e_u . e_u0`` and
+    ``rise = e_v . e_v0`` cab metres per metre) makes it up; on the coarse shape the pad then
+    reaches that far past the target's edge.
+    """
+    across_m = depth_allowance_m * float(plane.normal @ front.plane.R_0P[:, 0])
+    up_m = depth_allowance_m * float(plane.normal @ front.plane.R_0P[:, 1])
+    per_u = float(plane.R_0P[:, 0] @ front.plane.R_0P[:, 0])
+    u_min_m, u_max_m, v_max_m = region.u_min_m, region.u_max_m, region.v_max_m
+    if edges.low_u:
+        u_min_m -= max(across_m, 0.0) / per_u
+    if edges.high_u:
+        u_max_m += max(-across_m, 0.0) / per_u
+    if edges.top:
+        guard_m = _on_plane_v_m(front, plane, front.wash_line_m - WASH_LINE_GUARD_M)
+        v_max_m = min(v_max_m + max(-up_m, 0.0) / _rise(front, plane), max(guard_m, v_max_m))
+    return region.model_copy(update={"u_min_m": u_min_m, "u_max_m": u_max_m, "v_max_m": v_max_m})
+
+
+def _rise(front: CoarseShape, plane: ReferencePlane) -> float:
+    """Height gained per metre of v on ``plane``: ``e_v . e_v0``."""
+    return float(plane.R_0P[:, 1] @ front.plane.R_0P[:, 1])
+
+
+def _on_plane_v_m(front: CoarseShape, plane: ReferencePlane, height_m: float) -> float:
+    """The v on ``plane`` itself (its ``e_u`` level) at ``height_m``."""
+    return (height_m - float(_height_m(front, plane.origin_m))) / _rise(front, plane)
+
+
 def _top_in_plane(
     front: CoarseShape, plane: ReferencePlane, u_m: np.ndarray, top_m: float
 ) -> float:  # fmt: skip
@@ -233,15 +285,12 @@ def _top_in_plane(
     near the surface lies, the edge stays ``WASH_LINE_GUARD_M`` under the wash line: the cap
     never passes the plane's own for that height.
     """
-    rise = float(plane.R_0P[:, 1] @ front.plane.R_0P[:, 1])
-    origin_height_m = float(_height_m(front, plane.origin_m))
-    on_plane_m = (top_m - origin_height_m) / rise
+    on_plane_m = _on_plane_v_m(front, plane, top_m)
     at_top = front.point(u_m, np.full_like(u_m, top_m)).point_0
     reach_m = float(plane.to_plane(at_top)[:, 1].min())
     if abs(reach_m - on_plane_m) <= _TOLERANCE_M:
         return on_plane_m
-    guard_m = (front.wash_line_m - WASH_LINE_GUARD_M - origin_height_m) / rise
-    return min(reach_m, guard_m)
+    return min(reach_m, _on_plane_v_m(front, plane, front.wash_line_m - WASH_LINE_GUARD_M))
 
 
 def _pieces(low_m: float, high_m: float, count: int, seam_m: float) -> list[tuple[float, float]]:
@@ -259,17 +308,19 @@ def _fewest(length_m: float, max_m: float, seam_m: float) -> int:
 
 
 class _Grid(NamedTuple):
-    """Patches before ordering and timing: (row, column, area, plane, region)."""
+    """Patches before ordering and timing: (row, column, area, plane, region, and how far its
+    top was raised for the depth allowance)."""
 
-    cells: list[tuple[int, int, RegionConfig, ReferencePlane, RegionConfig]]
+    cells: list[tuple[int, int, RegionConfig, ReferencePlane, RegionConfig, float]]
     columns: int
 
 
 def _grid(
     front: CoarseShape, target: RegionConfig, pad_width_m: float, seam_m: float,
-    wash_line_margin_m: float, limits: PatchLimits,
+    wash_line_margin_m: float, limits: PatchLimits, depth_allowance_m: float = 0.0,
 ) -> _Grid:  # fmt: skip
-    """The fewest columns and rows whose regions, in their own planes, fit the limits."""
+    """The fewest columns and rows whose regions, in their own planes, fit the limits (at the
+    target's edges for a surface ``depth_allowance_m`` deeper: ``_region_for_deeper``)."""
     if min(limits.max_width_m, limits.max_height_m) < pad_width_m:
         raise ValueError("PatchLimits: a patch must be at least as wide and high as the pad")
     columns = _fewest(_width(target), limits.max_width_m, seam_m)
@@ -283,7 +334,12 @@ def _grid(
                 area = RegionConfig(u_min_m=u_low, u_max_m=u_high, v_min_m=v_low, v_max_m=v_high)
                 plane = front.patch_plane(area)
                 region = _region_in_plane(front, plane, area, wash_line_margin_m)
-                cells.append((row, column, area, plane, region))
+                lift_m = 0.0
+                if depth_allowance_m > 0.0:
+                    edges = TargetEdges(column == 0, column == columns - 1, row == 0)
+                    widened = _region_for_deeper(front, plane, region, edges, depth_allowance_m)
+                    region, lift_m = widened, widened.v_max_m - region.v_max_m
+                cells.append((row, column, area, plane, region, lift_m))
         too_wide = max(_width(cell[4]) for cell in cells) > limits.max_width_m + _TOLERANCE_M
         too_high = max(_height(cell[4]) for cell in cells) > limits.max_height_m + _TOLERANCE_M
         if not (too_wide or too_high):
@@ -402,7 +458,10 @@ def plan_stations(
     """
     target = target_area(front, pad_width_m, task.wash_line_margin_m)
     seam_m = task.overlap * pad_width_m
-    grid = _grid(front, target, pad_width_m, seam_m, task.wash_line_margin_m, limits)
+    grid = _grid(
+        front, target, pad_width_m, seam_m, task.wash_line_margin_m, limits,
+        task.depth_allowance_m,
+    )  # fmt: skip
     centres_u_m = np.array(
         [0.5 * (cell[2].u_min_m + cell[2].u_max_m) for cell in grid.cells[: grid.columns]]
     )
@@ -418,13 +477,14 @@ def plan_stations(
         if previous is not None:
             rail_s = rail_move_s(_distance(base_m, previous[0]), rail) + RAIL_SETTLE_S
         patches: list[Patch] = []
-        for row, col, area, plane, region in grid.cells:
+        for row, col, area, plane, region, lift_m in grid.cells:
             if col != column:
                 continue
             outward = 0.5 * (area.u_min_m + area.u_max_m) < 0.0  # left of the centre line
             raster = plan_for_task(
-                task.model_copy(update={"region": region}), pad_width_m, outward, row == 0
-            )
+                task.model_copy(update={"region": region}), pad_width_m, outward, row == 0,
+                top_lift_m=lift_m,
+            )  # fmt: skip
             start_depth = _approach_under_wash_line(
                 coarse_depth_m(front, plane, raster.vertices_uv_m[0]) - front.clearance_m,
                 plane, raster.vertices_uv_m[0], front, task.standoff_m, pad_width_m,
