@@ -93,6 +93,7 @@ def _same_trial(compiled: TrialResult, python: TrialResult) -> None:
         ("own_model", OWN_MODEL_PATCH),
         ("joint_friction", JOINT_FRICTION),
         ("gap_felt", [*GAP_PATCH, "task.gap_feel=true"]),
+        ("cruising_lag", [*STEP_PATCH, "task.edge_lag_accel_m_s2=0.05", "task.edge_lag_s=0.012"]),
     ],
 )
 def test_the_compiled_sweep_gives_the_python_loops_trial_to_the_last_digit(
@@ -107,10 +108,11 @@ def test_the_compiled_sweep_gives_the_python_loops_trial_to_the_last_digit(
 
 # The kernel's least share of each case's sweep steps, a little under what it ran on 2026-12-20
 # (all of them but in the paced case, 48 %: its slowed crossings are the Python path's; and with
-# the gap felt, 16 % on 2026-12-21: each pass crosses the gap in Python, the set point eased).
+# the gap felt, 16 % on 2026-12-21: each pass crosses the gap in Python, the set point eased;
+# the lag felt only where the reference cruises, 32 %: the lower limit slows more in Python).
 KERNEL_SHARE = {
     "cab_patch": 0.99, "paced_step": 0.45, "reduced_front": 0.99, "snag": 0.99, "own_model": 0.99,
-    "joint_friction": 0.99, "gap_felt": 0.15,
+    "joint_friction": 0.99, "gap_felt": 0.15, "cruising_lag": 0.3,
 }  # fmt: skip
 
 

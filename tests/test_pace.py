@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 from pathlib import Path
 
 import numpy as np
@@ -31,12 +32,31 @@ def test_the_felt_lag_is_the_centre_of_pressure_offset_over_the_speed() -> None:
     forces_n, y_m = np.array([12.0, 8.0]), np.array([0.0, 0.010])
     offset_m = (forces_n * y_m).sum() / forces_n.sum()
     wrench_S = np.array([0.0, 0.0, forces_n.sum(), (forces_n * y_m).sum(), 0.0, 0.0])
-    assert felt_lag_s(wrench_S, np.array([0.0, 0.12, 0.16]), 0.1) == pytest.approx(offset_m / 0.2)
+    v_0 = np.array([0.0, 0.12, 0.16])
+    assert felt_lag_s(wrench_S, v_0, np.zeros(3), 0.1, math.inf) == pytest.approx(offset_m / 0.2)
 
 
 def test_the_felt_lag_at_a_rest_is_taken_at_the_least_speed() -> None:
     wrench_S = np.array([0.0, 0.0, 20.0, 0.04, -0.03, 0.0])  # 2.5 mm off the centre
-    assert felt_lag_s(wrench_S, np.zeros(3), 0.1) == pytest.approx(0.0025 / 0.1)
+    lag_s = felt_lag_s(wrench_S, np.zeros(3), np.zeros(3), 0.1, math.inf)
+    assert lag_s == pytest.approx(0.0025 / 0.1)
+
+
+def test_no_lag_is_felt_where_the_reference_accelerates_past_the_limit() -> None:
+    # The same offset, the reference braking at 0.75 m/s^2 at a pass's end: under a 0.05 m/s^2
+    # limit it is the tool's own inertia, no edge; over 1 m/s^2 it counts.
+    wrench_S = np.array([0.0, 0.0, 20.0, 0.04, -0.03, 0.0])
+    v_0, a_0 = np.array([0.0, 0.2, 0.0]), np.array([0.0, -0.75, 0.0])
+    assert felt_lag_s(wrench_S, v_0, a_0, 0.1, 0.05) == 0.0
+    assert felt_lag_s(wrench_S, v_0, a_0, 0.1, 1.0) == pytest.approx(0.0025 / 0.2)
+
+
+def test_with_an_acceleration_limit_a_rest_feels_no_lag() -> None:
+    # A ramp to rest ends with the acceleration gone and the inertia's offset still there.
+    wrench_S = np.array([0.0, 0.0, 20.0, 0.04, -0.03, 0.0])
+    v_0 = np.array([0.0, 0.04, 0.0])  # under half the least speed of 0.1 m/s
+    assert felt_lag_s(wrench_S, v_0, np.zeros(3), 0.1, 0.05) == 0.0
+    assert felt_lag_s(wrench_S, v_0, np.zeros(3), 0.1, math.inf) == pytest.approx(0.0025 / 0.1)
 
 
 def _clock_run(clock: RasterClock, targets: list[tuple[float, float]], end_s: float) -> np.ndarray:

@@ -391,3 +391,17 @@ def test_a_single_patch_runs_its_first_pass_alone_at_the_first_pass_speed() -> N
     np.testing.assert_array_equal(
         single.segment_speed_m_s[1:], below_the_top_row.segment_speed_m_s[1:]
     )
+
+
+def test_with_every_rows_first_pass_slowed_a_lower_rows_runs_at_the_first_pass_speed() -> None:
+    task = TaskConfig(
+        region=DEFAULT, speed_m_s=0.3, max_accel_m_s2=ACCEL, max_jerk_m_s3=JERK,
+        first_pass_speed_m_s=0.05, first_pass_rows="all",
+    )  # fmt: skip
+    below_the_top_row = plan_for_task(task, PAD)
+    top_row_only = plan_for_task(task.model_copy(update={"first_pass_rows": "top"}), PAD)
+    assert below_the_top_row.segment_speed_m_s[0] == 0.05
+    assert top_row_only.segment_speed_m_s[0] == 0.3
+    np.testing.assert_array_equal(
+        below_the_top_row.segment_speed_m_s[1:], top_row_only.segment_speed_m_s[1:]
+    )

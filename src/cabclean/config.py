@@ -296,6 +296,12 @@ class TaskConfig(_Section):
         "front's top row, which no pass felt before (edge_speed_m_s slows the others near felt "
         "edges); null: speed_m_s",
     )  # fmt: skip
+    first_pass_rows: Literal["top", "all"] = Field(
+        "top",
+        description="whose first pass runs at first_pass_speed_m_s on the whole front: the top "
+        "row's patches', or every row's (a lower row's first pass shares only the seam with the "
+        "last pass above, so what lies across the seam, such as a headlight, was felt little)",
+    )
     top_row_speed_m_s: float | None = Field(
         None, gt=0, le=1.0,
         description="speed of every pass and step of the whole front's top row, over the "
@@ -306,6 +312,14 @@ class TaskConfig(_Section):
         0.025, gt=0,
         description="the felt lag that marks an edge: the pad's centre of pressure off its "
         "centre, over the pad's speed",
+    )  # fmt: skip
+    edge_lag_accel_m_s2: float | None = Field(
+        None, gt=0,
+        description="the touch map takes the felt lag (edge_lag_s) only where the raster's "
+        "reference accelerates by at most this, not in the ramps at a pass's ends and steps, "
+        "where the tool's own inertia moves the centre of pressure (1.5 to 2 mm at 0.75 m/s2, "
+        "0.015 to 0.02 s at the least speed, edge_speed_m_s): a lower edge_lag_s then marks "
+        "no pass's ends; null: everywhere",
     )  # fmt: skip
     gap_feel: bool = Field(
         False,

@@ -11,6 +11,7 @@ driver would drive the same object. It sits above ``control/`` and
 
 from __future__ import annotations
 
+import math
 from collections import Counter
 from collections.abc import Sequence
 from dataclasses import replace
@@ -93,6 +94,7 @@ class SteadyStep(NamedTuple):
     force_n: float  # the set point the sweep holds, which places S
     contact_threshold_n: float  # the touch map feels from this force on
     edge_speed_m_s: float  # ``felt_lag_s``'s least speed
+    edge_lag_accel_m_s2: float  # and its acceleration limit (inf: none)
     pad_stiffness_n_m: float
     joint_range_rad: np.ndarray  # (n, 2)
 
@@ -253,6 +255,8 @@ class CleaningStack:
         self.estimator = ContactWrenchEstimator(tool, control.filter_cutoff_hz, dt_s)
         self.joint_range_rad = joint_range_rad
         self.dt_s = dt_s
+        lag_accel_m_s2 = task.edge_lag_accel_m_s2
+        self._lag_accel_m_s2 = math.inf if lag_accel_m_s2 is None else lag_accel_m_s2
         self.force_n = 0.0  # the set point commanded last: it places S (the pad's squash)
         self._last_force_n: float | None = None  # None: the last law was pure motion
         self._transfer: _Transfer | None = None
@@ -382,7 +386,7 @@ class CleaningStack:
         return SteadyStep(
             supervisor, estimator, law, self.touch_map.grids, self.patch_index,
             self.patch_started_s, self.force_n, task.contact_threshold_n, task.edge_speed_m_s,
-            tool.pad_stiffness_n_m, self.joint_range_rad,
+            self._lag_accel_m_s2, tool.pad_stiffness_n_m, self.joint_range_rad,
         )  # fmt: skip
 
     def steady_steps_taken(
@@ -433,7 +437,7 @@ class CleaningStack:
             self.estimator.tare()
         force_n = command.force_n
         if command.phase == Phase.SWEEP and force_n is not None:
-            self._feel(obs, kin.p_0, command.target.v_0)
+            self._feel(obs, kin.p_0, command.target.v_0, command.target.a_0)
 
         if (force_n is None) != (self._last_force_n is None):
             self.controller.reset_integrators()  # a change of law starts its loops afresh
@@ -478,13 +482,13 @@ class CleaningStack:
         self.patch_started_s = obs.t_s
         return self.supervisor.step(obs)
 
-    def _feel(self, obs: Observation, p_0S: np.ndarray, v_0: np.ndarray) -> None:
+    def _feel(self, obs: Observation, p_0S: np.ndarray, v_0: np.ndarray, a_0: np.ndarray) -> None:
         """Add the point the pad touches, its normal (the tool axis) and the lag felt there
-        (``pace.felt_lag_s``, moving at ``v_0``) to the touch map."""
+        (``pace.felt_lag_s``, moving at ``v_0``, accelerating at ``a_0``) to the touch map."""
         measured_n = float(obs.wrench_S[2])
         if measured_n < self.task.contact_threshold_n:
             return
-        lag_s = felt_lag_s(obs.wrench_S, v_0, self.task.edge_speed_m_s)
+        lag_s = felt_lag_s(obs.wrench_S, v_0, a_0, self.task.edge_speed_m_s, self._lag_accel_m_s2)
         self.touch_map.add_felt(
             p_0S, obs.R_0S, measured_n, self.force_n, self.tool.pad_stiffness_n_m, obs.t_s,
             lag_s,

@@ -7,7 +7,12 @@ reaches 4.7 deg at 0.2 m/s and 2.9 deg at 0.1 m/s. The pad feels the lag as its 
 pressure moving off its centre: ``felt_lag_s``, that offset (|M_xy| / F_z about S) over the
 pad's speed, is near 0.04 s at that edge at either speed, and at most 0.015 s over the
 headlights' bulges and the front's plan curve (the default front at 0.2 m/s). The touch map
-keeps the largest lag felt in each cell.
+keeps the largest lag felt in each cell. In the ramps at a pass's ends and in its steps the
+tool's own inertia moves the centre of pressure as well (1.5 to 2 mm at 0.75 m/s^2: 0.015 to
+0.02 s at the least speed, as much as a headlight gives at 0.3 m/s); with
+``task.edge_lag_accel_m_s2`` lags are taken only where the reference cruises (under 0.006 s
+there away from edges, 0.019 to 0.023 s over the headlights), so that a lower
+``task.edge_lag_s`` marks the headlights and no pass's ends.
 
 A pass slows to ``task.edge_speed_m_s`` (``EdgeWatch``) where a cell in reach of its pad holds
 a felt lag above ``task.edge_lag_s``: across, within a pad width of the pass's line (the pass
@@ -39,12 +44,22 @@ from cabclean.prior import ReferencePlane
 EDGE_MARGIN_M = 0.01  # a felt edge slows the pad from this far before its leading edge meets it
 
 
-@kernel(args(VEC, VEC, "float64"), inline=True)
-def felt_lag_s(wrench_S: np.ndarray, v_0: np.ndarray, least_speed_m_s: float) -> float:
+@kernel(args(VEC, VEC, VEC, "float64", "float64"), inline=True)
+def felt_lag_s(
+    wrench_S: np.ndarray, v_0: np.ndarray, a_0: np.ndarray, least_speed_m_s: float,
+    accel_limit_m_s2: float,
+) -> float:  # fmt: skip
     """The centre of pressure's offset from S over the pad's speed ``|v_0|`` (no less than
-    ``least_speed_m_s``, so the rests at a pass's ends feel no lag), seconds."""
+    ``least_speed_m_s``, so the rests at a pass's ends feel no lag), seconds. With a finite
+    ``accel_limit_m_s2`` (``task.edge_lag_accel_m_s2``) only where the reference cruises,
+    accelerating by no more (``|a_0|``) at half the least speed or more: 0 elsewhere, where the
+    tool's inertia moves the centre of pressure (and still does as a ramp to rest ends)."""
+    speed_m_s = math.sqrt(dot(v_0, v_0))
+    cruising = dot(a_0, a_0) <= accel_limit_m_s2**2 and speed_m_s >= 0.5 * least_speed_m_s
+    if accel_limit_m_s2 < math.inf and not cruising:
+        return 0.0
     offset_m = math.sqrt(wrench_S[3] ** 2 + wrench_S[4] ** 2) / wrench_S[2]
-    return offset_m / max(math.sqrt(dot(v_0, v_0)), least_speed_m_s)
+    return offset_m / max(speed_m_s, least_speed_m_s)
 
 
 class _Ramp(NamedTuple):

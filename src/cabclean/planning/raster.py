@@ -268,8 +268,9 @@ def plan_for_task(
 ) -> RasterPlan:  # fmt: skip
     """The raster a task configuration asks for (``plan_raster`` with its keys); a ``top_row``
     patch at ``task.top_row_speed_m_s``, its first pass, under no pass felt before, at
-    ``task.first_pass_speed_m_s`` (as a ``single`` patch's first pass), its steps within
-    ``task.top_row_step_*``; ``top_lift_m``: ``plan_raster``'s."""
+    ``task.first_pass_speed_m_s`` (as a ``single`` patch's first pass, and every patch's with
+    ``task.first_pass_rows`` all), its steps within ``task.top_row_step_*``; ``top_lift_m``:
+    ``plan_raster``'s."""
     step_accel_m_s2, step_jerk_m_s3 = task.step_accel_m_s2, task.step_jerk_m_s3
     if top_row:
         step_accel_m_s2 = task.top_row_step_accel_m_s2 or step_accel_m_s2
@@ -283,5 +284,6 @@ def plan_for_task(
     return plan_raster(
         task.region, pad_width_m, task.overlap, task.passes, speed_m_s,
         task.max_accel_m_s2, task.max_jerk_m_s3, start_at_high_u, step_bounds,
-        task.first_pass_speed_m_s if top_row or single else None, top_lift_m,
+        task.first_pass_speed_m_s if top_row or single or task.first_pass_rows == "all" else None,
+        top_lift_m,
     )  # fmt: skip

@@ -134,12 +134,13 @@ _LAST_T_S, _SATURATED_S, _WAS_SATURATED, _STEPS, _PHYSICS_STEPS, _PLAN_T_S, _TIM
 # The entries of its constants.
 (_CLOCK_T0_S, _CLOCK_BEHIND_S, _RAMP_FROM_N, _RAMP_T0_S, _RAMP_S, _TASK_FORCE_N, _LOST_N,
  _THRESHOLD_N, _EDGE_ACTIVE, _EDGE_BEHIND_M, _EDGE_AHEAD_M, _EDGE_ACROSS_M, _EDGE_LAG_S,
- _OWN_PASS_S, _EDGE_SPEED_M_S, _PATCH_T0_S, _MAX_DURATION_S, _STIFFNESS_N_M, _CELL_AREA_M2,
- _CELL_SIDE_M, _LOG_EVERY, _FIRST_PASS, _PATCH, _FORCE_N, _SOIL_EVERY, _POSITION_KD, _DAMPING,
+ _OWN_PASS_S, _EDGE_SPEED_M_S, _EDGE_LAG_ACCEL_M_S2, _PATCH_T0_S, _MAX_DURATION_S,
+ _STIFFNESS_N_M, _CELL_AREA_M2, _CELL_SIDE_M, _LOG_EVERY, _FIRST_PASS, _PATCH, _FORCE_N,
+ _SOIL_EVERY, _POSITION_KD, _DAMPING,
  _POSTURE_KP, _POSTURE_KD, _SOIL_CELL_M, _SOIL_THRESHOLD_PA, _SOIL_REMOVAL,
  _PLAN_DURATION_S, _TIMESTEP_S, _TRUE_F_COLUMN, _CONTACT_RADIUS_M,
  _TRUE_TOP_COLUMN, _TOOL_MASS_KG, _CONTROL_DT_S, _PAD_HALF_WIDTH_M,
- _TRUE_LINK_COLUMN, _GAP_ACTIVE, _GAP_OFFSET_M, _GAP_LEAST_N, _GAP_REACH_M) = range(45)  # fmt: skip
+ _TRUE_LINK_COLUMN, _GAP_ACTIVE, _GAP_OFFSET_M, _GAP_LEAST_N, _GAP_REACH_M) = range(46)  # fmt: skip
 _SWEEP = int(Phase.SWEEP)
 
 
@@ -234,6 +235,7 @@ class FastSweep:
             edges.across_m if edges is not None else 0.0,
             edges.lag_limit_s if edges is not None else 0.0,
             edges.own_pass_s if edges is not None else 0.0, stack.edge_speed_m_s,
+            stack.edge_lag_accel_m_s2,
             stack.patch_started_s, loop.config.safety.max_duration_s, stack.pad_stiffness_n_m,
             world.cell_area_m2, cell.pad.cell_side_m, loop.config.sim.log_every,
             world.first_pass_index, stack.patch_index, stack.force_n, SOIL_EVERY,
@@ -515,7 +517,9 @@ def _sweep_steps(
         # --- the stack again: the touch map (_feel), the law ---
         measured_n = wrench_S[2]
         if measured_n >= c[_THRESHOLD_N]:
-            lag = felt_lag_s(wrench_S, target_v_0, c[_EDGE_SPEED_M_S])
+            lag = felt_lag_s(
+                wrench_S, target_v_0, target_a_0, c[_EDGE_SPEED_M_S], c[_EDGE_LAG_ACCEL_M_S2]
+            )
             fuse_felt(count, point_sum, normal_sum, last_seen_s, lag_s, map_origin_0, R_0M,
                        u0_m, v0_m, map_cell_m, p_0S, R_0S, measured_n, c[_FORCE_N],
                        c[_STIFFNESS_N_M], t_s, lag)  # fmt: skip
