@@ -1,6 +1,7 @@
 # The whole front inside a wash slot (issue 33): the default job (configs/cab_front.yaml) at
 # the fastest settings found that meet every bound of the default job on the default cab.
-# Measured 2026-12-21: 330.0 s of robot time (5.5 min, 0.704 m2/min), 28 of 28 criteria met
+# Measured 2026-12-21: 329.2 s of robot time (5.5 min, 0.706 m2/min), 28 of 28 criteria met,
+# and 28 of 28 on the cab unlike its prior (336.9 s) and on the plane (300.7 s) of BENCHMARKS
 # (381.4 s with the station plan's 0.4 m patches, 8 cm pitch and 0.1 m/s first passes); the
 # issue's 279 s is not reached (BENCHMARKS.md, the wash slot).
 #
@@ -12,7 +13,10 @@ surface:
 task:
   scope: front
   speed_m_s: 0.3  # the passes (the pace slows them to edge_speed_m_s near felt edges)
-  first_pass_speed_m_s: 0.2  # the top row's first passes, under no pass felt (0.25: 4.12 deg)
+  first_pass_speed_m_s: 0.2  # the first passes, under no pass felt (0.25: 4.12 deg) ...
+  first_pass_rows: all  # ... or felt only across the seam (the cab unlike its prior's headlights)
+  edge_lag_s: 0.012  # the lag that marks an edge, felt ...
+  edge_lag_accel_m_s2: 0.05  # ... only where the reference cruises (not the tool's inertia)
   overlap: 0.1  # 9 passes per 0.76 m patch, not 10 (0.05: 8, tilting 3.7 deg)
   patch_max_height_m: 0.78  # two rows of patches instead of four: 10 transitions, not 20
   depth_allowance_m: 0.03  # the top pass and the outer passes reach the target's edges on a
@@ -21,8 +25,9 @@ task:
   max_jerk_m_s3: 7.5
   step_accel_m_s2: 1.0  # the steps between passes
   step_jerk_m_s3: 10.0
-  top_row_step_accel_m_s2: 0.6  # the top row's (1.0 / 10 tilts 4.01 deg there, stepping down
-  top_row_step_jerk_m_s3: 6.0  # onto the windscreen's lower edge in the middle patches)
+  top_row_step_accel_m_s2: 0.5  # the top row's (1.0 / 10 tilts 4.01 deg there, stepping down
+  top_row_step_jerk_m_s3: 5.0  # onto the windscreen's lower edge; 0.6 / 6 3.2 on the cab
+  # unlike its prior)
   free_motion: ruckig  # free moves, transfers and lift-offs time-optimal (0.8 m/s, 4 m/s2, 40 m/s3)
   approach_speed_m_s: 0.08
   standoff_m: 0.04
