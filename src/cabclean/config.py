@@ -296,6 +296,12 @@ class TaskConfig(_Section):
         "front's top row, which no pass felt before (edge_speed_m_s slows the others near felt "
         "edges); null: speed_m_s",
     )  # fmt: skip
+    first_pass_rows: Literal["top", "all"] = Field(
+        "top",
+        description="whose first pass runs at first_pass_speed_m_s on the whole front: the top "
+        "row's patches', or every row's (a lower row's first pass shares only the seam with the "
+        "last pass above, so what lies across the seam, such as a headlight, was felt little)",
+    )
     top_row_speed_m_s: float | None = Field(
         None, gt=0, le=1.0,
         description="speed of every pass and step of the whole front's top row, over the "
@@ -306,6 +312,14 @@ class TaskConfig(_Section):
         0.025, gt=0,
         description="the felt lag that marks an edge: the pad's centre of pressure off its "
         "centre, over the pad's speed",
+    )  # fmt: skip
+    edge_lag_accel_m_s2: float | None = Field(
+        None, gt=0,
+        description="the touch map takes the felt lag (edge_lag_s) only where the raster's "
+        "reference accelerates by at most this, not in the ramps at a pass's ends and steps, "
+        "where the tool's own inertia moves the centre of pressure (1.5 to 2 mm at 0.75 m/s2, "
+        "0.015 to 0.02 s at the least speed, edge_speed_m_s): a lower edge_lag_s then marks "
+        "no pass's ends; null: everywhere",
     )  # fmt: skip
     gap_feel: bool = Field(
         False,
@@ -335,6 +349,14 @@ class TaskConfig(_Section):
         0.01, ge=0,
         description="the plan keeps the pad's upper edge this far below surface.wash_line_m "
         "(the top of task.region, or of the whole front's target area)",
+    )  # fmt: skip
+    depth_allowance_m: float = Field(
+        0.0, ge=0, le=0.1,
+        description="the whole front's patches along the target's top and sides: their pads "
+        "are planned to reach those edges on a surface this much deeper than the coarse shape "
+        "along each patch's normal (pressed deeper on a front leaning back and curving back, a "
+        "pad lands lower and further in), the top still under the wash line on the patch's "
+        "plane; 0: on the coarse shape",
     )  # fmt: skip
     surface_depth_m: float | None = Field(
         None,
