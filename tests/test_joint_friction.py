@@ -11,6 +11,7 @@ from cabclean.arm.mjcf import load_arm_spec
 from cabclean.config import ConfigError, FaultConfig, ToolConfig, load_config
 from cabclean.control.friction import FrictionCompensation
 from cabclean.control.hybrid import HybridController, MotionTarget
+from cabclean.control.momentum import MomentumObserver
 from cabclean.control.tool import ToolModel
 from cabclean.robot import ArmDynamics, RobotState
 from cabclean.sim.scene import add_joint_friction
@@ -114,11 +115,11 @@ def test_behind_a_one_step_actuation_delay_the_observer_that_assumes_it_finds_th
     after it is sent, against 3 N m of friction: a 10 Hz observer that assumes the delay
     finds the friction; one that does not sees each change of the push as a disturbance."""
     dt_s, inertia, friction_nm = 0.002, np.array([[2.0]]), -3.0
-    observer = FrictionCompensation(np.zeros(1), np.zeros(1), 10.0, dt_s, assumed_steps)
+    observer = MomentumObserver(1, 10.0, dt_s, assumed_steps)
     qdot, sent = np.zeros(1), [np.zeros(1), np.zeros(1)]  # the torques sent, oldest first
     errors = []
     for k in range(500):
-        residual = observer.observe(inertia, np.zeros(1), qdot, sent[-1], np.zeros(1))
+        residual = observer(inertia, np.zeros(1), qdot, sent[-1], np.zeros(1))
         errors.append(abs(residual[0] - friction_nm))
         sent = [sent[-1], np.array([50.0 * np.sin(2.0 * np.pi * 2.0 * k * dt_s)])]
         qdot = qdot + (sent[0] + friction_nm) / inertia[0, 0] * dt_s  # the one sent before
