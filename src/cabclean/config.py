@@ -584,6 +584,15 @@ class SafetyConfig(_Section):
     )
     contact_loss_s: float = Field(1.0, gt=0, description="longest search for a lost contact")
     contact_lost_n: float = Field(1.0, gt=0, description="below this filtered force: no contact")
+    force_disagreement_factor: float | None = Field(
+        None,
+        gt=0,
+        description="a second estimate of the normal force, from the joint torques (a momentum "
+        "observer of Eq. 1 through the Jacobian, control.torque_force): when it and the F/T "
+        "sensor's, their difference low-passed, part by more than this x set point from their "
+        "difference as the sweep's contact settled, the sweep stops, a recoverable stop whose "
+        "re-approach zeroes the sensor in free air (a drifting sensor); null: no check",
+    )
     region_margin_m: float = Field(0.03, ge=0, description="tolerated excursion from region")
     torque_limit_fraction: float = Field(1.0, gt=0, le=1, description="of actuator range")
     max_duration_s: float = Field(

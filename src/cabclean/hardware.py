@@ -289,6 +289,7 @@ def _scored(
     simulator's (every control step ran in Python: no compiled sweep)."""
     metrics = score_run_dir(out_dir, status, reason, wall_s, jit_warmup_s)
     metrics.update(stack.patch_counts.metrics())
+    metrics.update(stack.force_check_metrics())
     add_recoveries(metrics, stack.recovery_metrics())
     metrics["timing"]["compiled_steps"] = 0
     if stack.identified is not None:  # the start-up poses' finds (no truth on a real arm)

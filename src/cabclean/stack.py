@@ -11,6 +11,7 @@ driver would drive the same object. It sits above ``control/`` and
 
 from __future__ import annotations
 
+import math
 from collections import Counter
 from collections.abc import Sequence
 from dataclasses import replace
@@ -25,6 +26,7 @@ from cabclean.control.identification import PayloadEstimate
 from cabclean.control.posture import WalkPosture
 from cabclean.control.sensing import ContactWrenchEstimator, EstimatorState
 from cabclean.control.tool import ToolModel
+from cabclean.control.torque_force import ForceAgreement, TorqueForce
 from cabclean.jit import MAT, VEC, args, kernel
 from cabclean.job import JobPlan, PatchJob, PlanTimes
 from cabclean.linalg import mat_vec
@@ -236,6 +238,7 @@ class CleaningStack:
         self.job = job
         self.task, self.safety, self.arm = task, safety, arm
         self.tool = tool
+        self.dt_s = dt_s
         self.touch_map = TouchMap(  # the surface as felt (issue 15)
             job.cab_plane, job.target, pad_spread_m2=tool.pad_spread_m2
         )
@@ -251,8 +254,16 @@ class CleaningStack:
             control, tool, torque_limit_nm * safety.torque_limit_fraction, start_q_rad, dt_s
         )
         self.estimator = ContactWrenchEstimator(tool, control.filter_cutoff_hz, dt_s)
+        self.torque_force = (  # the force from the joint torques, against the sensor's
+            None
+            if safety.force_disagreement_factor is None
+            else TorqueForce(
+                joint_range_rad.shape[0], self.controller.friction, dt_s,
+                round(control.disturbance_observer_delay_s / dt_s),
+            )
+        )  # fmt: skip
+        self.force_check_peak_n = 0.0  # the largest parting the check has seen in a sweep
         self.joint_range_rad = joint_range_rad
-        self.dt_s = dt_s
         self.force_n = 0.0  # the set point commanded last: it places S (the pad's squash)
         self._last_force_n: float | None = None  # None: the last law was pure motion
         self._transfer: _Transfer | None = None
@@ -275,9 +286,12 @@ class CleaningStack:
     ) -> Supervisor:  # fmt: skip
         edges = EdgeWatch(self.touch_map, prior.plane, task, self.tool.pad_width_m)
         gap = GapFeel(self.touch_map, task, self.tool.pad_width_m) if task.gap_feel else None
+        agreement = (
+            None if self.safety.force_disagreement_factor is None else ForceAgreement(self.dt_s)
+        )
         return Supervisor(
             prior, raster, task, self.safety, self.arm, self.tool.pad_width_m, ahead, edges,
-            self.tool.pad_stiffness_n_m, gap,
+            self.tool.pad_stiffness_n_m, gap, agreement,
         )  # fmt: skip
 
     def _recovery_from(self, index: int) -> None:
@@ -356,6 +370,8 @@ class CleaningStack:
             return None
         if self._walk_posture is not None:  # the compiled law holds its posture target
             return None
+        if self.torque_force is not None:  # the compiled sweep has no momentum observer
+            return None
         supervisor = self.supervisor.steady_step(t_s)
         if supervisor is None or self.force_n != supervisor.held_force_n:
             return None
@@ -410,11 +426,17 @@ class CleaningStack:
         wrench_S = self.estimator(state.reading_F, dyn.R_0N, self.force_n, state.reading_t_s)
         force_S = self.estimator.contact_force_S(dyn.J_0N, state.qdot_rad_s, dyn.R_0N)
         kin = self.controller.contact_kinematics(state, dyn, self.force_n)
+        difference_n = math.nan
+        if self.torque_force is not None:
+            difference_n = self.torque_force(
+                dyn.M, dyn.bias_q, state.qdot_rad_s, self.controller.last_tau_nm, kin.J_tool,
+                float(wrench_S[2]),
+            )  # fmt: skip
         obs = Observation(
             state.t_s, kin.p_0, kin.R_0, wrench_S, force_S, self.estimator.stale_s,
             self.controller.saturated, state.q_rad, state.qdot_rad_s, self.joint_range_rad,
             self.controller.last_tau_nm, self.controller.torque_limit_nm,
-            self.controller.motion_scale,
+            self.controller.motion_scale, difference_n,
         )  # fmt: skip
         patch_index = self.patch_index
         if abort_reason is not None:
@@ -428,6 +450,9 @@ class CleaningStack:
             if abort_reason is not None:
                 self.supervisor.request_abort(abort_reason, obs)
             command = self.supervisor.step(obs)
+            parting_n = abs(self.supervisor.force_parting_n)
+            if parting_n > self.force_check_peak_n:  # NaN (no check in this phase) is not
+                self.force_check_peak_n = parting_n
             self._after_patch(obs, rail_position_m)
         if command.tare:
             self.estimator.tare()
@@ -588,6 +613,14 @@ class CleaningStack:
             "left_m2": round(max(to_m - from_m - wiped_m, 0.0) * width_m, 6),
             "outlines_uv_m": [uv_m.round(4).tolist() for uv_m in outlines],
         })  # fmt: skip
+
+    def force_check_metrics(self) -> dict[str, dict[str, float]]:
+        """``metrics.json``'s ``force_check`` with ``safety.force_disagreement_factor``: the
+        largest parting of the joint torques' normal force from the sensor's in the sweeps
+        (since the run's start or resume); {} without the check."""
+        if self.torque_force is None:
+            return {}
+        return {"force_check": {"largest_parting_n": round(self.force_check_peak_n, 4)}}
 
     def recovery_metrics(self) -> dict[str, dict[str, Any]]:
         """``metrics.json``'s ``recoveries`` (count, by cause, each) and ``skipped`` (each skip's

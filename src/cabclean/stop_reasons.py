@@ -27,6 +27,10 @@ STOP_REASONS: dict[str, str] = {
     "joint at its position limit": r"joint \S+ at its position limit \(.*\)",
     "joint too fast": r"joint \S+ at \S+ rad/s, above robot\.max_joint_speed_rad_s = \S+",
     "contact lost": r"contact lost for over \S+ s",
+    "force sensor disagrees": (
+        r"the joint torques' normal force and the F/T sensor's parted by \S+ N since the "
+        r"contact settled \(limit \S+ N\)"
+    ),
     "wash line crossed": (
         r"the pad's upper edge crossed the wash line at a height of \S+ m \(line \S+ m\)"
     ),

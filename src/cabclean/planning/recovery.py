@@ -1,7 +1,9 @@
 """Recovery from a stop in contact (issue 32): re-approach slower, else skip the stretch.
 
 A safety stop in a contact phase (approach, contact, sweep) for a snag, a force limit, a joint
-too fast, a lost contact or torques at their limits is recoverable: the pad met something it may
+too fast, a lost contact, torques at their limits or the F/T sensor parting from the joint
+torques' force (``safety.force_disagreement_factor``: the re-approach zeroes the sensor in free
+air) is recoverable: the pad met something it may
 pass slower, or pass by. Every other stop (the sensor, a joint limit, the wash line, the region,
 no contact, a driver's stop, an interrupt, the time budget, anything in a free move) ends the
 job as before.
@@ -35,7 +37,7 @@ from cabclean.planning.raster import RasterPlan, timed_raster
 
 RECOVERABLE = frozenset({
     "sideways force (a snag)", "force limit", "joint too fast", "contact lost",
-    "torques saturated",
+    "torques saturated", "force sensor disagrees",
 })  # fmt: skip  # names of ``stop_reasons.STOP_REASONS``
 CONTACT_PHASES = ("approach", "contact", "sweep")  # where a stop may be recovered from
 RETRY_SPEED_FACTOR = 0.5  # a retry sweeps the stretch it stopped on at this share of the speed

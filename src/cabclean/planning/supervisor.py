@@ -18,6 +18,7 @@ import numpy as np
 from cabclean.config import SafetyConfig, TaskConfig
 from cabclean.control.frames import cross
 from cabclean.control.hybrid import MotionTarget, SurfaceMotion
+from cabclean.control.torque_force import ForceAgreement
 from cabclean.jit import MAT, VEC, args, kernel
 from cabclean.linalg import dot, mat_vec
 from cabclean.planning.first_contact import FirstContact
@@ -83,6 +84,9 @@ class Observation(NamedTuple):
     tau_nm: np.ndarray  # (n,) the torques the last step commanded, clipped to their limits
     torque_limit_nm: np.ndarray  # (n,) the limits they are held to
     motion_scale: float = 1.0  # the fraction of the motion axes' torques the last step kept
+    # The normal force the joint torques imply less the sensed one (``control.torque_force``;
+    # NaN: not estimated)
+    force_difference_n: float = math.nan
 
 
 class StopPoint(NamedTuple):
@@ -226,13 +230,16 @@ class Supervisor:
         edges: EdgeWatch | None = None,
         pad_stiffness_n_m: float | None = None,
         gap_feel: GapFeel | None = None,
+        agreement: ForceAgreement | None = None,
     ) -> None:
         """``pad_width_m``: the side of the square pad, whose upper edge stays under the wash
         line; ``ahead``: the learned surface's motion along the raster, fed forward in the
         sweep; ``edges``: where the raster slows for edges felt before (``planning.pace``);
         ``pad_stiffness_n_m``: the pad's, which ``task.adaptive_contact`` weighs the stiffness
         felt at the first contact against (``planning.first_contact``; None: not adapted);
-        ``gap_feel``: the feel for gaps reached (``planning.gap_feel``; None: not felt)."""
+        ``gap_feel``: the feel for gaps reached (``planning.gap_feel``; None: not felt);
+        ``agreement``: the sweep's check of the joint torques' normal force against the
+        sensor's (``control.torque_force``, ``safety.force_disagreement_factor``; None: none)."""
         self.prior = prior
         self.ahead = ahead
         self.edges = edges
@@ -284,6 +291,8 @@ class Supervisor:
         )
         self._touched_at: tuple[float, float] | None = None  # the last step's, from the touch
         self._ramp_s = task.force_ramp_s  # the contact's force ramp
+        self.agreement = agreement
+        self.force_parting_n = math.nan  # the last step's, of ``agreement`` (NaN: not judged)
 
     def request_abort(self, reason: str, obs: Observation) -> None:
         """Stop: retract from where the tool is and end the trial with ``reason``."""
@@ -597,6 +606,26 @@ class Supervisor:
         if breach != Breach.NONE:  # the words are made only when a limit is crossed
             self.request_abort(
                 self._breach_reason(Breach(breach), joint, value_a, value_b, obs), obs
+            )
+        elif self.agreement is not None and self.phase == Phase.SWEEP:
+            self._check_force_agreement(obs, self.agreement)
+
+    def _check_force_agreement(self, obs: Observation, agreement: ForceAgreement) -> None:
+        """Stop the sweep when the normal force the joint torques imply and the sensed one
+        part, their difference low-passed, by more than ``safety.force_disagreement_factor`` x
+        the set point from their difference as the contact settled (``ForceAgreement``): the
+        sensor drifts. Not judged while a lost contact is searched for."""
+        self.force_parting_n = agreement(obs.force_difference_n)
+        factor = self.safety.force_disagreement_factor
+        assert factor is not None, "with the check"
+        if self._search is not None:
+            self.force_parting_n = math.nan
+        limit_n = factor * self.task.force_n
+        if abs(self.force_parting_n) > limit_n:
+            self.request_abort(
+                f"the joint torques' normal force and the F/T sensor's parted by "
+                f"{self.force_parting_n:.1f} N since the contact settled (limit {limit_n:.1f} N)",
+                obs,
             )
 
     def _breach_reason(

@@ -599,6 +599,7 @@ class TrialRun:
         if status == "aborted" and reason is None:
             reason = "stopped before the trial finished"
         counts: dict[str, dict[str, Any]] = dict(stack.patch_counts.metrics())
+        counts.update(stack.force_check_metrics())
         if self.start is not None:
             counts["resumed"] = self.start.resumed()
         identification = (
