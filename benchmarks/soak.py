@@ -52,7 +52,8 @@ seed and index in its name), to become a regression test. The table goes to ``OU
 
 Every trial also gets ``FIXED`` after its draw (``--job-defaults``: not): the gap feel
 (``task.gap_feel``, not on the UR's built-in sensor), the adaptive first contact
-(``task.adaptive_contact``) and a first pass at 0.05 m/s (``task.first_pass_speed_m_s``).
+(``task.adaptive_contact``), a first pass at 0.05 m/s (``task.first_pass_speed_m_s``) and the
+F/T sensor checked against the joint torques' force (``safety.force_disagreement_factor``).
 
     python benchmarks/soak.py --trials 300 --seed 1 [--workers 2] [--scheduler tcp://...]
                               [--tries 2] [--set KEY=VALUE] [--depot [--resumes 3]]
@@ -111,9 +112,13 @@ JOINT_VISCOUS_NM_S = (10.0, 10.0, 6.0, 2.0, 2.0, 2.0)
 SENSOR_KINDS = ("ideal", "external", "ur_builtin")
 KILL_AFTER_S = 0.3  # a resume's kill comes up to this long after its first checkpoint
 # Every trial's keys after its draw (unless --job-defaults): the gap felt as the pad reaches it,
-# the first contact adapted to the stiffness felt, and a first pass over unfelt ground slow
-# enough that the arm's momentum after a snag's stop carries the force little past the limit.
-FIXED = ("task.gap_feel=true", "task.adaptive_contact=true", "task.first_pass_speed_m_s=0.05")
+# the first contact adapted to the stiffness felt, a first pass over unfelt ground slow
+# enough that the arm's momentum after a snag's stop carries the force little past the limit,
+# and the sensor's force checked against the joint torques' (a drifting sensor).
+FIXED = (
+    "task.gap_feel=true", "task.adaptive_contact=true", "task.first_pass_speed_m_s=0.05",
+    "safety.force_disagreement_factor=0.15",
+)  # fmt: skip
 NOISY_MOMENTS = "sensor.kind=ur_builtin"  # the gap feel would read this sensor's noise as gaps
 
 

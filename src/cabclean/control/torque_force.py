@@ -6,7 +6,7 @@ while the true force climbs with it (seed 1, trials 518, 625, 727, 796 and 851 o
 the arm: a momentum observer's (``control.momentum``) external torques, less the friction
 model's torques at the measured rates, are the contact's, ``tau_ext = J^T (-w)``; the wrench
 ``w`` the pad applies about S in tool axes is their least-squares solution through
-``J_tool^T`` (the pseudo-inverse), and its z the normal force. Their difference to the sensed
+``J_tool^T`` (its pseudo-inverse), and its z the normal force. Their difference to the sensed
 force, low-passed, holds still while both see the same force: a static model error, an untold
 payload and the friction the model misses stay in it as an offset, which the supervisor takes
 when the contact has settled; a drift of the sensor moves it at the drift's rate.
@@ -54,7 +54,8 @@ class TorqueForce:
             else np.zeros(qdot_rad_s.size)
         )  # the friction the model expects, opposing the motion
         external_nm = self._observer(M, bias_q, qdot_rad_s, applied_tau_nm, known_nm)
-        wrench_S = np.linalg.lstsq(J_tool.T, -external_nm, rcond=None)[0]
+        # J^T's pseudo-inverse, (J J^T)^-1 J, of a Jacobian of full row rank (6 or 7 joints)
+        wrench_S = np.linalg.solve(J_tool @ J_tool.T, J_tool @ -external_nm)
         self.force_n = float(wrench_S[2])
         return self.force_n - sensed_n
 

@@ -3,9 +3,9 @@
 A safety stop in a contact phase (approach, contact, sweep) for a snag, a force limit, a joint
 too fast, a lost contact, torques at their limits or the F/T sensor parting from the joint
 torques' force (``safety.force_disagreement_factor``: the re-approach zeroes the sensor in free
-air) is recoverable: the pad met something it may pass slower, or pass by. Every other stop (the sensor, a joint limit, the wash line, the region,
-no contact, a driver's stop, an interrupt, the time budget, anything in a free move) ends the
-job as before.
+air) is recoverable: the pad met something it may pass slower, or pass by. Every other stop
+(the sensor, a joint limit, the wash line, the region, no contact, a driver's stop, an
+interrupt, the time budget, anything in a free move) ends the job as before.
 
 After the abort's retract the patch's raster goes on from a *place*: the point along its path
 (metres from its start) where the pad centre stopped first. Its skip point lies a pad width and
