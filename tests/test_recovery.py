@@ -44,6 +44,14 @@ def test_a_stop_in_the_sweep_for_a_limit_the_pad_met_is_retried(kind: str) -> No
     assert action is not None and action.kind == "retry"
 
 
+def test_a_stop_of_the_sensor_parted_from_the_torques_goes_on_from_there_spending_no_try() -> None:
+    place = Place(0.3, 1, 0.45)
+    action = next_action(Stop("force sensor disagrees", "sweep", 0.35), place, TWO_TRIES, PAD_M)
+    assert action is not None and action.kind == "re-tare"
+    assert action.resume_m == action.slow_until_m == 0.35 and action.back_to_m is None
+    assert action.place == place
+
+
 @pytest.mark.parametrize(
     "kind",
     [

@@ -593,7 +593,7 @@ class CleaningStack:
         event = {
             "patch": index, "pass": pass_index, "phase": stop.phase, "u_m": round(u_m, 4),
             "v_m": round(v_m, 4), "cause": stop.kind, "reason": reason, "action": action.kind,
-            "try": None if action.kind == "skip" else action.place.tries,
+            "try": None if action.kind in ("skip", "re-tare") else action.place.tries,
         }  # fmt: skip
         self.recoveries.append(event)
         if action.kind != "skip":

@@ -19,8 +19,9 @@ on the way back) is the same place again. Once its tries are spent the pad lands
 skip point, and the stretch between the centres of the pads that stopped on either side is
 reported skipped: the pad never travelled it, though the pads at its ends wiped half a pad into
 it (``skip_m`` is left between them when no try from the other side got nearer). A stop past
-the skip point is a new place. Every stop a recovery answers moves the pad on or spends a try,
-so a patch ends.
+the skip point is a new place. A stop for the sensor parting from the joint torques' force goes
+on from where it stopped, re-tared (``re-tare``), its place's tries kept. Every stop a recovery
+answers moves the pad on or spends a try, so a patch ends.
 """
 
 from __future__ import annotations
@@ -39,6 +40,7 @@ RECOVERABLE = frozenset({
     "torques saturated", "force sensor disagrees",
 })  # fmt: skip  # names of ``stop_reasons.STOP_REASONS``
 CONTACT_PHASES = ("approach", "contact", "sweep")  # where a stop may be recovered from
+SENSOR_PARTED = "force sensor disagrees"  # the sensor's stop: nothing at the place to get past
 RETRY_SPEED_FACTOR = 0.5  # a retry sweeps the stretch it stopped on at this share of the speed
 GENTLE_FACTOR = 2.0  # a recovery's approach is this much slower, its force ramp this much longer
 SHORTEST_REST_M = 0.005  # a raster's rest shorter than this is nothing left to clean
@@ -65,7 +67,7 @@ class Place(NamedTuple):
 class Action(NamedTuple):
     """What the patch does after a recoverable stop: where its raster goes on from."""
 
-    kind: Literal["retry", "other side", "skip"]
+    kind: Literal["retry", "other side", "skip", "re-tare"]
     resume_m: float  # along the raster's path
     slow_until_m: float  # a retry sweeps slower up to here (else: ``resume_m``)
     place: Place  # the place after this action
@@ -82,9 +84,17 @@ def next_action(
 ) -> Action | None:
     """The patch's answer to ``stop``, its last place ``place`` (None: none yet): a retry while
     the place has tries left, else a skip past it; None when the job must end (the stop is not
-    recoverable, or ``recovery.tries`` is 0)."""
+    recoverable, or ``recovery.tries`` is 0). A stop of the sensor parted from the joint
+    torques' force (``SENSOR_PARTED``) spends no try: the patch goes on from where it stopped
+    (``re-tare``: its approach zeroes the sensor), and the sweep moves on before that check can
+    fire again (``control.torque_force.SETTLE_S``)."""
     if recovery.tries == 0 or not recoverable(stop):
         return None
+    if stop.kind == SENSOR_PARTED:
+        kept = place or Place(
+            stop.along_m, 0, stop.along_m + skip_distance_m(recovery, pad_width_m)
+        )
+        return Action("re-tare", stop.along_m, stop.along_m, kept)
     if stop.from_far_side and place is not None:
         place = place._replace(far_m=min(place.far_m, stop.along_m))
     elif place is None or stop.along_m >= place.along_m + skip_distance_m(recovery, pad_width_m):
