@@ -88,6 +88,15 @@ def test_an_untared_load_and_noise_in_free_air_do_not_stop_the_approach() -> Non
     assert commands[-1].phase == Phase.APPROACH and any(command.tare for command in commands)
 
 
+def test_an_untared_bias_over_the_contact_threshold_is_no_contact() -> None:
+    """The sensor reads 2.5 N along the tool axis in free air (a bias; the threshold 2 N): the
+    approach holds, zeroes the sensor and moves on, finding no contact in it."""
+    _, commands = _untared_run(np.array([0.0, 0.0, 2.5]), 1.5)
+    assert any(command.tare for command in commands)
+    assert Phase.CONTACT not in [command.phase for command in commands]
+    assert commands[-1].phase == Phase.APPROACH
+
+
 def test_a_contact_in_the_free_move_stops_it_at_once_whatever_the_untared_load() -> None:
     # 31 N against the load's direction: the sensor reads 11.4 N, under the limit, though the
     # tool has hit something with more than the limit.

@@ -400,7 +400,12 @@ class Supervisor:
                 obs,
             )
             return self._retract(obs)
-        if obs.wrench_S[2] > self.task.contact_threshold_n:
+        assert self._free_air_S is not None, "taken at the first step"
+        # Until the tare, a contact is a force beyond what the sensor read in free air: an
+        # untared bias over the threshold is none (seed 1, trials 684 and 733 of the 1000: a
+        # bias of -2.0 and -2.1 N read as a touch at once, the force loop then drove the pad
+        # through free air into a stiff surface at 0.17 m/s, 1.17x and 1.14x the limit).
+        if obs.wrench_S[2] - self._free_air_S[2] > self.task.contact_threshold_n:
             self._above_threshold_s += dt
         else:
             self._above_threshold_s = 0.0
