@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import json
 import re
 import shutil
 from functools import partial
@@ -29,14 +30,18 @@ from cabclean.tune import (  # noqa: E402
     STUDY_NAME,
     Constraint,
     TuneSpec,
+    criterion_value,
     front_figure,
     history_figure,
     importance_figure,
     parameter_figure,
     parse_constraint,
     parse_spec,
+    read_spec_file,
     tell,
 )
+
+CONFIGS = Path(__file__).resolve().parents[1] / "configs"
 
 KP = "control.force_kp"
 STUDY = ["--param", f"{KP}=0.1:0.6:log", "--objective", "min:force.std_n"]
@@ -107,6 +112,46 @@ def test_bad_input_exits_2_before_any_trial(
     assert len(lines) == 1, result.stderr
     assert lines[0].startswith("error: ") and expected in lines[0]
     assert not (tmp_path / "out" / "trials").exists()
+
+
+BAD_SPEC_FILES = [
+    ("param: task.speed_m_s=0.1:0.2\n", "--spec {}: param must be a list of strings"),
+    ("params: [task.speed_m_s=0.1:0.2]\n", "unknown key 'params' (expected param, objective"),
+    ("- min:force.std_n\n", "--spec {}: expected a mapping of param, objective, constraint"),
+    ("param: [task.speed_m_s=0.2:0.1]\nobjective: [min:force.std_n]\n", "LOW 0.2 must be below"),
+]
+
+
+@pytest.mark.parametrize(("text", "expected"), BAD_SPEC_FILES)
+def test_a_bad_spec_file_exits_2_naming_it(
+    tiny: Path, tmp_path: Path, text: str, expected: str
+) -> None:
+    spec_file = tmp_path / "spec.yaml"
+    spec_file.write_text(text)
+    result = invoke("tune", tiny, "--spec", spec_file, "--out", tmp_path / "out")
+    assert result.exit_code == 2, result.output
+    lines = result.stderr.splitlines()
+    assert len(lines) == 1 and lines[0].startswith("error: "), result.stderr
+    assert expected.format(spec_file) in lines[0]
+    assert not (tmp_path / "out" / "trials").exists()
+
+
+def test_a_missing_spec_file_exits_2_naming_it(tiny: Path, tmp_path: Path) -> None:
+    result = invoke("tune", tiny, "--spec", tmp_path / "none.yaml", "--out", tmp_path / "out")
+    assert result.exit_code == 2, result.output
+    assert result.stderr.startswith(f"error: --spec {tmp_path / 'none.yaml'}: cannot read")
+
+
+def test_the_wash_slot_spec_searches_around_the_wash_slots_values() -> None:
+    configure = partial(load_trial_config, CONFIGS / "wash_slot.yaml")
+    lists = read_spec_file(CONFIGS / "tune_wash_slot.yaml")
+    spec = parse_spec(lists["param"], lists["objective"], lists["constraint"], configure)
+    tree = configure([]).model_dump(mode="json")
+    for param in spec.params:
+        section, key = param.key.split(".")
+        assert param.low < tree[section][key] < param.high, param.key
+    assert spec.objectives[0].path == "job.time.total_s"
+    assert [c.path for c in spec.constraints] == ["verdict.failed"]
 
 
 def test_a_constraint_reads_either_way() -> None:
@@ -255,12 +300,38 @@ def test_two_parameters_get_an_importance_chart() -> None:
     assert importance_figure(made_up, spec) is not None
 
 
+def front_of(ax: Any) -> set[tuple[float, float]]:
+    front = next(line for line in ax.lines if line.get_label() == "Pareto front")
+    return set(zip(*front.get_data(), strict=True))
+
+
 def test_two_objectives_get_their_pareto_front() -> None:
     values = [[0.3, 1.0], [0.2, 0.5], [0.25, 1.5], [0.4, 0.2]]  # 3 beats 1, 2 beats 4
     made_up, spec = made_up_study([KP], values, ["min:force.std_n", "max:task.speed_m_s"])
-    ax = front_figure(made_up.trials, spec, made_up.best_trials).axes[0]
-    front = next(line for line in ax.lines if line.get_label() == "Pareto front")
-    assert set(zip(*front.get_data(), strict=True)) == {(1.5, 0.25), (0.5, 0.2)}
+    ax = front_figure(made_up.trials, spec).axes[0]
+    assert front_of(ax) == {(1.5, 0.25), (0.5, 0.2)}
+
+
+def test_three_objectives_get_the_first_ones_front_against_each_other() -> None:
+    values = [[330.0, 2.2, 2.9], [320.0, 2.5, 3.0], [340.0, 2.0, 2.95], [335.0, 2.6, 2.5]]
+    objectives = ["min:job.time.total_s", "min:force.std_pct", "min:alignment.max_pad_tilt_deg"]
+    made_up, spec = made_up_study([KP], values, objectives)
+    spread, tilt = front_figure(made_up.trials, spec).axes
+    assert (spread.get_xlabel(), tilt.get_xlabel()) == ("force.std_pct", objectives[2][4:])
+    assert {spread.get_ylabel(), tilt.get_ylabel()} == {"job.time.total_s"}
+    assert front_of(spread) == {(2.5, 320.0), (2.2, 330.0), (2.0, 340.0)}  # 335 s beaten by 330
+    assert front_of(tilt) == {(3.0, 320.0), (2.9, 330.0), (2.5, 335.0)}  # 340 s beaten by 330
+
+
+def test_an_infeasible_trial_is_left_off_the_front() -> None:
+    values = [[0.3, 1.0], [0.2, 0.5]]
+    made_up, spec = made_up_study([KP], values, ["min:force.std_n", "max:task.speed_m_s"])
+    trial = made_up.ask()
+    trial.suggest_float(KP, 0.1, 0.6)
+    trial.set_constraint(COMPLETED, 0.0)
+    trial.set_constraint("verdict.failed<=0", 1.0)
+    made_up.tell(trial, [0.1, 2.0])  # would beat both, but misses a criterion
+    assert front_of(front_figure(made_up.trials, spec).axes[0]) == {(1.0, 0.3), (0.5, 0.2)}
 
 
 def test_the_trials_table_of_four_gains_fits_80_columns() -> None:
@@ -313,6 +384,35 @@ def test_aborted_trials_are_infeasible(tiny: Path, tmp_path: Path) -> None:
     assert all("above the limit" in row["abort_reason"] for row in rows)
     assert all(float(row["violation completed"]) > 0 for row in rows)
     assert not (tmp_path / "best.yaml").exists()
+
+
+def metrics_trial(tmp_path: Path, metrics: dict[str, Any]) -> SweepPoint:
+    """A finished trial's folder under ``tmp_path`` holding just ``metrics``."""
+    (tmp_path / "0000").mkdir()
+    (tmp_path / "0000" / "metrics.json").write_text(json.dumps(metrics))
+    return SweepPoint("0000", {}, load_config())
+
+
+def test_the_verdict_constraint_counts_the_criteria_missed(tmp_path: Path) -> None:
+    metrics = {
+        "alignment": {"max_pad_tilt_deg": 3.2, "mean_pad_tilt_deg": 0.5},  # over 3 deg; within 1
+        "coverage": {"covered_fraction": 0.99, "widest_gap_m": 0.004},  # under 99.5 %; within
+        "transition": {"overshoot_fraction": 0.06},
+    }
+    point = metrics_trial(tmp_path, metrics)
+    assert criterion_value("verdict.failed", {}, point, tmp_path) == 2.0
+
+
+def test_the_verdict_constraint_is_violated_without_metrics(tmp_path: Path) -> None:
+    point = SweepPoint("0000", {}, load_config())
+    (constraint,) = parse_spec([f"{KP}=0.1:0.6"], ["min:force.std_n"], ["verdict.failed<=0"],
+                               partial(load_config, None)).constraints  # fmt: skip
+    assert constraint.violation(criterion_value(constraint.path, {}, point, tmp_path)) > 0
+
+
+def test_the_jobs_robot_time_is_read_from_its_metrics(tmp_path: Path) -> None:
+    point = metrics_trial(tmp_path, {"job": {"time": {"total_s": 330.04}}})
+    assert criterion_value("job.time.total_s", {}, point, tmp_path) == 330.04
 
 
 def test_an_interrupted_whole_front_trial_is_left_to_run_again(tmp_path: Path) -> None:

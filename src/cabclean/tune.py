@@ -2,7 +2,8 @@
 
 A study searches ranges of configuration keys (``--param control.force_kp=0.03:0.3:log``) for
 the best values of named criteria of ``metrics.json`` (``--objective min:force.std_n``) subject
-to bounds on others (``--constraint "coverage.covered_fraction>=0.995"``). Everything is
+to bounds on others (``--constraint "coverage.covered_fraction>=0.995"``; ``verdict.failed<=0``:
+every criterion ``cabclean run`` judges met). A ``--spec`` file holds such lists. Everything is
 validated before any trial runs.
 
 The driver asks Optuna for a batch of trials (one per worker), turns each into a ``SweepPoint``
@@ -18,9 +19,9 @@ running when it stopped (Ctrl-C, a crash). One driver per study.
 The outputs: ``best.yaml`` (for ``cabclean run``: the keys of the best configuration that differ
 from the defaults, the base configuration's and the tuned ones, under comments that name the
 trial and the base), ``trials.csv``, ``tune.html`` (the history, each objective against each
-parameter, the importances of two or more parameters, the Pareto front of two objectives or the
-objective against a constraint, a link to the best trial's report) and ``best`` (a link to the
-best trial's folder, its report rebuilt).
+parameter, the importances of two or more parameters, the first objective's Pareto front against
+each other objective or the objective against a constraint, a link to the best trial's report)
+and ``best`` (a link to the best trial's folder, its report rebuilt).
 """
 
 from __future__ import annotations
@@ -44,7 +45,7 @@ from optuna.trial import FrozenTrial, Trial, TrialState
 
 from cabclean.config import ConfigError, TrialConfig, config_changes, did_you_mean
 from cabclean.metrics.score import read_metrics
-from cabclean.metrics.verdict import CRITERION_LABELS, figure
+from cabclean.metrics.verdict import CRITERION_LABELS, figure, verdict
 from cabclean.readable import readable
 from cabclean.report.html import REPORT_FILE, Section, render_page
 from cabclean.report.plots import png_bytes
@@ -60,7 +61,10 @@ BEST_LINK = "best"
 TUNE_HTML = "tune.html"
 COMPLETED = "completed"  # the constraint every trial must meet: the trial ran to its end
 FINISHED = (TrialState.COMPLETE, TrialState.PRUNED)
-CRITERIA = frozenset({column.name for column in COLUMNS} | set(CRITERION_LABELS))
+VERDICT_FAILED = "verdict.failed"  # how many criteria of the trial's verdict (Sec. 4) it misses
+METRICS_FIGURES = frozenset(CRITERION_LABELS) | {"job.time.total_s"}  # read from metrics.json
+CRITERIA = frozenset({column.name for column in COLUMNS} | METRICS_FIGURES | {VERDICT_FAILED})
+SPEC_KEYS = ("param", "objective", "constraint")  # the lists of a --spec file
 
 Configure = Callable[[list[str]], TrialConfig]  # overrides -> validated configuration
 
@@ -163,8 +167,8 @@ def _criterion(path: str, config: TrialConfig, option: str) -> str:
         return path
     raise ConfigError(
         f"{option} {path}: unknown criterion (a figure of metrics.json such as force.std_n, "
-        f"a column of the sweep summary such as force.std_pct, or a numeric configuration key)"
-        + did_you_mean(path, sorted(CRITERIA))
+        f"a column of the sweep summary such as force.std_pct, {VERDICT_FAILED} (the criteria "
+        "not met) or a numeric configuration key)" + did_you_mean(path, sorted(CRITERIA))
     )
 
 
@@ -187,6 +191,28 @@ def parse_constraint(text: str, config: TrialConfig) -> Constraint:
     path, sense, raw = match.groups()
     bound = _number(raw, f"--constraint {path}")
     return Constraint(text.strip(), _criterion(path, config, "--constraint"), sense == ">=", bound)
+
+
+def read_spec_file(path: Path) -> dict[str, list[str]]:
+    """A ``--spec`` file: YAML lists ``param``, ``objective`` and ``constraint`` of strings as
+    the options of those names take them (any may be left out)."""
+    try:
+        tree = yaml.safe_load(Path(path).read_text())
+    except OSError as exc:
+        raise ConfigError(f"--spec {path}: cannot read ({exc.strerror})") from None
+    except yaml.YAMLError:
+        raise ConfigError(f"--spec {path}: not valid YAML") from None
+    if not isinstance(tree, Mapping):
+        raise ConfigError(f"--spec {path}: expected a mapping of {', '.join(SPEC_KEYS)}")
+    for key, value in tree.items():
+        if key not in SPEC_KEYS:
+            raise ConfigError(
+                f"--spec {path}: unknown key '{key}' (expected {', '.join(SPEC_KEYS)})"
+                + did_you_mean(str(key), SPEC_KEYS)
+            )
+        if not isinstance(value, list) or not all(isinstance(item, str) for item in value):
+            raise ConfigError(f"--spec {path}: {key} must be a list of strings")
+    return {key: list(tree.get(key) or []) for key in SPEC_KEYS}
 
 
 def parse_spec(
@@ -294,15 +320,23 @@ def ask_point(
     return trial, SweepPoint(trial_name(trial.number), values, with_sweep_defaults(config))
 
 
+def criteria_failed(metrics: Mapping[str, Any]) -> int:
+    """How many judged criteria of the verdict (the default tolerances, as ``cabclean run``
+    judges a trial) a trial's metrics miss."""
+    return sum(criterion.passed is False for criterion in verdict(metrics))
+
+
 def criterion_value(path: str, row: Row, point: SweepPoint, trials_dir: Path) -> float | None:
-    """A criterion of a finished trial: its summary row, its configuration or its metrics."""
+    """A criterion of a finished trial: its summary row, its configuration, its metrics or
+    their verdict."""
     if path in row:
         value = row[path]
         return None if value is None else float(value)
-    if path not in CRITERION_LABELS:
+    if path not in METRICS_FIGURES and path != VERDICT_FAILED:
         return figure_or_none(point.config.model_dump(mode="json"), path)
     try:
-        return figure(read_metrics(trials_dir / point.name), path)
+        metrics = read_metrics(trials_dir / point.name)
+        return float(criteria_failed(metrics)) if path == VERDICT_FAILED else figure(metrics, path)
     except (OSError, ValueError):
         return None
 
@@ -506,30 +540,41 @@ def importance_figure(study: optuna.Study, spec: TuneSpec) -> Figure | None:
     return fig
 
 
-def front_figure(
-    trials: Sequence[FrozenTrial], spec: TuneSpec, pareto: Sequence[FrozenTrial]
-) -> Figure | None:
-    """The first two objectives with the ``pareto`` front of the feasible trials, or the first
-    objective against the first constraint's figure and its bound."""
+def pareto_front(
+    points: Iterable[tuple[float, float]], maximize: tuple[bool, bool]
+) -> list[tuple[float, float]]:
+    """The points no other point beats in both coordinates (each minimised, or maximised where
+    ``maximize`` says so), sorted."""
+    signs = tuple(-1.0 if flag else 1.0 for flag in maximize)
+    signed = {(signs[0] * x, signs[1] * y) for x, y in points}
+    kept = [p for p in signed if not any(q != p and q[0] <= p[0] and q[1] <= p[1] for q in signed)]
+    return sorted((signs[0] * x, signs[1] * y) for x, y in kept)
+
+
+def front_figure(trials: Sequence[FrozenTrial], spec: TuneSpec) -> Figure | None:
+    """The first objective against each other one, a panel each, with the Pareto front of the
+    two over the feasible trials; or against the first constraint's figure and its bound."""
     if len(spec.objectives) < 2 and not spec.constraints:
         return None
     complete = _complete(trials)
-    fig = Figure(figsize=(6.5, 4.5), layout="constrained")
-    ax = fig.add_subplot()
-    if len(spec.objectives) >= 2:
-        x_label, y_label = spec.objectives[1].path, spec.objectives[0].path
-        _scatter(ax, [(trial, trial.values[1]) for trial in complete], 0)
-        front = sorted((trial.values[1], trial.values[0]) for trial in pareto)
+    first, others = spec.objectives[0], spec.objectives[1:]
+    fig = Figure(figsize=(max(6.5, 5.0 * len(others)), 4.5), layout="constrained")
+    axes = fig.subplots(1, max(1, len(others)), squeeze=False)[0]
+    for index, (objective, ax) in enumerate(zip(others, axes, strict=False), start=1):
+        _scatter(ax, [(trial, trial.values[index]) for trial in complete], 0)
+        feasible = [(t.values[index], t.values[0]) for t in complete if is_feasible(t)]
+        front = pareto_front(feasible, (objective.maximize, first.maximize))
         if front:
             ax.plot(*zip(*front, strict=True), "-", color="grey", zorder=0, label="Pareto front")
-    else:
+        ax.set_xlabel(objective.path)
+    if not others:
         constraint = spec.constraints[0]
-        x_label, y_label = constraint.path, spec.objectives[0].path
-        _scatter(ax, [(trial, _constraint_figure(trial, constraint)) for trial in complete], 0)
-        ax.axvline(constraint.bound, color="grey", linestyle="--", label="bound")
-    ax.set_xlabel(x_label)
-    ax.set_ylabel(y_label)
-    _legend(ax)
+        _scatter(axes[0], [(trial, _constraint_figure(trial, constraint)) for trial in complete], 0)
+        axes[0].axvline(constraint.bound, color="grey", linestyle="--", label="bound")
+        axes[0].set_xlabel(constraint.path)
+    for ax in axes:
+        ax.set_ylabel(first.path)
+        _legend(ax)
     return fig
 
 
@@ -580,7 +625,7 @@ def write_page(
         (
             "front",
             "Pareto front" if two else "Objective and constraint",
-            front_figure(trials, spec, study.best_trials if two else []),
+            front_figure(trials, spec),
         ),
     )
     for name, title, fig in plots:

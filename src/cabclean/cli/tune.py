@@ -68,6 +68,16 @@ def tune(
             "Repeatable.",
         ),
     ] = None,
+    spec_file: Annotated[
+        Path | None,
+        typer.Option(
+            "--spec",
+            metavar="FILE",
+            help="A YAML file of lists param, objective and constraint, each item as its option "
+            "takes it (e.g. configs/tune_wash_slot.yaml); given before the options.",
+            show_default=False,
+        ),
+    ] = None,
     trials: Annotated[
         int, typer.Option("--trials", min=1, help="Finished trials the study ends with.")
     ] = 20,
@@ -122,7 +132,11 @@ def tune(
     out_dir = out or default_out("tune-")
     configure = partial(with_overrides, config, overrides or [])
     with invalid_input_exits():
-        spec = tuning.parse_spec(param or [], objective or [], constraint or [], configure)
+        given = {"param": param or [], "objective": objective or [], "constraint": constraint or []}
+        if spec_file is not None:
+            from_file = tuning.read_spec_file(spec_file)
+            given = {key: from_file[key] + items for key, items in given.items()}
+        spec = tuning.parse_spec(given["param"], given["objective"], given["constraint"], configure)
         out_dir.mkdir(parents=True, exist_ok=True)
         url = storage or f"sqlite:///{(out_dir / tuning.STUDY_DB).resolve()}"
         study = tuning.open_study(spec, configure([]), url, resume, seed)
