@@ -7,7 +7,7 @@
 #
 # A trial is the whole front (36-62 s of wall time alone). Each item reads as the option of its
 # list's name (--param, --objective, --constraint) takes it.
-param:  # wash_slot.yaml's values in brackets
+param:  # in brackets the hand-tuned values the study began from (wash_slot.yaml: trial 21's)
   - task.speed_m_s=0.25:0.35  # the passes (0.3)
   - task.first_pass_speed_m_s=0.15:0.25  # the top row's first passes (0.2)
   - task.max_accel_m_s2=0.6:1.0  # the raster's ramps (0.75, 7.5)

@@ -1,8 +1,9 @@
 # The whole front inside a wash slot (issue 33): the default job (configs/cab_front.yaml) at
 # the fastest settings found that meet every bound of the default job on the default cab.
-# Measured 2026-12-21: 330.0 s of robot time (5.5 min, 0.704 m2/min), 28 of 28 criteria met
-# (381.4 s with the station plan's 0.4 m patches, 8 cm pitch and 0.1 m/s first passes); the
-# issue's 279 s is not reached (BENCHMARKS.md, the wash slot).
+# Measured 2026-12-21: 327.1 s of robot time (5.45 min, 0.711 m2/min), 28 of 28 criteria met,
+# the speeds and ramps from cabclean tune's fastest feasible trial (configs/tune_wash_slot.yaml;
+# 330.0 s with the hand-tuned values before); the issue's 279 s is not reached (BENCHMARKS.md,
+# the wash slot).
 #
 #   cabclean run configs/wash_slot.yaml
 #
@@ -11,16 +12,16 @@ surface:
   kind: cab_front
 task:
   scope: front
-  speed_m_s: 0.3  # the passes (the pace slows them to edge_speed_m_s near felt edges)
-  first_pass_speed_m_s: 0.2  # the top row's first passes, under no pass felt (0.25: 4.12 deg)
+  speed_m_s: 0.292  # the passes (the pace slows them to edge_speed_m_s near felt edges)
+  first_pass_speed_m_s: 0.185  # the top row's first passes, under no pass felt (0.25: 4.12 deg)
   overlap: 0.1  # 9 passes per 0.76 m patch, not 10 (0.05: 8, tilting 3.7 deg)
   patch_max_height_m: 0.78  # two rows of patches instead of four: 10 transitions, not 20
-  max_accel_m_s2: 0.75  # the raster's ramps (1.0 / 10 tilts the pad 3.53 deg)
-  max_jerk_m_s3: 7.5
-  step_accel_m_s2: 1.0  # the steps between passes
-  step_jerk_m_s3: 10.0
-  top_row_step_accel_m_s2: 0.6  # the top row's (1.0 / 10 tilts 4.01 deg there, stepping down
-  top_row_step_jerk_m_s3: 6.0  # onto the windscreen's lower edge in the middle patches)
+  max_accel_m_s2: 0.9  # the raster's ramps (1.0 / 10 tilts the pad 3.53 deg)
+  max_jerk_m_s3: 6.0
+  step_accel_m_s2: 0.98  # the steps between passes
+  step_jerk_m_s3: 11.7
+  top_row_step_accel_m_s2: 0.755  # the top row's (1.0 / 10 tilts 4.01 deg there, stepping down
+  top_row_step_jerk_m_s3: 5.64  # onto the windscreen's lower edge in the middle patches)
   free_motion: ruckig  # free moves, transfers and lift-offs time-optimal (0.8 m/s, 4 m/s2, 40 m/s3)
   approach_speed_m_s: 0.08
   standoff_m: 0.04

@@ -142,14 +142,14 @@ def test_a_missing_spec_file_exits_2_naming_it(tiny: Path, tmp_path: Path) -> No
     assert result.stderr.startswith(f"error: --spec {tmp_path / 'none.yaml'}: cannot read")
 
 
-def test_the_wash_slot_spec_searches_around_the_wash_slots_values() -> None:
+def test_the_wash_slot_spec_searches_ranges_holding_the_wash_slots_values() -> None:
     configure = partial(load_trial_config, CONFIGS / "wash_slot.yaml")
     lists = read_spec_file(CONFIGS / "tune_wash_slot.yaml")
     spec = parse_spec(lists["param"], lists["objective"], lists["constraint"], configure)
     tree = configure([]).model_dump(mode="json")
     for param in spec.params:
         section, key = param.key.split(".")
-        assert param.low < tree[section][key] < param.high, param.key
+        assert param.low <= tree[section][key] <= param.high, param.key
     assert spec.objectives[0].path == "job.time.total_s"
     assert [c.path for c in spec.constraints] == ["verdict.failed"]
 
