@@ -1,9 +1,10 @@
 # The whole front inside a wash slot (issue 33): the default job (configs/cab_front.yaml) at
 # the fastest settings found that meet every bound of the default job on the default cab.
-# Measured 2026-12-21: 329.2 s of robot time (5.5 min, 0.706 m2/min), 28 of 28 criteria met,
-# and 28 of 28 on the cab unlike its prior (336.9 s) and on the plane (300.7 s) of BENCHMARKS
-# (381.4 s with the station plan's 0.4 m patches, 8 cm pitch and 0.1 m/s first passes); the
-# issue's 279 s is not reached (BENCHMARKS.md, the wash slot).
+# Measured 2026-12-21: 326.1 s of robot time (5.4 min, 0.712 m2/min), 28 of 28 criteria met,
+# and every criterion on the cab unlike its prior (337.9 s) and on the plane (300.1 s) of
+# BENCHMARKS; the passes' speeds, ramps and steps from cabclean tune's fastest feasible trial
+# (configs/tune_wash_slot.yaml), the rest by hand; the issue's 279 s is not reached
+# (BENCHMARKS.md, the wash slot).
 #
 #   cabclean run configs/wash_slot.yaml
 #
@@ -12,8 +13,8 @@ surface:
   kind: cab_front
 task:
   scope: front
-  speed_m_s: 0.3  # the passes (the pace slows them to edge_speed_m_s near felt edges)
-  first_pass_speed_m_s: 0.2  # the first passes, under no pass felt (0.25: 4.12 deg) ...
+  speed_m_s: 0.292  # the passes (the pace slows them to edge_speed_m_s near felt edges)
+  first_pass_speed_m_s: 0.185  # the first passes, under no pass felt (0.25: 4.12 deg) ...
   first_pass_rows: all  # ... or felt only across the seam (the cab unlike its prior's headlights)
   edge_lag_s: 0.012  # the lag that marks an edge, felt ...
   edge_lag_accel_m_s2: 0.05  # ... only where the reference cruises (not the tool's inertia)
@@ -21,10 +22,10 @@ task:
   patch_max_height_m: 0.78  # two rows of patches instead of four: 10 transitions, not 20
   depth_allowance_m: 0.03  # the top pass and the outer passes reach the target's edges on a
   # surface 3 cm deeper than told (the cab unlike its prior leaves a 10 mm strip along the top)
-  max_accel_m_s2: 0.75  # the raster's ramps (1.0 / 10 tilts the pad 3.53 deg)
-  max_jerk_m_s3: 7.5
-  step_accel_m_s2: 1.0  # the steps between passes
-  step_jerk_m_s3: 10.0
+  max_accel_m_s2: 0.9  # the raster's ramps, quicker at a lower jerk (tune; 1.0 / 10 tilts the
+  max_jerk_m_s3: 6.0  # pad 3.53 deg)
+  step_accel_m_s2: 0.98  # the steps between passes
+  step_jerk_m_s3: 11.7
   top_row_step_accel_m_s2: 0.5  # the top row's (1.0 / 10 tilts 4.01 deg there, stepping down
   top_row_step_jerk_m_s3: 5.0  # onto the windscreen's lower edge; 0.6 / 6 3.2 on the cab
   # unlike its prior)
