@@ -364,17 +364,15 @@ def told_as_found(config: TrialConfig) -> str:
     return f"task.surface_depth_m={float(np.min(depth_m))}"
 
 
-@pytest.mark.parametrize("index", [143, 166])
-def test_a_stiff_contact_of_the_soak_is_stopped_within_the_soaks_own_bounds(
-    index: int, tmp_path: Path
+def test_a_stiff_contact_behind_a_held_dropout_is_stopped_within_the_soaks_own_bounds(
+    tmp_path: Path,
 ) -> None:
-    """Seed 1, trials 143 and 166 of ``python benchmarks/soak.py --trials 300 --seed 1``: a
-    surface 2.7-2.8x stiffer; the first snags in a 1.7 cm gap at 0.29 m/s behind a 25.9 ms
-    held dropout, the second meets the surface at 28.4 N. The force limit stops both, with the
-    true total force over the limit (see ``benchmarks/soak.py``), which each must keep within
-    the soak's own bounds: no looser figure here. Each runs as it was found, the robot told
-    where the true surface starts over the region (``told_as_found``)."""
-    drawn = soak.draw(1, index, tmp_path / "surfaces")
+    """Seed 1, trial 143 of ``python benchmarks/soak.py --trials 300 --seed 1``: a surface 2.7x
+    stiffer; the pad snags in a 1.7 cm gap at 0.29 m/s behind a 25.9 ms held dropout. The force
+    limit stops it, with the true total force over the limit no longer than the dropout and
+    the soak's allowance (see ``benchmarks/soak.py``): no looser figure here. It runs as it was
+    found, the robot told where the true surface starts over the region (``told_as_found``)."""
+    drawn = soak.draw(1, 143, tmp_path / "surfaces")
     config = load_config(None, [*drawn, told_as_found(load_config(None, drawn))])
     result = run_trial(config, tmp_path / "trial", progress=False)
     assert result.status == "aborted" and stop_kind(result.abort_reason or "") == "force limit"
@@ -384,12 +382,27 @@ def test_a_stiff_contact_of_the_soak_is_stopped_within_the_soaks_own_bounds(
     window_s = soak.blind_window_s(log, config)
     blind_longest_s, blind_peak_n = soak.blind_stretch(log, limit_n, window_s)
     assert total["longest_over_limit_s"] > 0.0
-    if index == 143:  # over the limit behind the dropout, no longer than it and the allowance
-        assert window_s is not None and blind_longest_s == total["longest_over_limit_s"]
-        assert blind_peak_n == total["max_n"]
-        assert blind_longest_s <= soak.ALLOWANCE_S + (window_s[1] - window_s[0])
-    else:
-        assert window_s is None and total["longest_over_limit_s"] <= soak.ALLOWANCE_S
-        assert total["max_fraction"] <= 1.0 + soak.ALLOWANCE_FRACTION
+    assert window_s is not None and blind_longest_s == total["longest_over_limit_s"]
+    assert blind_peak_n == total["max_n"]
+    assert blind_longest_s <= soak.ALLOWANCE_S + (window_s[1] - window_s[0])
+    row = {"status": result.status, "abort_reason": result.abort_reason}
+    assert soak.check(result.out_dir, row, config) == []
+
+
+def test_an_untared_bias_no_longer_meets_a_stiff_surface_over_the_force_limit(
+    tmp_path: Path,
+) -> None:
+    """Seed 1, trial 166: a surface 2.8x stiffer, a 28.4 N set point and a -2.81 N bias, which
+    read as a touch before the approach's tare and drove the pad through the air into the
+    surface, over the force limit (aborted, until ``Supervisor._approach`` took a contact as a
+    force beyond the free-air reading). Now it meets the surface at the approach's speed and
+    cleans the patch with the true total force under the limit throughout."""
+    drawn = soak.draw(1, 166, tmp_path / "surfaces")
+    assert "faults.force_bias_n=-2.8082" in drawn
+    config = load_config(None, [*drawn, told_as_found(load_config(None, drawn))])
+    result = run_trial(config, tmp_path / "trial", progress=False)
+    assert result.status == "completed"
+    total = result.metrics["safety"]["total"]
+    assert total["over_limit_s"] == 0.0 and total["max_fraction"] < 1.0
     row = {"status": result.status, "abort_reason": result.abort_reason}
     assert soak.check(result.out_dir, row, config) == []
