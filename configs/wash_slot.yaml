@@ -3,7 +3,7 @@
 # Measured 2026-12-21: 326.1 s of robot time (5.4 min, 0.712 m2/min), 28 of 28 criteria met,
 # and every criterion on the cab unlike its prior (337.9 s) and on the plane (300.1 s) of
 # BENCHMARKS; the passes' speeds, ramps and steps from cabclean tune's fastest feasible trial
-# (configs/tune_wash_slot.yaml), the rest by hand; the issue's 279 s is not reached
+# (configs/tune/wash_slot.yaml), the rest by hand; the issue's 279 s is not reached
 # (BENCHMARKS.md, the wash slot).
 #
 #   cabclean run configs/wash_slot.yaml

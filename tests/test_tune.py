@@ -144,7 +144,7 @@ def test_a_missing_spec_file_exits_2_naming_it(tiny: Path, tmp_path: Path) -> No
 
 def test_the_wash_slot_spec_searches_ranges_holding_the_wash_slots_values() -> None:
     configure = partial(load_trial_config, CONFIGS / "wash_slot.yaml")
-    lists = read_spec_file(CONFIGS / "tune_wash_slot.yaml")
+    lists = read_spec_file(CONFIGS / "tune" / "wash_slot.yaml")
     spec = parse_spec(lists["param"], lists["objective"], lists["constraint"], configure)
     tree = configure([]).model_dump(mode="json")
     for param in spec.params:

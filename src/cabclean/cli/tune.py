@@ -74,7 +74,7 @@ def tune(
             "--spec",
             metavar="FILE",
             help="A YAML file of lists param, objective and constraint, each item as its option "
-            "takes it (e.g. configs/tune_wash_slot.yaml); given before the options.",
+            "takes it (e.g. configs/tune/wash_slot.yaml); given before the options.",
             show_default=False,
         ),
     ] = None,

@@ -2,12 +2,13 @@
 # a `cabclean tune --spec` file searching the keys configs/wash_slot.yaml sets, around its
 # values, under every bound of the default job. Run it on the wash slot's configuration:
 #
-#   cabclean tune configs/wash_slot.yaml --spec configs/tune_wash_slot.yaml --workers 1 \
+#   cabclean tune configs/wash_slot.yaml --spec configs/tune/wash_slot.yaml --workers 1 \
 #     --trials 30 --seed 33 --out runs/tune-wash-slot
 #
 # A trial is the whole front (36-62 s of wall time alone). Each item reads as the option of its
 # list's name (--param, --objective, --constraint) takes it.
-param:  # in brackets the hand-tuned values the study began from (wash_slot.yaml: trial 21's)
+param:  # in brackets the hand-tuned values the study began from (wash_slot.yaml: trial 21's, but
+  # the top row's steps at 0.5 / 5 for the cab unlike its prior)
   - task.speed_m_s=0.25:0.35  # the passes (0.3)
   - task.first_pass_speed_m_s=0.15:0.25  # the top row's first passes (0.2)
   - task.max_accel_m_s2=0.6:1.0  # the raster's ramps (0.75, 7.5)
