@@ -1,10 +1,10 @@
 # The whole front inside a wash slot (issue 33): the default job (configs/cab_front.yaml) at
 # the fastest settings found that meet every bound of the default job on the default cab.
-# Measured 2026-12-21: 326.1 s of robot time (5.4 min, 0.712 m2/min), 28 of 28 criteria met,
-# and every criterion on the cab unlike its prior (337.9 s) and on the plane (300.1 s) of
-# BENCHMARKS; the passes' speeds, ramps and steps from cabclean tune's fastest feasible trial
-# (configs/tune/wash_slot.yaml), the rest by hand; the issue's 279 s is not reached
-# (BENCHMARKS.md, the wash slot).
+# Measured 2026-12-21: 266.9 s of robot time (4.4 min, 0.87 m2/min, 52 m2/h), every criterion
+# met, and every criterion on the cab unlike its prior (271.1 s) and on the plane (242.2 s) of
+# BENCHMARKS; the passes' speeds and ramps from cabclean tune's fastest feasible trial
+# (configs/tune/wash_slot.yaml), the steps between passes slower and blended into the passes'
+# ramps (BENCHMARKS.md, the wash slot).
 #
 #   cabclean run configs/wash_slot.yaml
 #
@@ -24,11 +24,11 @@ task:
   # surface 3 cm deeper than told (the cab unlike its prior leaves a 10 mm strip along the top)
   max_accel_m_s2: 0.9  # the raster's ramps, quicker at a lower jerk (tune; 1.0 / 10 tilts the
   max_jerk_m_s3: 6.0  # pad 3.53 deg)
-  step_accel_m_s2: 0.98  # the steps between passes
-  step_jerk_m_s3: 11.7
-  top_row_step_accel_m_s2: 0.5  # the top row's (1.0 / 10 tilts 4.01 deg there, stepping down
-  top_row_step_jerk_m_s3: 5.0  # onto the windscreen's lower edge; 0.6 / 6 3.2 on the cab
-  # unlike its prior)
+  step_accel_m_s2: 0.5  # the steps between passes, their ramps as long as the passes' ...
+  step_jerk_m_s3: 5.0
+  turn_blend: 1.0  # ... and wholly overlapped with them: the corners rounded, a turn costs
+  # little more than a pass's own ramps (unblended, the top row's steps at 1.0 / 10 tilt the
+  # pad 4.01 deg stepping down onto the windscreen's lower edge)
   free_motion: ruckig  # free moves, transfers and lift-offs time-optimal (0.8 m/s, 4 m/s2, 40 m/s3)
   approach_speed_m_s: 0.08
   standoff_m: 0.04

@@ -194,6 +194,38 @@ def test_lag_along_a_straight_pass_is_tracking_error_not_projected_error() -> No
     assert trajectory["mean_projected_error_m"] == pytest.approx(0.0, abs=1e-12)
 
 
+def test_a_path_on_its_blended_corner_has_no_projected_error_though_it_cuts_the_rasters() -> None:
+    """With ``path_uv_m`` (the curve a blended raster travels) the path is judged against it:
+    a quarter circle of 4 cm radius inside the raster's corner at (1, 0) strays up to
+    4 (1 - 1 / sqrt 2) cm = 11.7 mm from the corner's two legs, half-way round, and not at all
+    from the curve."""
+    angle = np.linspace(-0.5 * np.pi, 0.0, 400)
+    u_m, v_m = 0.96 + 0.04 * np.cos(angle), 0.04 + 0.04 * np.sin(angle)
+    curve = np.column_stack([u_m, v_m]).tolist()
+    meta = {"path_uv_m": [[0.0, 0.0], *curve, [1.0, 0.08], [0.0, 0.08]]}
+    on_curve = dict(pos_u_m=u_m, pos_v_m=v_m, ref_u_m=u_m, ref_v_m=v_m)
+    cut = score_trial(make_log(400, **on_curve))["trajectory"]
+    judged = score_trial(make_log(400, meta, **on_curve))["trajectory"]
+    assert cut["max_projected_error_m"] == pytest.approx(0.04 * (1 - 1 / math.sqrt(2)), rel=1e-2)
+    assert judged["max_projected_error_m"] < 1e-5
+
+
+def test_each_patch_of_a_job_is_judged_against_its_own_blended_path() -> None:
+    """A job's patch entry carries its ``path_uv_m``: the patch's figure and the job's read it,
+    as the single patch's does."""
+    angle = np.linspace(-0.5 * np.pi, 0.0, 400)
+    u_m, v_m = 0.96 + 0.04 * np.cos(angle), 0.04 + 0.04 * np.sin(angle)
+    path = [[0.0, 0.0], *np.column_stack([u_m, v_m]).tolist(), [1.0, 0.08], [0.0, 0.08]]
+    entry = {"index": 0, "station": 0, "row": 0, "column": 0, "raster_uv_m": RASTER_UV_M}
+    meta = {"patches": [{**entry, "path_uv_m": path}]}
+    log = make_log(400, meta, pos_u_m=u_m, pos_v_m=v_m, ref_u_m=u_m, ref_v_m=v_m,
+                   patch_index=np.zeros(400))  # fmt: skip
+    del log.meta["raster_uv_m"]
+    metrics = score_trial(log)
+    assert metrics["patches"][0]["trajectory"]["max_projected_error_m"] < 1e-5
+    assert metrics["trajectory"]["max_projected_error_m"] < 1e-5
+
+
 def test_distance_to_a_corner_and_to_a_single_vertex() -> None:
     corner = distance_to_polyline_m(np.array([[1.03, -0.04]]), np.array(RASTER_UV_M))
     assert corner[0] == pytest.approx(0.05)

@@ -285,6 +285,14 @@ class TaskConfig(_Section):
         description="jerk bound of the steps between passes in the whole front's top row; "
         "null: step_jerk_m_s3",
     )  # fmt: skip
+    turn_blend: float = Field(
+        0.0, ge=0, le=1.0,
+        description="how much of each corner's ramps overlap: a step between passes starts "
+        "while the pass before it slows, and the next pass while the step slows, by this share "
+        "of the shorter of the two ramps (0: every segment rest to rest, the corners exact; 1: "
+        "the ramps wholly overlapped, the corner rounded and each turn two ramps shorter); the "
+        "region's own corners, the first pass's end and the last pass's start, stay exact",
+    )  # fmt: skip
     edge_speed_m_s: float = Field(
         0.1, gt=0, le=1.0,
         description="speed where a pass nears an edge felt on an earlier pass (edge_lag_s); "

@@ -775,7 +775,8 @@ def log_meta(
     ``plane`` and ``region`` are the cab's reference plane and the area judged for coverage;
     ``patches`` describes each patch of the job (its station, its own plane, raster region and
     raster, the area it cleans on the cab's plane). A single patch also keeps its raster as
-    ``raster_uv_m``. ``prior_assumed`` says what the robot assumed of the surface
+    ``raster_uv_m``; a raster whose corners are blended (``task.turn_blend``) also its path's
+    polyline, ``path_uv_m``. ``prior_assumed`` says what the robot assumed of the surface
     (``prior.assumed_surface``). ``excluded``, when the job was told of panel gaps, holds them:
     the strips excluded from the target (``metrics.excluded``).
     """
@@ -812,6 +813,8 @@ def log_meta(
     }
     if len(job.patches) == 1:
         meta["raster_uv_m"] = job.patches[0].raster.vertices_uv_m.tolist()
+        if config.task.turn_blend > 0.0:
+            meta["path_uv_m"] = job.patches[0].raster.path_uv_m().round(6).tolist()
     switches = [_switch_meta(i, patch) for i, patch in enumerate(job.patches)]
     if any(switches):
         meta["branch_switches"] = [switch for switch in switches if switch]
@@ -835,12 +838,16 @@ def _switch_meta(index: int, patch: PatchJob) -> dict[str, Any]:
 
 
 def _patch_meta(index: int, patch: PatchJob, first_pass_index: int) -> dict[str, Any]:
-    return {
+    entry = {
         "index": index, "station": patch.station, "row": patch.row, "column": patch.column,
         "rail_position_m": patch.rail_position_m, "plane": _plane_dict(patch.prior.plane),
         "region": patch.prior.region.model_dump(), "area": patch.area.model_dump(),
         "raster_uv_m": patch.raster.vertices_uv_m.tolist(), "first_pass_index": first_pass_index,
     }  # fmt: skip
+    path_uv_m = patch.raster.path_uv_m()
+    if len(path_uv_m) != len(patch.raster.vertices_uv_m):  # blended corners (task.turn_blend)
+        entry["path_uv_m"] = path_uv_m.round(6).tolist()
+    return entry
 
 
 def _plane_dict(plane: ReferencePlane) -> dict[str, Any]:

@@ -37,10 +37,12 @@ def patch_rows(log: TrialLog, index: int) -> np.ndarray:
 
 
 def patch_log(log: TrialLog, entry: dict[str, Any]) -> TrialLog:
-    """The rows of one patch, with its plane, region and raster as the log's own metadata."""
+    """The rows of one patch, with its plane, region and raster (and its blended path) as the
+    log's own metadata."""
     rows = patch_rows(log, int(entry["index"]))
     meta = dict(log.meta)
-    for key in ("plane", "region", "raster_uv_m"):
+    meta.pop("path_uv_m", None)
+    for key in ("plane", "region", "raster_uv_m", "path_uv_m"):
         if key in entry:
             meta[key] = entry[key]
     return TrialLog({name: column[rows] for name, column in log.columns.items()}, meta)
@@ -75,8 +77,10 @@ def front_uv_m(log: TrialLog, rows: np.ndarray) -> np.ndarray:
 
 
 def raster_on_front_uv_m(log: TrialLog, entry: Mapping[str, Any]) -> np.ndarray:
-    """A patch's raster, from its own plane, on the cab's reference plane, (k, 2)."""
-    raster = np.asarray(entry.get("raster_uv_m", []), dtype=float).reshape(-1, 2)
+    """A patch's raster (the curve it travels, where its corners are blended), from its own
+    plane, on the cab's reference plane, (k, 2)."""
+    raster = np.asarray(entry.get("path_uv_m", entry.get("raster_uv_m", [])), dtype=float)
+    raster = raster.reshape(-1, 2)
     if "plane" not in entry or not len(raster):
         return raster
     patch_origin_m, patch_R = _plane(entry)

@@ -159,14 +159,15 @@ def trajectory_block(log: TrialLog, sweep: np.ndarray) -> tuple[Block, list[Miss
 
 
 def projected_errors_m(log: TrialLog, sweep: np.ndarray) -> np.ndarray | None:
-    """Each sweep row's distance to its patch's raster, in that patch's plane (Sec. 4).
+    """Each sweep row's distance to its patch's planned path, in that patch's plane (Sec. 4).
 
-    The raster is ``meta["raster_uv_m"]`` for one patch, each entry's of ``meta["patches"]`` for
-    a job; None when the metadata has none.
+    The path is the raster, ``meta["raster_uv_m"]`` for one patch, each entry's of
+    ``meta["patches"]`` for a job, or where its corners are blended the curve it travels
+    (``path_uv_m`` beside it); None when the metadata has none.
     """
     if "raster_uv_m" in log.meta:
         path_uv_m = log.stack("pos_u_m", "pos_v_m")[sweep]
-        return distance_to_polyline_m(path_uv_m, log.meta["raster_uv_m"])
+        return distance_to_polyline_m(path_uv_m, _planned_path_uv_m(log.meta))
     entries = [entry for entry in patch_entries(log) if "raster_uv_m" in entry]
     if not entries:
         return None
@@ -174,8 +175,12 @@ def projected_errors_m(log: TrialLog, sweep: np.ndarray) -> np.ndarray | None:
     for entry in entries:
         rows = sweep & patch_rows(log, int(entry["index"]))
         path_uv_m = log.stack("pos_u_m", "pos_v_m")[rows]
-        errors_m.append(distance_to_polyline_m(path_uv_m, entry["raster_uv_m"]))
+        errors_m.append(distance_to_polyline_m(path_uv_m, _planned_path_uv_m(entry)))
     return np.concatenate(errors_m)
+
+
+def _planned_path_uv_m(entry: dict[str, Any]) -> np.ndarray:
+    return np.asarray(entry.get("path_uv_m", entry["raster_uv_m"]), dtype=float)
 
 
 def alignment_block(log: TrialLog, sweep: np.ndarray) -> tuple[Block, list[Missing]]:

@@ -4,7 +4,12 @@ Passes run across the region (or up it), spaced by the pad width less the overla
 pad inside the region, so the region is covered by construction and the pad's top edge never
 rises above the region's top (which lies below the wash line). Every segment is travelled rest
 to rest with a smoothstep velocity ramp: the velocity is continuous, the acceleration and jerk
-bounded; the corners are exact, so the pad reaches into every corner of the region.
+bounded; the corners are exact, so the pad reaches into every corner of the region. A blended
+raster (``task.turn_blend``) starts each segment while the one before it still slows, so that
+their ramps overlap and the reference is their sum: the corner is rounded inside the polyline's
+convex hull (never above the region's top), each turn shorter by its two overlaps. The two
+corners on the region's own corners, the first pass's end and the last pass's start, stay
+exact, so the pad still reaches into every corner of the region.
 """
 
 from __future__ import annotations
@@ -70,7 +75,8 @@ def pass_levels_m(
 
 @dataclass(frozen=True)
 class RasterPlan:
-    """A polyline travelled segment by segment, each rest to rest."""
+    """A polyline travelled segment by segment, each rest to rest, a segment starting before the
+    one before it ends where their ramps are blended (at most two under way at once)."""
 
     vertices_uv_m: np.ndarray  # (k, 2)
     segment_pass: np.ndarray  # (k-1,) pass index of each segment
@@ -86,12 +92,28 @@ class RasterPlan:
     @property
     def turn_s(self) -> float:
         """The time on the steps between passes: its odd segments, as passes and steps
-        alternate (``metrics.job.turning_rows`` counts the same)."""
-        return float(self.segment_duration_s[1::2].sum())
+        alternate (``metrics.job.turning_rows`` counts the same), each until the next starts."""
+        until_next_s = np.diff(np.append(self.segment_start_s, self.duration_s))
+        return float(until_next_s[1::2].sum())
 
     @property
     def passes(self) -> int:
         return int(self.segment_pass.max()) + 1
+
+    def path_uv_m(self, points_per_corner: int = 24) -> np.ndarray:
+        """The path the reference travels, as a polyline: the vertices, each blended corner
+        replaced by ``points_per_corner`` samples of its curve (the planned trajectory the
+        projected error is measured against, Sec. 4)."""
+        ends_s = self.segment_start_s + self.segment_duration_s
+        points = [self.vertices_uv_m[:1]]
+        for i in range(1, len(self.segment_start_s)):
+            if self.segment_start_s[i] < ends_s[i - 1]:
+                times_s = np.linspace(self.segment_start_s[i], ends_s[i - 1], points_per_corner)
+                points.append(np.array([self.sample(float(t)).uv_m for t in times_s]))
+            else:
+                points.append(self.vertices_uv_m[i : i + 1])
+        points.append(self.vertices_uv_m[-1:])
+        return np.vstack(points)
 
     def sample(self, t_s: float) -> RasterSample:
         """Reference point, velocity and acceleration at ``t_s`` after the sweep's start."""
@@ -111,14 +133,30 @@ def segment_sample(
     vertices_uv_m: np.ndarray, start_s: np.ndarray, duration_s: np.ndarray,
     speed_m_s: np.ndarray, ramp_s: np.ndarray, t_s: float,
 ) -> tuple[int, np.ndarray, np.ndarray, np.ndarray]:  # fmt: skip
-    """The segment under way at ``t_s`` (before the plan's end), and its point, velocity and
-    acceleration."""
+    """The segment last started at ``t_s`` (before the plan's end), and the reference's point,
+    velocity and acceleration: the segment's, plus what the one before it has still to travel
+    where their ramps overlap."""
     i = int(np.searchsorted(start_s, max(t_s, 0.0), side="right")) - 1
     start, end = vertices_uv_m[i], vertices_uv_m[i + 1]
-    length_m = math.hypot(end[0] - start[0], end[1] - start[1])
-    direction = (end - start) / length_m
+    direction = _unit(start, end)
     s, s_dot, s_ddot = _rest_to_rest(t_s - start_s[i], duration_s[i], speed_m_s[i], ramp_s[i])
-    return i, start + s * direction, s_dot * direction, s_ddot * direction
+    uv_m, uv_dot_m_s, uv_ddot_m_s2 = start + s * direction, s_dot * direction, s_ddot * direction
+    if i > 0 and t_s < start_s[i - 1] + duration_s[i - 1]:
+        previous = vertices_uv_m[i - 1]
+        before = _unit(previous, start)
+        length_m = math.hypot(start[0] - previous[0], start[1] - previous[1])
+        s, s_dot, s_ddot = _rest_to_rest(
+            t_s - start_s[i - 1], duration_s[i - 1], speed_m_s[i - 1], ramp_s[i - 1]
+        )
+        uv_m = uv_m - (length_m - s) * before
+        uv_dot_m_s = uv_dot_m_s + s_dot * before
+        uv_ddot_m_s2 = uv_ddot_m_s2 + s_ddot * before
+    return i, uv_m, uv_dot_m_s, uv_ddot_m_s2
+
+
+@kernel(inline=True)
+def _unit(start: np.ndarray, end: np.ndarray) -> np.ndarray:
+    return (end - start) / math.hypot(end[0] - start[0], end[1] - start[1])
 
 
 @kernel(inline=True)
@@ -158,6 +196,7 @@ def plan_raster(
     step_bounds: tuple[float, float] | None = None,
     first_pass_speed_m_s: float | None = None,
     top_lift_m: float = 0.0,
+    turn_blend: float = 0.0,
 ) -> RasterPlan:
     """The boustrophedon over ``region`` for a square pad of side ``pad_width_m``.
 
@@ -168,7 +207,8 @@ def plan_raster(
     passes' own); ``first_pass_speed_m_s``: the first pass's speed, if lower than the others'.
     ``top_lift_m``: the region's top was raised so much (``planning.stations``' depth
     allowance); horizontal passes stay where the region less it puts them, but for the top one,
-    which rises with it.
+    which rises with it. ``turn_blend``: ``timed_raster``'s ``corner_blend`` at every corner
+    but the region's own two (the first pass's end, the last pass's start), which stay exact.
     """
     half = 0.5 * pad_width_m
     if passes == "horizontal":
@@ -185,7 +225,11 @@ def plan_raster(
     if first_pass_speed_m_s is not None and len(speeds_m_s):
         speeds_m_s[0] = min(speed_m_s, first_pass_speed_m_s)
     horizontal = passes == "horizontal"
-    return _timed(vertices, speeds_m_s, max_accel_m_s2, max_jerk_m_s3, horizontal, step_bounds)
+    corner_blend = np.full(max(len(vertices) - 2, 0), turn_blend)
+    corner_blend[:1] = corner_blend[-1:] = 0.0  # the region's own corners stay exact
+    return _timed(
+        vertices, speeds_m_s, max_accel_m_s2, max_jerk_m_s3, horizontal, step_bounds, corner_blend
+    )
 
 
 def _span(
@@ -224,13 +268,15 @@ def _timed(
     max_jerk_m_s3: float,
     horizontal: bool,
     step_bounds: tuple[float, float] | None,
+    corner_blend: np.ndarray,
 ) -> RasterPlan:
     if len(vertices_uv_m) < 2:
         raise ValueError("task.region: the region leaves no path for the pad to travel")
     pass_of_segment = _pass_indices(np.diff(vertices_uv_m, axis=0), horizontal)
     return timed_raster(
-        vertices_uv_m, pass_of_segment, speeds_m_s, max_accel_m_s2, max_jerk_m_s3, step_bounds
-    )
+        vertices_uv_m, pass_of_segment, speeds_m_s, max_accel_m_s2, max_jerk_m_s3, step_bounds,
+        corner_blend,
+    )  # fmt: skip
 
 
 def timed_raster(
@@ -240,11 +286,14 @@ def timed_raster(
     max_accel_m_s2: float,
     max_jerk_m_s3: float,
     step_bounds: tuple[float, float] | None = None,
+    corner_blend: np.ndarray | None = None,
 ) -> RasterPlan:
     """The polyline ``vertices_uv_m`` travelled rest to rest segment by segment, each at up to
     its speed of ``speeds_m_s`` within the bounds; ``segment_pass`` numbers their passes. A
     step between passes (a segment of the pass before it) keeps ``step_bounds``' acceleration
-    and jerk bounds instead, when given."""
+    and jerk bounds instead, when given. The segment after each inner vertex k starts
+    ``corner_blend[k - 1]`` of the shorter of its and the last one's ramps before the last one
+    ends (None, or 0: at its end), so no more than two ramps ever overlap and no two cruises."""
     lengths_m = np.linalg.norm(np.diff(vertices_uv_m, axis=0), axis=1)
     accels = np.full(len(lengths_m), max_accel_m_s2)
     jerks = np.full(len(lengths_m), max_jerk_m_s3)
@@ -258,7 +307,9 @@ def timed_raster(
     ])  # fmt: skip
     ramps = np.array([ramp_time_s(v, a, j) for v, (a, j) in zip(speeds, bounds, strict=True)])
     durations = 2 * ramps + (lengths_m - speeds * ramps) / speeds
-    starts = np.concatenate([[0.0], np.cumsum(durations)[:-1]])
+    shares = np.zeros(len(ramps) - 1) if corner_blend is None else corner_blend
+    overlaps_s = shares * np.minimum(ramps[:-1], ramps[1:])
+    starts = np.concatenate([[0.0], np.cumsum(durations[:-1] - overlaps_s)])
     return RasterPlan(vertices_uv_m, segment_pass, starts, durations, speeds, ramps)
 
 
@@ -285,5 +336,5 @@ def plan_for_task(
         task.region, pad_width_m, task.overlap, task.passes, speed_m_s,
         task.max_accel_m_s2, task.max_jerk_m_s3, start_at_high_u, step_bounds,
         task.first_pass_speed_m_s if top_row or single or task.first_pass_rows == "all" else None,
-        top_lift_m,
+        top_lift_m, task.turn_blend,
     )  # fmt: skip

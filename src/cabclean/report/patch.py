@@ -55,7 +55,8 @@ def patch_figure(log: TrialLog, entry: dict[str, Any], tolerances: Tolerances) -
     tilt_axes.set_ylabel("tilt (deg)")
     tilt_axes.set_title("Tilt from the plane under the pad (mean, max bounds)")
     draw_region(path_axes, one.meta)
-    raster_uv_m = np.asarray(one.meta.get("raster_uv_m", []), dtype=float).reshape(-1, 2)
+    planned_uv_m = one.meta.get("path_uv_m", one.meta.get("raster_uv_m", []))
+    raster_uv_m = np.asarray(planned_uv_m, dtype=float).reshape(-1, 2)
     path_axes.plot(raster_uv_m[:, 0], raster_uv_m[:, 1], color="0.45", lw=0.9, ls="--")
     path_uv_m = one.stack("pos_u_m", "pos_v_m")[one.phase_mask("sweep")]
     path_axes.plot(path_uv_m[:, 0], path_uv_m[:, 1], color=CURVE_COLOURS["true"], lw=0.9)

@@ -223,7 +223,9 @@ def _sweep_path_uv_m(log: TrialLog) -> np.ndarray:
 def _rasters_uv_m(log: TrialLog) -> list[np.ndarray]:
     """Each patch's raster on the log's reference plane."""
     return [raster_on_front_uv_m(log, entry) for entry in patch_entries(log)] or [
-        np.asarray(log.meta.get("raster_uv_m", []), dtype=float).reshape(-1, 2)
+        np.asarray(log.meta.get("path_uv_m", log.meta.get("raster_uv_m", [])), dtype=float).reshape(
+            -1, 2
+        )
     ]
 
 
