@@ -210,6 +210,21 @@ def test_the_job_time_adds_up(cab_plan: StationPlan) -> None:
     assert times.total_s == pytest.approx(sum(times))
 
 
+def test_with_the_rail_overlapped_the_park_and_traverse_hide_their_time_of_the_rail(
+    cab_plan: StationPlan,
+) -> None:
+    """Each station's rail time loses the park and the traverse that ride with it (part of
+    its first patch's free moves, all of them but the approach), never below nothing; the
+    free moves keep theirs."""
+    overlapped = plan_stations(CAB, RAIL, TASK.model_copy(update={"rail_overlap": True}), PAD_M)
+    assert overlapped.times.move_s == pytest.approx(cab_plan.times.move_s)
+    for before, after in zip(cab_plan.stations[1:], overlapped.stations[1:], strict=True):
+        hidden_s = before.rail_move_s - after.rail_move_s
+        assert 0.0 < hidden_s < before.patches[0].move_s
+        assert after.rail_move_s >= 0.0
+    assert overlapped.stations[0].rail_move_s == 0.0
+
+
 def test_the_plan_round_trips_through_json(cab_plan: StationPlan) -> None:
     tree = json.loads(json.dumps(plan_to_dict(cab_plan)))
     assert plan_to_dict(plan_from_dict(tree)) == tree

@@ -401,6 +401,13 @@ class TaskConfig(_Section):
         "at a peak of move_speed_m_s (a lift-off in 0.6 s); ruckig, jerk-limited time-optimal "
         "within move_speed_m_s, move_accel_m_s2 and move_jerk_m_s3",
     )
+    rail_overlap: bool = Field(
+        False,
+        description="the rail's move between stations rides from the start of the park move "
+        "off the last patch, the park and the traverse at the transfer depth run on the moving "
+        "base, and the next patch's approach, towards the surface, waits for the rail in "
+        "position (false: the park, the rail move, the traverse, one after another)",
+    )
     move_accel_m_s2: float = Field(
         4.0, gt=0, le=20.0, description="acceleration bound of the ruckig free moves"
     )

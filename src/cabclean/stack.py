@@ -128,12 +128,16 @@ class _Transfer:
     is None); ``traverse``: a free move at the transfer depth to the point in front of the next
     patch's approach start, from where that patch's own move goes straight in along the normal.
     With ``reconfigure_q_rad`` a joint-space move there onto the new branch (``joint``) takes
-    the traverse's place.
+    the traverse's place. With ``task.rail_overlap`` (and no joint move) the rail rides from
+    the park's start: the park and the traverse run on the moving base, their lines relative to
+    it where it stood (``rail_at_m``), and the tool waits at the traverse's end (``rail``) until
+    the rail is in position; the tool never nears the surface while the base moves.
     """
 
     def __init__(
         self, job: JobPlan, obs: Observation, rail_to_m: float | None, next_start_0: np.ndarray,
         task: TaskConfig, reconfigure_q_rad: np.ndarray | None = None,
+        rail_at_m: float | None = None,
     ) -> None:  # fmt: skip
         self.job = job
         self.rail_to_m = rail_to_m
@@ -147,6 +151,15 @@ class _Transfer:
         self.line = self._line(obs.p_0S, at_depth(job.cab_plane, obs.p_0S, depth_m), obs.t_s)
         self.rail_from_m = 0.0
         self.in_position_s = 0.0
+        self.overlapped = task.rail_overlap and rail_to_m is not None and reconfigure_q_rad is None
+        if self.overlapped:
+            assert rail_at_m is not None, "a rail move starts from where the rail is"
+            self.rail_from_m = rail_at_m
+
+    @property
+    def rail_moving(self) -> bool:
+        """Whether the rail is to ride to ``rail_to_m`` this step."""
+        return self.stage == "rail" or self.overlapped
 
     def _line(self, start_0: np.ndarray, end_0: np.ndarray, t_s: float) -> FreeLine:
         return free_line(start_0, end_0, t_s, self.task)
@@ -155,6 +168,8 @@ class _Transfer:
         self, obs: Observation, rail_position_m: float | None, dt_s: float
     ) -> tuple[Command, bool]:
         """The command of this step, and whether the transfer has ended."""
+        if self.overlapped:
+            return self._overlapped_step(obs, rail_position_m, dt_s)
         zero = np.zeros(3)
         if self.stage == "joint":
             assert self.joint_move is not None, "a joint stage has its move"
@@ -166,9 +181,7 @@ class _Transfer:
             axis_0 = self.job.rail_axis_0
             assert axis_0 is not None, "a job with stations has a rail axis"
             p_0 = self.line.end_0 + (rail_position_m - self.rail_from_m) * axis_0
-            near = abs(rail_position_m - self.rail_to_m) < RAIL_IN_POSITION_M
-            self.in_position_s = self.in_position_s + dt_s if near else 0.0
-            if self.in_position_s >= RAIL_SETTLE_S:
+            if self._rail_settled(rail_position_m, dt_s):
                 self._after_rail(obs._replace(p_0S=p_0))
             target = MotionTarget(p_0, zero, zero, self.R_hold_0)
             return Command(Phase.RAIL, target, None, -1, _NO_REFERENCE), False
@@ -178,6 +191,34 @@ class _Transfer:
             self._parked(obs, rail_position_m)
         target = MotionTarget(p_0, v_0, a_0, self.R_hold_0)
         return Command(Phase.MOVE, target, None, -1, _NO_REFERENCE), ended
+
+    def _overlapped_step(
+        self, obs: Observation, rail_position_m: float | None, dt_s: float
+    ) -> tuple[Command, bool]:
+        """A step of the park or the traverse on the moving base, or of the wait at the
+        traverse's end for the rail (``Phase.RAIL``); ended once both are done."""
+        assert rail_position_m is not None and self.rail_to_m is not None, "on a rail"
+        axis_0 = self.job.rail_axis_0
+        assert axis_0 is not None, "a job with stations has a rail axis"
+        settled = self._rail_settled(rail_position_m, dt_s)
+        p_0, v_0, a_0, done = self.line.at(obs.t_s)
+        waiting = done and self.stage == "traverse"
+        if done and self.stage == "park":
+            self.stage = "traverse"
+            ridden_0 = (self.rail_to_m - self.rail_from_m) * axis_0
+            self.line = self._line(self.line.end_0, self.front_0 - ridden_0, obs.t_s)
+        offset_0 = (rail_position_m - self.rail_from_m) * axis_0
+        target = MotionTarget(p_0 + offset_0, v_0, a_0, self.R_hold_0)
+        phase = Phase.RAIL if waiting and not settled else Phase.MOVE
+        return Command(phase, target, None, -1, _NO_REFERENCE), waiting and settled
+
+    def _rail_settled(self, rail_position_m: float, dt_s: float) -> bool:
+        """Whether the rail has been within ``RAIL_IN_POSITION_M`` of its target for
+        ``RAIL_SETTLE_S``, counting this step."""
+        assert self.rail_to_m is not None, "a rail move has a target"
+        near = abs(rail_position_m - self.rail_to_m) < RAIL_IN_POSITION_M
+        self.in_position_s = self.in_position_s + dt_s if near else 0.0
+        return self.in_position_s >= RAIL_SETTLE_S
 
     def _parked(self, obs: Observation, rail_position_m: float | None) -> None:
         """Parked: the rail move next, else the joint move or the traverse."""
@@ -480,7 +521,7 @@ class CleaningStack:
             )  # fmt: skip
         self.force_n = 0.0 if force_n is None else force_n
         transfer = self._transfer
-        on_rail = transfer is not None and transfer.stage == "rail"
+        on_rail = transfer is not None and transfer.rail_moving
         rail_target_m = transfer.rail_to_m if transfer is not None and on_rail else None
         return StackStep(
             command, wrench_S, obs.force_unfiltered_S, kin.p_0, kin.R_0,
@@ -543,7 +584,7 @@ class CleaningStack:
         self._next = self._supervisor(self.patch_index + 1)
         self._transfer = _Transfer(
             self.job, obs, None if same_base else there.rail_position_m, self._next.p_start_0,
-            self.task, there.reconfigure_q_rad,
+            self.task, there.reconfigure_q_rad, rail_position_m,
         )  # fmt: skip
 
     def _recover(self) -> None:

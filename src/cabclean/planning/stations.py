@@ -133,7 +133,8 @@ class Station(NamedTuple):
     column: int
     base_m: np.ndarray  # (3,) world position of the arm's base
     rail_position_m: float  # distance along the rail from its start
-    rail_move_s: float  # the rail move from the previous station (0 for the first)
+    rail_move_s: float  # the rail move from the previous station (0 for the first; with
+    # task.rail_overlap the share the park and the traverse riding with it leave)
     patches: tuple[Patch, ...]
 
 
@@ -505,6 +506,8 @@ def plan_stations(
             else:
                 moves_m = [_distance(approach_start, previous[1])]
             move_s = sum(free_move_s(m, task) for m in moves_m)
+            if task.rail_overlap and previous is not None and not patches:  # park, traverse
+                rail_s = max(rail_s - sum(free_move_s(m, task) for m in moves_m[:2]), 0.0)
             patch = Patch(
                 row, col, area, plane, region, raster, start_depth, move_s, transition_s(task)
             )
