@@ -425,6 +425,11 @@ def test_a_blended_raster_is_shorter_by_its_overlapped_ramps() -> None:
     assert blended(0.7).duration_s == pytest.approx(expected_s, abs=1e-12)
 
 
+def test_a_raster_is_blended_only_where_its_segments_overlap() -> None:
+    assert blended(0.5).blended and not blended(0.0).blended
+    assert len(blended(0.0).path_uv_m()) == len(blended(0.0).vertices_uv_m)
+
+
 def test_the_region_corners_stay_exact_and_reached_at_rest() -> None:
     p = blended(1.0)
     for corner in (1, len(p.vertices_uv_m) - 2):

@@ -854,7 +854,7 @@ def log_meta(
     }
     if len(job.patches) == 1:
         meta["raster_uv_m"] = job.patches[0].raster.vertices_uv_m.tolist()
-        if config.task.turn_blend > 0.0:
+        if job.patches[0].raster.blended:
             meta["path_uv_m"] = job.patches[0].raster.path_uv_m().round(6).tolist()
     switches = [_switch_meta(i, patch) for i, patch in enumerate(job.patches)]
     if any(switches):
@@ -885,9 +885,8 @@ def _patch_meta(index: int, patch: PatchJob, first_pass_index: int) -> dict[str,
         "region": patch.prior.region.model_dump(), "area": patch.area.model_dump(),
         "raster_uv_m": patch.raster.vertices_uv_m.tolist(), "first_pass_index": first_pass_index,
     }  # fmt: skip
-    path_uv_m = patch.raster.path_uv_m()
-    if len(path_uv_m) != len(patch.raster.vertices_uv_m):  # blended corners (task.turn_blend)
-        entry["path_uv_m"] = path_uv_m.round(6).tolist()
+    if patch.raster.blended:
+        entry["path_uv_m"] = patch.raster.path_uv_m().round(6).tolist()
     return entry
 
 

@@ -100,6 +100,12 @@ class RasterPlan:
     def passes(self) -> int:
         return int(self.segment_pass.max()) + 1
 
+    @property
+    def blended(self) -> bool:
+        """Whether any segment starts before the one before it ends (``task.turn_blend``)."""
+        ends_s = self.segment_start_s[:-1] + self.segment_duration_s[:-1]
+        return bool(np.any(self.segment_start_s[1:] < ends_s))
+
     def path_uv_m(self, points_per_corner: int = 24) -> np.ndarray:
         """The path the reference travels, as a polyline: the vertices, each blended corner
         replaced by ``points_per_corner`` samples of its curve (the planned trajectory the

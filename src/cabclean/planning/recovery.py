@@ -140,8 +140,10 @@ class RasterPath:
         if sample.finished:
             return self.length_m
         i = int(np.searchsorted(self.plan.segment_start_s, max(plan_t_s, 0.0), "right")) - 1
-        offset_m = float(np.hypot(*(sample.uv_m - self.plan.vertices_uv_m[i])))
-        return float(self.start_m[i]) + offset_m
+        start, end = self.plan.vertices_uv_m[i], self.plan.vertices_uv_m[i + 1]
+        direction = (end - start) / np.linalg.norm(end - start)
+        offset_m = max(float((sample.uv_m - start) @ direction), 0.0)  # on a blended corner
+        return float(self.start_m[i]) + offset_m  # the way along the segment since it began
 
     def point_uv_m(self, along_m: float) -> tuple[np.ndarray, int]:
         """The path's point ``along_m`` from its start (past its end: on from its last
