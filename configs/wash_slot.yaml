@@ -1,7 +1,7 @@
 # The whole front inside a wash slot (issue 33): the default job (configs/cab_front.yaml) at
 # the fastest settings found that meet every bound of the default job on the default cab.
-# Measured 2026-12-21: 258.2 s of robot time (4.3 min, 0.90 m2/min, 54 m2/h), every criterion
-# met, and every criterion on the cab unlike its prior (262.3 s) and on the plane (233.5 s) of
+# Measured 2026-12-21: 258.5 s of robot time (4.3 min, 0.90 m2/min, 54 m2/h), every criterion
+# met, and every criterion on the cab unlike its prior (262.6 s) and on the plane (233.8 s) of
 # BENCHMARKS; the passes' speeds and ramps from cabclean tune's fastest feasible trial
 # (configs/tune/wash_slot.yaml), the steps between passes slower and blended into the passes'
 # ramps, the rail riding during the transfers (BENCHMARKS.md, the wash slot).
@@ -30,7 +30,7 @@ task:
   # little more than a pass's own ramps (unblended, the top row's steps at 1.0 / 10 tilt the
   # pad 4.01 deg stepping down onto the windscreen's lower edge)
   free_motion: ruckig  # free moves, transfers and lift-offs time-optimal (0.8 m/s, 4 m/s2, 40 m/s3)
-  rail_overlap: true  # the rail rides during the park and the traverse between stations
+  rail_overlap: true  # the rail rides during the traverse between stations
   approach_speed_m_s: 0.08
   standoff_m: 0.04
   force_ramp_s: 0.5  # 0.4 overshoots 10.2 %

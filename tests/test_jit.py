@@ -211,6 +211,18 @@ def test_a_warm_up_in_one_process_starts_no_worker_and_marks_the_cache_filled(
     assert jit.cache_filled()
 
 
+def test_a_warm_up_whose_cache_folder_was_removed_meanwhile_marks_it_again(
+    unfilled_cache: Path,
+) -> None:
+    """A process of other sources in the same checkout removes older digests' folders (as a
+    test run beside a soak did): this process's next warm-up, its kernels already in memory,
+    still ends, and marks the folder made again."""
+    warm_up(1)
+    shutil.rmtree(unfilled_cache)
+    warm_up(1)
+    assert jit.cache_filled()
+
+
 def test_a_filled_cache_starts_no_worker(unfilled_cache: Path) -> None:
     (unfilled_cache / jit.FILLED_MARK).touch()
     warm_up(2)  # would start one on an unfilled cache

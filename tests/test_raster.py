@@ -410,7 +410,7 @@ def test_with_every_rows_first_pass_slowed_a_lower_rows_runs_at_the_first_pass_s
 # --- blended corners (task.turn_blend) --------------------------------------------------------
 
 
-def blended(blend: float, speed: float = 0.2) -> RasterPlan:
+def raster_blended(blend: float, speed: float = 0.2) -> RasterPlan:
     return plan_raster(DEFAULT, PAD, 0.2, "horizontal", speed, ACCEL, JERK, turn_blend=blend)
 
 
@@ -418,20 +418,20 @@ def test_a_blended_raster_is_shorter_by_its_overlapped_ramps() -> None:
     """Each inner corner overlaps ``blend`` of the shorter of its two ramps, T = max(1.5 v / a,
     sqrt(6 v / j)) from each segment's own speed; the region's two corners (the first pass's
     end, the last pass's start) none."""
-    exact = blended(0.0)
+    exact = raster_blended(0.0)
     ramps = np.array([ramp_s(v) for v in exact.segment_speed_m_s])
     overlaps_s = 0.7 * np.minimum(ramps[:-1], ramps[1:])
     expected_s = exact.duration_s - overlaps_s[1:-1].sum()
-    assert blended(0.7).duration_s == pytest.approx(expected_s, abs=1e-12)
+    assert raster_blended(0.7).duration_s == pytest.approx(expected_s, abs=1e-12)
 
 
 def test_a_raster_is_blended_only_where_its_segments_overlap() -> None:
-    assert blended(0.5).blended and not blended(0.0).blended
-    assert len(blended(0.0).path_uv_m()) == len(blended(0.0).vertices_uv_m)
+    assert raster_blended(0.5).blended and not raster_blended(0.0).blended
+    assert len(raster_blended(0.0).path_uv_m()) == len(raster_blended(0.0).vertices_uv_m)
 
 
 def test_the_region_corners_stay_exact_and_reached_at_rest() -> None:
-    p = blended(1.0)
+    p = raster_blended(1.0)
     for corner in (1, len(p.vertices_uv_m) - 2):
         sample = p.sample(float(p.segment_start_s[corner]))
         np.testing.assert_allclose(sample.uv_m, p.vertices_uv_m[corner], atol=1e-12)
@@ -442,7 +442,7 @@ def test_a_blended_segment_starts_where_the_last_has_its_last_ramp_share_to_go()
     """When the second pass starts, the step before it is ``V T (x^3 - x^4 / 2)`` short of its
     corner, x the overlapped share of its ramp: the distance a smoothstep ramp of T covers in
     its first x T, run backwards."""
-    p = blended(1.0)
+    p = raster_blended(1.0)
     step_speed, step_ramp = p.segment_speed_m_s[1], p.segment_ramp_s[1]
     x = min(p.segment_ramp_s[1], p.segment_ramp_s[2]) / step_ramp
     to_go_m = step_speed * step_ramp * (x**3 - 0.5 * x**4)
@@ -453,7 +453,7 @@ def test_a_blended_segment_starts_where_the_last_has_its_last_ramp_share_to_go()
 
 @pytest.mark.parametrize("blend", [0.5, 1.0])
 def test_blended_velocity_and_acceleration_are_derivatives_of_position(blend: float) -> None:
-    uv, uv_dot, uv_ddot = sampled(blended(blend))
+    uv, uv_dot, uv_ddot = sampled(raster_blended(blend))
     np.testing.assert_allclose(
         np.diff(uv, axis=0) / DT, 0.5 * (uv_dot[1:] + uv_dot[:-1]), atol=1e-6
     )
@@ -465,15 +465,15 @@ def test_blended_velocity_and_acceleration_are_derivatives_of_position(blend: fl
 def test_a_blended_corner_keeps_each_axis_within_its_segments_bounds() -> None:
     """Passes run along u and steps along v, so at a rounded corner each axis is one
     segment's alone: speed, acceleration and jerk within the bounds axis by axis."""
-    _, uv_dot, uv_ddot = sampled(blended(1.0))
+    _, uv_dot, uv_ddot = sampled(raster_blended(1.0))
     assert np.abs(uv_dot).max() <= 0.2 * (1 + 1e-12)
     assert np.abs(uv_ddot).max() <= ACCEL * (1 + 1e-9)
     assert (np.abs(np.diff(uv_ddot, axis=0)) / DT).max() <= JERK * (1 + 1e-6)
 
 
 def test_a_blended_path_stays_within_the_exact_paths_box_so_under_the_regions_top() -> None:
-    exact = blended(0.0)
-    uv, _, _ = sampled(blended(1.0))
+    exact = raster_blended(0.0)
+    uv, _, _ = sampled(raster_blended(1.0))
     low, high = exact.vertices_uv_m.min(axis=0), exact.vertices_uv_m.max(axis=0)
     assert np.all(uv >= low - 1e-12) and np.all(uv <= high + 1e-12)
     assert uv[:, 1].max() <= DEFAULT.v_max_m - 0.5 * PAD + 1e-12
@@ -483,7 +483,7 @@ def test_a_blended_rasters_turn_time_runs_from_each_steps_start_to_the_next_pass
     """A turn's overlap at its start is the pass's; at its end, the turn's: each step is
     shorter by the overlap where the next pass starts (the last step, into the last pass at
     the region's corner, by none)."""
-    p, exact = blended(1.0), blended(0.0)
+    p, exact = raster_blended(1.0), raster_blended(0.0)
     ramps = exact.segment_ramp_s
     last_corner = len(exact.vertices_uv_m) - 2
     next_overlaps_s = [
@@ -497,4 +497,15 @@ def test_the_task_key_turn_blend_reaches_the_patch_raster() -> None:
     task = TaskConfig(
         region=DEFAULT, speed_m_s=0.2, max_accel_m_s2=ACCEL, max_jerk_m_s3=JERK, turn_blend=0.5
     )  # fmt: skip
-    assert plan_for_task(task, PAD).duration_s == pytest.approx(blended(0.5).duration_s)
+    assert plan_for_task(task, PAD).duration_s == pytest.approx(raster_blended(0.5).duration_s)
+
+
+def test_with_no_blend_the_segments_start_where_the_last_ends_to_the_last_bit() -> None:
+    """The default (``turn_blend`` 0) is rest to rest exactly: each start is the last start
+    plus the last duration, as the plan timed it before blending existed, and the turns are
+    the steps' durations summed."""
+    p = raster_blended(0.0)
+    np.testing.assert_array_equal(
+        p.segment_start_s[1:], p.segment_start_s[:-1] + p.segment_duration_s[:-1]
+    )
+    assert p.turn_s == float(p.segment_duration_s[1::2].sum())

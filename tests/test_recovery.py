@@ -155,17 +155,20 @@ def test_the_path_length_of_the_raster_at_a_time_follows_its_reference() -> None
     assert path.along_m(RASTER.duration_s) == pytest.approx(0.88)
 
 
-def test_on_a_blended_corner_the_path_length_counts_the_new_segment_from_its_start() -> None:
-    """Three passes, every inner corner blended but the region's two: when the second step
-    starts, the pass before it is still some way short of its end, across the step; the way
-    along the step is nothing yet, not the pass's way still to go."""
+def test_across_blended_corners_the_path_length_grows_steadily_at_the_references_speed() -> None:
+    """Three passes, every inner corner blended but the region's two: the way along the path
+    (the last segment's way less what it still has to go, plus the next one's) never falls
+    and never leaps, sampled every millisecond, and reaches the vertices' path length."""
     region = RegionConfig(u_min_m=0.0, u_max_m=0.5, v_min_m=0.0, v_max_m=0.26)
     blended = plan_raster(region, PAD_M, 0.2, "horizontal", 0.1, 0.5, 5.0, turn_blend=1.0)
-    assert len(blended.vertices_uv_m) == 6
+    assert len(blended.vertices_uv_m) == 6 and blended.blended
     path = RasterPath(blended)
-    starting_s = float(blended.segment_start_s[3])  # the second step's start, blended
-    assert blended.segment_start_s[3] < blended.segment_start_s[2] + blended.segment_duration_s[2]
-    assert path.along_m(starting_s) == pytest.approx(path.start_m[3], abs=1e-12)
+    times_s = np.arange(0.0, blended.duration_s, 0.001)
+    along_m = np.array([path.along_m(float(t)) for t in times_s])
+    steps_m = np.diff(along_m)
+    assert steps_m.min() >= -1e-12
+    assert steps_m.max() <= 2 * 0.1 * 0.001  # two segments' shares at 0.1 m/s at most
+    assert path.along_m(blended.duration_s) == pytest.approx(path.length_m)
 
 
 def test_a_skipped_stretch_across_a_turn_is_one_strip_a_pad_wide_per_straight_piece() -> None:

@@ -290,8 +290,9 @@ class TaskConfig(_Section):
         description="how much of each corner's ramps overlap: a step between passes starts "
         "while the pass before it slows, and the next pass while the step slows, by this share "
         "of the shorter of the two ramps (0: every segment rest to rest, the corners exact; 1: "
-        "the ramps wholly overlapped, the corner rounded and each turn two ramps shorter); the "
-        "region's own corners, the first pass's end and the last pass's start, stay exact",
+        "the ramps wholly overlapped, the corner rounded and each turn two ramps shorter; each "
+        "axis within its own segment's bounds); the region's own corners, the first pass's end "
+        "and the last pass's start, stay exact",
     )  # fmt: skip
     edge_speed_m_s: float = Field(
         0.1, gt=0, le=1.0,
@@ -403,8 +404,8 @@ class TaskConfig(_Section):
     )
     rail_overlap: bool = Field(
         False,
-        description="the rail's move between stations rides from the start of the park move "
-        "off the last patch, the park and the traverse at the transfer depth run on the moving "
+        description="the rail's move between stations rides once the park move off the last "
+        "patch has reached the transfer depth, the traverse at that depth runs on the moving "
         "base, and the next patch's approach, towards the surface, waits for the rail in "
         "position (false: the park, the rail move, the traverse, one after another)",
     )

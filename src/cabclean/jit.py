@@ -128,7 +128,8 @@ def warm_up(processes: int = 1) -> float:
         _compile_in_processes(processes)
     for dispatcher, signature in _LOOP_SIGNATURES:
         dispatcher.compile(signature)
-    if _CACHE_FOLDER is not None:
+    if _CACHE_FOLDER is not None:  # made again if a process of other sources removed it
+        _CACHE_FOLDER.mkdir(parents=True, exist_ok=True)
         (_CACHE_FOLDER / FILLED_MARK).touch()
     return time.perf_counter() - started_s
 

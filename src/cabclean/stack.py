@@ -129,9 +129,10 @@ class _Transfer:
     patch's approach start, from where that patch's own move goes straight in along the normal.
     With ``reconfigure_q_rad`` a joint-space move there onto the new branch (``joint``) takes
     the traverse's place. With ``task.rail_overlap`` (and no joint move) the rail rides from
-    the park's start: the park and the traverse run on the moving base, their lines relative to
-    it where it stood (``rail_at_m``), and the tool waits at the traverse's end (``rail``) until
-    the rail is in position; the tool never nears the surface while the base moves.
+    the park's end, the tool at the transfer depth in front of the whole coarse shape: the
+    traverse runs on the moving base, its line relative to the base where it stood
+    (``rail_at_m``), and the tool waits at its end (``Phase.RAIL``) until the rail is in
+    position; the approach, the only move towards the surface, comes after.
     """
 
     def __init__(
@@ -157,9 +158,9 @@ class _Transfer:
             self.rail_from_m = rail_at_m
 
     @property
-    def rail_moving(self) -> bool:
-        """Whether the rail is to ride to ``rail_to_m`` this step."""
-        return self.stage == "rail" or self.overlapped
+    def rail_commanded(self) -> bool:
+        """Whether the rail is told to ride to ``rail_to_m`` this step."""
+        return self.stage == "rail" or (self.overlapped and self.stage == "traverse")
 
     def _line(self, start_0: np.ndarray, end_0: np.ndarray, t_s: float) -> FreeLine:
         return free_line(start_0, end_0, t_s, self.task)
@@ -195,12 +196,12 @@ class _Transfer:
     def _overlapped_step(
         self, obs: Observation, rail_position_m: float | None, dt_s: float
     ) -> tuple[Command, bool]:
-        """A step of the park or the traverse on the moving base, or of the wait at the
+        """A step of the park, of the traverse on the moving base, or of the wait at the
         traverse's end for the rail (``Phase.RAIL``); ended once both are done."""
         assert rail_position_m is not None and self.rail_to_m is not None, "on a rail"
         axis_0 = self.job.rail_axis_0
         assert axis_0 is not None, "a job with stations has a rail axis"
-        settled = self._rail_settled(rail_position_m, dt_s)
+        settled = self.stage == "traverse" and self._rail_settled(rail_position_m, dt_s)
         p_0, v_0, a_0, done = self.line.at(obs.t_s)
         waiting = done and self.stage == "traverse"
         if done and self.stage == "park":
@@ -521,7 +522,7 @@ class CleaningStack:
             )  # fmt: skip
         self.force_n = 0.0 if force_n is None else force_n
         transfer = self._transfer
-        on_rail = transfer is not None and transfer.rail_moving
+        on_rail = transfer is not None and transfer.rail_commanded
         rail_target_m = transfer.rail_to_m if transfer is not None and on_rail else None
         return StackStep(
             command, wrench_S, obs.force_unfiltered_S, kin.p_0, kin.R_0,

@@ -76,15 +76,15 @@ def front_uv_m(log: TrialLog, rows: np.ndarray) -> np.ndarray:
     return ((log.stack("px_m", "py_m", "pz_m")[rows] - origin_m) @ R_0P)[:, :2]
 
 
-def raster_on_front_uv_m(log: TrialLog, entry: Mapping[str, Any]) -> np.ndarray:
-    """A patch's raster (the curve it travels, where its corners are blended), from its own
-    plane, on the cab's reference plane, (k, 2)."""
-    raster = np.asarray(entry.get("path_uv_m", entry.get("raster_uv_m", [])), dtype=float)
-    raster = raster.reshape(-1, 2)
-    if "plane" not in entry or not len(raster):
-        return raster
+def planned_path_on_front_uv_m(log: TrialLog, entry: Mapping[str, Any]) -> np.ndarray:
+    """A patch's planned path, its raster (the curve it travels, where its corners are
+    blended), from its own plane, on the cab's reference plane, (k, 2)."""
+    planned = np.asarray(entry.get("path_uv_m", entry.get("raster_uv_m", [])), dtype=float)
+    planned = planned.reshape(-1, 2)
+    if "plane" not in entry or not len(planned):
+        return planned
     patch_origin_m, patch_R = _plane(entry)
-    points_0 = patch_origin_m + raster @ patch_R[:, :2].T
+    points_0 = patch_origin_m + planned @ patch_R[:, :2].T
     origin_m, R_0P = _plane(log.meta)
     return ((points_0 - origin_m) @ R_0P)[:, :2]
 

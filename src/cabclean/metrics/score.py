@@ -162,25 +162,29 @@ def projected_errors_m(log: TrialLog, sweep: np.ndarray) -> np.ndarray | None:
     """Each sweep row's distance to its patch's planned path, in that patch's plane (Sec. 4).
 
     The path is the raster, ``meta["raster_uv_m"]`` for one patch, each entry's of
-    ``meta["patches"]`` for a job, or where its corners are blended the curve it travels
-    (``path_uv_m`` beside it); None when the metadata has none.
+    ``meta["patches"]`` for a job; where its corners are blended, the nearer of the raster and
+    the curve the reference travels (``path_uv_m`` beside it): a recovery's rest of the raster
+    runs its corners exact. None when the metadata has none.
     """
     if "raster_uv_m" in log.meta:
-        path_uv_m = log.stack("pos_u_m", "pos_v_m")[sweep]
-        return distance_to_polyline_m(path_uv_m, _planned_path_uv_m(log.meta))
+        contact_uv_m = log.stack("pos_u_m", "pos_v_m")[sweep]
+        return _distance_to_planned_m(contact_uv_m, log.meta)
     entries = [entry for entry in patch_entries(log) if "raster_uv_m" in entry]
     if not entries:
         return None
     errors_m = []
     for entry in entries:
         rows = sweep & patch_rows(log, int(entry["index"]))
-        path_uv_m = log.stack("pos_u_m", "pos_v_m")[rows]
-        errors_m.append(distance_to_polyline_m(path_uv_m, _planned_path_uv_m(entry)))
+        contact_uv_m = log.stack("pos_u_m", "pos_v_m")[rows]
+        errors_m.append(_distance_to_planned_m(contact_uv_m, entry))
     return np.concatenate(errors_m)
 
 
-def _planned_path_uv_m(entry: dict[str, Any]) -> np.ndarray:
-    return np.asarray(entry.get("path_uv_m", entry["raster_uv_m"]), dtype=float)
+def _distance_to_planned_m(contact_uv_m: np.ndarray, entry: dict[str, Any]) -> np.ndarray:
+    to_raster_m = distance_to_polyline_m(contact_uv_m, entry["raster_uv_m"])
+    if "path_uv_m" not in entry:
+        return to_raster_m
+    return np.minimum(to_raster_m, distance_to_polyline_m(contact_uv_m, entry["path_uv_m"]))
 
 
 def alignment_block(log: TrialLog, sweep: np.ndarray) -> tuple[Block, list[Missing]]:

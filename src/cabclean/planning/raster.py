@@ -7,9 +7,12 @@ to rest with a smoothstep velocity ramp: the velocity is continuous, the acceler
 bounded; the corners are exact, so the pad reaches into every corner of the region. A blended
 raster (``task.turn_blend``) starts each segment while the one before it still slows, so that
 their ramps overlap and the reference is their sum: the corner is rounded inside the polyline's
-convex hull (never above the region's top), each turn shorter by its two overlaps. The two
-corners on the region's own corners, the first pass's end and the last pass's start, stay
-exact, so the pad still reaches into every corner of the region.
+convex hull (never above the region's top), each turn shorter by its two overlaps, each axis
+within its own segment's bounds. The two corners on the region's own corners, the first pass's
+end and the last pass's start, stay exact, so the pad still reaches into every corner of the
+region; at the inner corners, along the region's sides, the rounded turn leaves a notch as
+deep as its cut (up to about 1 cm at a whole blend), which the seam with the next patch
+covers.
 """
 
 from __future__ import annotations
@@ -76,7 +79,8 @@ def pass_levels_m(
 @dataclass(frozen=True)
 class RasterPlan:
     """A polyline travelled segment by segment, each rest to rest, a segment starting before the
-    one before it ends where their ramps are blended (at most two under way at once)."""
+    one before it ends where their ramps are blended (at most two under way at once, to within
+    rounding where a step without a cruise is overlapped at both ends)."""
 
     vertices_uv_m: np.ndarray  # (k, 2)
     segment_pass: np.ndarray  # (k-1,) pass index of each segment
@@ -92,8 +96,12 @@ class RasterPlan:
     @property
     def turn_s(self) -> float:
         """The time on the steps between passes: its odd segments, as passes and steps
-        alternate (``metrics.job.turning_rows`` counts the same), each until the next starts."""
-        until_next_s = np.diff(np.append(self.segment_start_s, self.duration_s))
+        alternate (``metrics.job.turning_rows`` counts those nearest the log's reference),
+        each until the next starts."""
+        ends_s = self.segment_start_s[:-1] + self.segment_duration_s[:-1]
+        next_early = self.segment_start_s[1:] < ends_s
+        overlap_s = np.where(next_early, ends_s - self.segment_start_s[1:], 0.0)
+        until_next_s = self.segment_duration_s - np.append(overlap_s, 0.0)
         return float(until_next_s[1::2].sum())
 
     @property

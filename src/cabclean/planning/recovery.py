@@ -139,11 +139,19 @@ class RasterPath:
         sample = self.plan.sample(plan_t_s)
         if sample.finished:
             return self.length_m
-        i = int(np.searchsorted(self.plan.segment_start_s, max(plan_t_s, 0.0), "right")) - 1
-        start, end = self.plan.vertices_uv_m[i], self.plan.vertices_uv_m[i + 1]
-        direction = (end - start) / np.linalg.norm(end - start)
-        offset_m = max(float((sample.uv_m - start) @ direction), 0.0)  # on a blended corner
-        return float(self.start_m[i]) + offset_m  # the way along the segment since it began
+        plan = self.plan
+        i = int(np.searchsorted(plan.segment_start_s, max(plan_t_s, 0.0), "right")) - 1
+        start = plan.vertices_uv_m[i]
+        offset_uv_m = sample.uv_m - start
+        if i > 0 and plan_t_s < plan.segment_start_s[i - 1] + plan.segment_duration_s[i - 1]:
+            # a blended corner: the reference is the last segment's way still to go short of
+            # the corner, plus this one's way since it began; the path's length counts both
+            before, after = start - plan.vertices_uv_m[i - 1], plan.vertices_uv_m[i + 1] - start
+            directions = np.column_stack([-before / np.linalg.norm(before),
+                                          after / np.linalg.norm(after)])  # fmt: skip
+            to_go_m, since_m = np.linalg.lstsq(directions, offset_uv_m, rcond=None)[0]
+            return float(self.start_m[i]) - float(to_go_m) + float(since_m)
+        return float(self.start_m[i]) + float(np.hypot(*offset_uv_m))
 
     def point_uv_m(self, along_m: float) -> tuple[np.ndarray, int]:
         """The path's point ``along_m`` from its start (past its end: on from its last

@@ -134,7 +134,7 @@ class Station(NamedTuple):
     base_m: np.ndarray  # (3,) world position of the arm's base
     rail_position_m: float  # distance along the rail from its start
     rail_move_s: float  # the rail move from the previous station (0 for the first; with
-    # task.rail_overlap the share the park and the traverse riding with it leave)
+    # task.rail_overlap the share the traverse riding with it leaves)
     patches: tuple[Patch, ...]
 
 
@@ -506,8 +506,8 @@ def plan_stations(
             else:
                 moves_m = [_distance(approach_start, previous[1])]
             move_s = sum(free_move_s(m, task) for m in moves_m)
-            if task.rail_overlap and previous is not None and not patches:  # park, traverse
-                rail_s = max(rail_s - sum(free_move_s(m, task) for m in moves_m[:2]), 0.0)
+            if task.rail_overlap and previous is not None and not patches:  # the traverse
+                rail_s = max(rail_s - free_move_s(moves_m[1], task), 0.0)
             patch = Patch(
                 row, col, area, plane, region, raster, start_depth, move_s, transition_s(task)
             )
@@ -632,8 +632,9 @@ def coverage_cells(
     the cells whose centres lie in it, rows from its top down; each centre is put on the
     coarse shape and into each patch's plane coordinates, where the raster reference sits when
     the projected pad centre is on it. It is covered when it lies in a segment's swept
-    rectangle: the segment (axis-parallel, as the boustrophedon's are) grown by half the pad
-    width each way, the square pad's axes being the plane's. The pad lies flat on the local
+    rectangle: the segment (axis-parallel, as the boustrophedon's are; a blended corner's
+    short chords nearly so) grown by half the pad width each way, the square pad's axes being
+    the plane's. The pad lies flat on the local
     surface, not on the patch plane, so its edge falls short of the modelled one by
     w/2 (1 - cos phi), phi the angle between the two: 0.2 mm across a 0.56 m patch of the 3.5 m
     plan circle, 1.1 mm where a patch spans the 12 deg lean-back's start (inside the target area,
@@ -648,7 +649,8 @@ def coverage_cells(
     half_m = 0.5 * pad_width_m
     for patch in patches:
         uv = patch.plane.to_plane(points_0)[:, :2]
-        starts, ends = patch.raster.vertices_uv_m[:-1], patch.raster.vertices_uv_m[1:]
+        path_uv_m = patch.raster.path_uv_m()
+        starts, ends = path_uv_m[:-1], path_uv_m[1:]
         low, high = np.minimum(starts, ends) - half_m, np.maximum(starts, ends) + half_m
         for lo, hi in zip(low, high, strict=True):
             covered |= np.all((uv >= lo - _TOLERANCE_M) & (uv <= hi + _TOLERANCE_M), axis=1)

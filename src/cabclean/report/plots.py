@@ -28,7 +28,7 @@ from cabclean.metrics.job import (
     front_uv_m,
     patch_entries,
     patch_rows,
-    raster_on_front_uv_m,
+    planned_path_on_front_uv_m,
     sample_s,
 )
 from cabclean.metrics.score import projected_errors_m
@@ -220,19 +220,18 @@ def _sweep_path_uv_m(log: TrialLog) -> np.ndarray:
     return np.insert(path_uv_m, breaks, np.nan, axis=0)
 
 
-def _rasters_uv_m(log: TrialLog) -> list[np.ndarray]:
-    """Each patch's raster on the log's reference plane."""
-    return [raster_on_front_uv_m(log, entry) for entry in patch_entries(log)] or [
-        np.asarray(log.meta.get("path_uv_m", log.meta.get("raster_uv_m", [])), dtype=float).reshape(
-            -1, 2
-        )
+def _planned_paths_uv_m(log: TrialLog) -> list[np.ndarray]:
+    """Each patch's raster (its blended path, where blended) on the log's reference plane."""
+    planned = log.meta.get("path_uv_m", log.meta.get("raster_uv_m", []))
+    return [planned_path_on_front_uv_m(log, entry) for entry in patch_entries(log)] or [
+        np.asarray(planned, dtype=float).reshape(-1, 2)
     ]
 
 
 def _draw_path_panel(axes: Axes, log: TrialLog) -> None:
     """Region, rasters and contact path, framed on the region; the wash line drawn or noted."""
     draw_region(axes, log.meta)
-    rasters = _rasters_uv_m(log)
+    rasters = _planned_paths_uv_m(log)
     for k, raster_uv_m in enumerate(rasters):
         axes.plot(
             raster_uv_m[:, 0], raster_uv_m[:, 1], color="0.45", lw=1.0, ls="--",
