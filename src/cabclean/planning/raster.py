@@ -98,10 +98,7 @@ class RasterPlan:
         """The time on the steps between passes: its odd segments, as passes and steps
         alternate (``metrics.job.turning_rows`` counts those nearest the log's reference),
         each until the next starts."""
-        ends_s = self.segment_start_s[:-1] + self.segment_duration_s[:-1]
-        next_early = self.segment_start_s[1:] < ends_s
-        overlap_s = np.where(next_early, ends_s - self.segment_start_s[1:], 0.0)
-        until_next_s = self.segment_duration_s - np.append(overlap_s, 0.0)
+        until_next_s = self.segment_duration_s - np.append(self._early_s, 0.0)
         return float(until_next_s[1::2].sum())
 
     @property
@@ -109,20 +106,26 @@ class RasterPlan:
         return int(self.segment_pass.max()) + 1
 
     @property
+    def _early_s(self) -> np.ndarray:
+        """How long before the one before it ends each segment after the first starts (0: at
+        its end, rest to rest)."""
+        ends_s = self.segment_start_s[:-1] + self.segment_duration_s[:-1]
+        return np.maximum(ends_s - self.segment_start_s[1:], 0.0)
+
+    @property
     def blended(self) -> bool:
         """Whether any segment starts before the one before it ends (``task.turn_blend``)."""
-        ends_s = self.segment_start_s[:-1] + self.segment_duration_s[:-1]
-        return bool(np.any(self.segment_start_s[1:] < ends_s))
+        return bool(np.any(self._early_s > 0.0))
 
     def path_uv_m(self, points_per_corner: int = 24) -> np.ndarray:
         """The path the reference travels, as a polyline: the vertices, each blended corner
         replaced by ``points_per_corner`` samples of its curve (the planned trajectory the
         projected error is measured against, Sec. 4)."""
-        ends_s = self.segment_start_s + self.segment_duration_s
         points = [self.vertices_uv_m[:1]]
-        for i in range(1, len(self.segment_start_s)):
-            if self.segment_start_s[i] < ends_s[i - 1]:
-                times_s = np.linspace(self.segment_start_s[i], ends_s[i - 1], points_per_corner)
+        for i, early_s in enumerate(self._early_s, start=1):
+            if early_s > 0.0:
+                start_s = self.segment_start_s[i]
+                times_s = np.linspace(start_s, start_s + early_s, points_per_corner)
                 points.append(np.array([self.sample(float(t)).uv_m for t in times_s]))
             else:
                 points.append(self.vertices_uv_m[i : i + 1])
@@ -152,13 +155,13 @@ def segment_sample(
     where their ramps overlap."""
     i = int(np.searchsorted(start_s, max(t_s, 0.0), side="right")) - 1
     start, end = vertices_uv_m[i], vertices_uv_m[i + 1]
-    direction = _unit(start, end)
+    direction = (end - start) / math.hypot(end[0] - start[0], end[1] - start[1])
     s, s_dot, s_ddot = _rest_to_rest(t_s - start_s[i], duration_s[i], speed_m_s[i], ramp_s[i])
     uv_m, uv_dot_m_s, uv_ddot_m_s2 = start + s * direction, s_dot * direction, s_ddot * direction
     if i > 0 and t_s < start_s[i - 1] + duration_s[i - 1]:
         previous = vertices_uv_m[i - 1]
-        before = _unit(previous, start)
         length_m = math.hypot(start[0] - previous[0], start[1] - previous[1])
+        before = (start - previous) / length_m
         s, s_dot, s_ddot = _rest_to_rest(
             t_s - start_s[i - 1], duration_s[i - 1], speed_m_s[i - 1], ramp_s[i - 1]
         )
@@ -166,11 +169,6 @@ def segment_sample(
         uv_dot_m_s = uv_dot_m_s + s_dot * before
         uv_ddot_m_s2 = uv_ddot_m_s2 + s_ddot * before
     return i, uv_m, uv_dot_m_s, uv_ddot_m_s2
-
-
-@kernel(inline=True)
-def _unit(start: np.ndarray, end: np.ndarray) -> np.ndarray:
-    return (end - start) / math.hypot(end[0] - start[0], end[1] - start[1])
 
 
 @kernel(inline=True)
