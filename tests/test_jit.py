@@ -77,13 +77,14 @@ def test_a_trial_through_every_phase_compiles_nothing_beyond_the_warm_up(
     assert grown == [], f"compiled in the loop, not by warm_up: {grown}"
 
 
-SWEEP_KERNEL_AFTER_WARM_UP = """
+KERNEL_AFTER_WARM_UP = """
 import json
+import sys
 import numba
 from cabclean.config import load_config
 from cabclean.jit import _LOOP_SIGNATURES, warm_up
 from cabclean.planning.job import plan_job
-from cabclean.sim import fast_sweep
+from cabclean.sim import fast_moves, fast_sweep
 from cabclean.sim.scene import build_cell
 from cabclean.sim.trial import TrialLoop
 
@@ -91,26 +92,32 @@ config = load_config(None, ["task.scope=patch", "output.images=false"])
 loop = TrialLoop(config, build_cell(*plan_job(config)))
 warm_up()
 warmed = [len(dispatcher.signatures) for dispatcher, _ in _LOOP_SIGNATURES]
-loop.fast.warm_up()  # the sweep's kernel: loaded from the cache, or compiled
-afresh = numba.njit(fast_sweep._sweep_steps.py_func)  # not cached: typed and compiled here
-afresh.compile(fast_sweep._sweep_steps.signatures[0])
+loop.fast.warm_up()  # the kernels of the steps compiled: loaded from the cache, or compiled
+loop.moves.warm_up()
+steps = {"sweep": fast_sweep._sweep_steps, "moves": fast_moves._line_steps}[sys.argv[1]]
+afresh = numba.njit(steps.py_func)  # not cached: typed and compiled here
+afresh.compile(steps.signatures[0])
 after = [len(dispatcher.signatures) for dispatcher, _ in _LOOP_SIGNATURES]
 names = [dispatcher.py_func.__qualname__ for dispatcher, _ in _LOOP_SIGNATURES]
 print(json.dumps({"warmed": warmed, "after": after, "names": names}))
 """
 
 
-def test_the_compiled_sweeps_kernel_calls_its_callees_as_warm_up_compiled_them() -> None:
-    """Compiled afresh, the sweep's kernel adds no specialisation to the kernels it calls (a
-    literal ``True`` would be one): they are compiled before it, in the warm-up's processes."""
+@pytest.mark.parametrize("steps", ["sweep", "moves"])
+def test_the_compiled_steps_kernels_call_their_callees_as_warm_up_compiled_them(
+    steps: str,
+) -> None:
+    """Compiled afresh, the sweep's kernel and the line moves' add no specialisation to the
+    kernels they call (a literal ``True`` would be one): those are compiled before them, in
+    the warm-up's processes."""
     done = subprocess.run(
-        [sys.executable, "-c", SWEEP_KERNEL_AFTER_WARM_UP], capture_output=True, text=True,
+        [sys.executable, "-c", KERNEL_AFTER_WARM_UP, steps], capture_output=True, text=True,
         check=True,
     )  # fmt: skip
     result = json.loads(done.stdout.splitlines()[-1])
     counts = zip(result["names"], result["warmed"], result["after"], strict=True)
     grown = [name for name, warmed, after in counts if after != warmed]
-    assert grown == [], f"compiled for the sweep's kernel, not by warm_up: {grown}"
+    assert grown == [], f"compiled for the {steps} kernel, not by warm_up: {grown}"
 
 
 def test_warm_up_compiles_a_kernel_for_the_types_it_names(monkeypatch: pytest.MonkeyPatch) -> None:

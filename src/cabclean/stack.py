@@ -53,6 +53,7 @@ from cabclean.planning.supervisor import (
     Command,
     Observation,
     Phase,
+    SteadyLine,
     SteadySweep,
     StopPoint,
     Supervisor,
@@ -97,6 +98,19 @@ class SteadyStep(NamedTuple):
     edge_speed_m_s: float  # ``felt_lag_s``'s least speed
     edge_lag_accel_m_s2: float  # and its acceleration limit (inf: none)
     pad_stiffness_n_m: float
+    joint_range_rad: np.ndarray  # (n, 2)
+
+
+class SteadyMove(NamedTuple):
+    """The state a steady line step runs on (``CleaningStack.steady_line``), for a compiled
+    step that takes it as ``step`` would (``sim.fast_moves``)."""
+
+    supervisor: SteadyLine
+    estimator: EstimatorState
+    law: HybridLawState  # with the pure motion law's gains
+    patch_index: int
+    patch_started_s: float
+    force_n: float  # the set point logged (0: none), which places S
     joint_range_rad: np.ndarray  # (n, 2)
 
 
@@ -427,6 +441,35 @@ class CleaningStack:
         if estimator is None or law is None:
             return None
         return self._steady(supervisor, estimator, law)
+
+    def steady_line(self, times_s: np.ndarray) -> SteadyMove | None:
+        """The state of the steps at ``times_s`` if the first is a steady line step of the
+        patch's supervisor (``Supervisor.steady_line``), the law a pure motion law since the
+        last step and the estimator and controller at its load; else None."""
+        if self._transfer is not None or self._abort_reason is not None or self._identify:
+            return None
+        if self._walk_posture is not None or self.torque_force is not None:
+            return None
+        if self._last_force_n is not None:
+            return None
+        estimator = self.estimator.steady_step(self.force_n)
+        law = self.controller.steady_motion(self.force_n)
+        if estimator is None or law is None:
+            return None
+        supervisor = self.supervisor.steady_line(times_s)
+        if supervisor is None:
+            return None
+        return SteadyMove(
+            supervisor, estimator, law, self.patch_index, self.patch_started_s, self.force_n,
+            self.joint_range_rad,
+        )  # fmt: skip
+
+    def line_steps_taken(self, t_s: float, saturated_s: float, saturated: bool) -> None:
+        """Steady line steps were taken on ``steady_line``'s arrays elsewhere, the last at
+        ``t_s`` (``Supervisor.line_steps_taken``), its torques at a limit if ``saturated``."""
+        self.supervisor.line_steps_taken(t_s, saturated_s)
+        self.controller.steady_steps_taken(saturated)
+        self.estimator.steady_steps_taken()
 
     def sweep_state(self) -> SteadyStep:
         """The state of ``steady_step`` whatever the next step, for compiling the kernel that

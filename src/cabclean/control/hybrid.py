@@ -247,15 +247,23 @@ class HybridController:
             return None
         return self.sweep_state()
 
-    def sweep_state(self) -> HybridLawState:
+    def sweep_state(self, motion: bool = False) -> HybridLawState:
         """The state of ``steady_step`` whatever the next step, for compiling the kernel that
-        runs on it ahead of a run."""
+        runs on it ahead of a run; ``motion``: with the pure motion law's gains."""
         g = self.gains
         return HybridLawState(
-            self._p_NS_at[1], self._hybrid_gains, self._integral, self._was_saturated,
-            g.position_kd, g.singular_damping, self.posture_q_rad, g.posture_kp, g.posture_kd,
-            self.torque_limit_nm, self.last_tau_nm,
+            self._p_NS_at[1], self._motion_gains if motion else self._hybrid_gains,
+            self._integral, self._was_saturated, g.position_kd, g.singular_damping,
+            self.posture_q_rad, g.posture_kp, g.posture_kd, self.torque_limit_nm,
+            self.last_tau_nm,
         )  # fmt: skip
+
+    def steady_motion(self, force_n: float) -> HybridLawState | None:
+        """``steady_step``'s state for the pure motion law (a free move, an approach, a
+        lift-off): also none while the motion axes' torques were last scaled down."""
+        if self.steady_step(force_n) is None or self.motion_scale < 1.0:
+            return None
+        return self.sweep_state(motion=True)
 
     def steady_steps_taken(self, saturated: bool) -> None:
         """Steady steps ran the hybrid law on ``steady_step``'s arrays; the last one's torques

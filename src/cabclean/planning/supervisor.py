@@ -215,6 +215,24 @@ class SteadySweep(NamedTuple):
     gap_feel: GapFeel | None
 
 
+class SteadyLine(NamedTuple):
+    """The supervisor's part of a steady line step (``Supervisor.steady_line``): a free move
+    to the approach's start, the approach or a lift-off, each under pure motion control, for a
+    compiled step (``sim.fast_moves``) that follows ``targets`` and hands back the first step
+    a check of the phase would act on."""
+
+    phase: Phase  # MOVE, APPROACH or RETRACT
+    targets: np.ndarray  # (k, 18) S's target at the next k steps: p, v, a (world), R_0 by rows
+    last_t_s: float  # the last step's time
+    saturated_s: float  # how long the torques have been at their limits (the approach's)
+    free_air_S: np.ndarray  # (3,) what the sensor read in free air (``_untared``)
+    free_move_limit_n: float  # a free move's force limit (``free_motion_contact``)
+    contact_threshold_n: float  # the approach's touch, over free air (debounced in Python)
+    plane: ReferencePlane  # the patch's, for ``first_breach``
+    limits: np.ndarray  # ``safety_limits``
+    ref_uv_m: np.ndarray  # (2,) the log's reference: the raster's start
+
+
 class Supervisor:
     """Turns the plan and the robot's signals into one command per control step."""
 
@@ -345,6 +363,65 @@ class Supervisor:
         self._saturated_s = saturated_s
         self.clock.steady_steps_taken(t_s, plan_t_s)
 
+    def steady_line(self, times_s: np.ndarray) -> SteadyLine | None:
+        """The state of the steps at ``times_s`` (the next steps' times, in order) if the first
+        is a steady line step: a free move under way, the approach (not adapted to a first
+        contact, before its tare, within its travel) or a lift-off, no stop asked; else None.
+        Its targets end before the first step that ends the line, tares or gives up."""
+        if self.abort_reason is not None or self._free_air_S is None or self._last_t_s is None:
+            return None
+        if self.phase in (Phase.MOVE, Phase.RETRACT) and self._line is None:
+            return None
+        if self.phase == Phase.APPROACH and self.first_contact is not None:
+            return None
+        if self.phase not in (Phase.MOVE, Phase.APPROACH, Phase.RETRACT):
+            return None
+        targets = np.empty((times_s.size, 18))
+        k = 0
+        for t_s in times_s.tolist():
+            target = self._line_target(t_s)
+            if target is None:
+                break
+            targets[k] = np.concatenate([target.p_0, target.v_0, target.a_0, target.R_0.ravel()])
+            k += 1
+        return None if k == 0 else self.line_state(targets[:k])
+
+    def line_state(self, targets: np.ndarray) -> SteadyLine:
+        """The state of ``steady_line`` with ``targets``, whatever the phase (for compiling the
+        kernel that runs on it ahead of a run)."""
+        free_air_S = np.zeros(3) if self._free_air_S is None else self._free_air_S
+        return SteadyLine(
+            self.phase, targets, self._last_t_s or 0.0, self._saturated_s, free_air_S,
+            self.safety.force_limit_factor * self.task.force_n, self.task.contact_threshold_n,
+            self.prior.plane, self._limits, self.start_uv_m,
+        )  # fmt: skip
+
+    def _line_target(self, t_s: float) -> MotionTarget | None:
+        """The target of ``steady_line``'s phase at ``t_s``, as its step would give it; None
+        where that step does more (the line ends, the approach tares or gives up)."""
+        if self.phase == Phase.MOVE:
+            target, done = self._move_target(t_s)
+            return None if done else target
+        if self.phase == Phase.APPROACH:
+            elapsed_s, travel_m, speed = self._approach_travel(t_s)
+            if self._tares_at(elapsed_s) or self._approach_gives_up(travel_m):
+                return None
+            n = self.prior.plane.normal
+            p = self.p_start_0 + travel_m * n
+            return MotionTarget(p, speed * n, np.zeros(3), self.R_approach)
+        assert self._line is not None, "a retract starts with its line"
+        p, v, a, done = self._line.at(t_s)
+        return None if done else MotionTarget(p, v, a, self._R_from)
+
+    def line_steps_taken(self, t_s: float, saturated_s: float) -> None:
+        """Steady line steps were taken elsewhere (``sim.fast_moves``), the last at ``t_s``;
+        on the approach the torques were then at their limits for ``saturated_s``, and its
+        force under the touch's threshold."""
+        self._last_t_s = t_s
+        if self.phase == Phase.APPROACH:
+            self._saturated_s = saturated_s
+            self._above_threshold_s = 0.0
+
     def step(self, obs: Observation) -> Command:
         dt = 0.0 if self._last_t_s is None else obs.t_s - self._last_t_s
         self._last_t_s = obs.t_s
@@ -374,26 +451,38 @@ class Supervisor:
             turn_rad = rotation_angle_rad(obs.R_0S, self.R_approach)
             self._line = free_line(obs.p_0S, self.p_start_0, obs.t_s, self.task, turn_rad)
             self._R_from = obs.R_0S.copy()
-        p, v, a, done = self._line.at(obs.t_s)
-        R = _slerp(self._R_from, self.R_approach, self._line.fraction(obs.t_s))
+        target, done = self._move_target(obs.t_s)
         if done:
             self._enter(Phase.APPROACH, obs.t_s)
             self._free_air_S = obs.wrench_S[:3].copy()  # at rest facing the surface
-        return Command(Phase.MOVE, MotionTarget(p, v, a, R), None, -1, self.start_uv_m)
+        return Command(Phase.MOVE, target, None, -1, self.start_uv_m)
 
-    def _approach(self, obs: Observation, dt: float) -> Command:
-        n = self.prior.plane.normal
-        elapsed_s = obs.t_s - self._phase_t0_s
+    def _move_target(self, t_s: float) -> tuple[MotionTarget, bool]:
+        """The free move's target at ``t_s`` on its line, and whether the line has ended."""
+        assert self._line is not None, "a free move starts with its line"
+        p, v, a, done = self._line.at(t_s)
+        R = _slerp(self._R_from, self.R_approach, self._line.fraction(t_s))
+        return MotionTarget(p, v, a, R), done
+
+    def _approach_travel(self, t_s: float) -> tuple[float, float, float]:
+        """The approach's time in its phase at ``t_s``, its planned travel along n and its
+        speed: a hold, a smoothstep ramp up to ``task.approach_speed_m_s``, then a cruise."""
+        elapsed_s = t_s - self._phase_t0_s
         x = min(max((elapsed_s - APPROACH_HOLD_S) / APPROACH_RAMP_S, 0.0), 1.0)
         moving_s = max(elapsed_s - APPROACH_HOLD_S - APPROACH_RAMP_S, 0.0)
         speed = self.task.approach_speed_m_s * smoothstep(x)
         travel_m = self.task.approach_speed_m_s * (
             APPROACH_RAMP_S * (x**3 - 0.5 * x**4) + moving_s
         )  # the integral of the smoothstep ramp, then cruise
+        return elapsed_s, travel_m, speed
+
+    def _approach(self, obs: Observation, dt: float) -> Command:
+        n = self.prior.plane.normal
+        elapsed_s, travel_m, speed = self._approach_travel(obs.t_s)
         if self.first_contact is not None:
             travel_m, speed = self._felt_approach(obs, travel_m, speed)
         p = self.p_start_0 + travel_m * n
-        if travel_m > self.task.standoff_m + NO_CONTACT_TRAVEL_M:
+        if self._approach_gives_up(travel_m):
             self.request_abort(
                 f"no contact within {self.task.standoff_m + NO_CONTACT_TRAVEL_M:.2f} m of the "
                 "approach start",
@@ -418,7 +507,7 @@ class Supervisor:
             self._enter(Phase.CONTACT, obs.t_s)
             return self._contact(obs)
         target = MotionTarget(p, speed * n, np.zeros(3), self.R_approach)
-        tare = not self._tared and elapsed_s >= TARE_AT_S
+        tare = self._tares_at(elapsed_s)
         self._tared = self._tared or tare
         if tare:
             self._free_air_S = np.zeros(3)  # the next reading is zeroed
@@ -534,6 +623,14 @@ class Supervisor:
         a = plane.R_0P[:, :2] @ sample.uv_ddot_m_s2
         target = MotionTarget(p, v, a, R_hold)
         return Command(Phase.SWEEP, target, None, sample.pass_index, sample.uv_m)
+
+    def _tares_at(self, elapsed_s: float) -> bool:
+        """Whether the approach zeroes the sensor at ``elapsed_s`` into it: once, at rest."""
+        return not self._tared and elapsed_s >= TARE_AT_S
+
+    def _approach_gives_up(self, travel_m: float) -> bool:
+        """Whether the approach has travelled past any surface it could have met."""
+        return travel_m > self.task.standoff_m + NO_CONTACT_TRAVEL_M
 
     def _retract(self, obs: Observation) -> Command:
         assert self._line is not None, "a retract starts with its line"

@@ -43,9 +43,9 @@ import mujoco
 import numpy as np
 
 from cabclean.arm.dynamics import arm_terms
-from cabclean.control.hybrid import hybrid_law
+from cabclean.control.hybrid import HybridLawState, hybrid_law
 from cabclean.control.opspace import offset_point
-from cabclean.control.sensing import estimate_wrench, inertia_removed
+from cabclean.control.sensing import EstimatorState, estimate_wrench, inertia_removed
 from cabclean.jit import kernel, void_call
 from cabclean.log import LogWriter
 from cabclean.planning.gap_feel import cop_behind_m, gap_under_pad
@@ -153,9 +153,9 @@ class FastSweep:
     def __init__(self, loop: SweepLoop, bad_state_warnings: tuple[int, ...]) -> None:
         """``bad_state_warnings``: MuJoCo's warnings that it reset a bad state."""
         self.loop = loop
-        self._calls = mujoco_calls()
-        self._model_address = int(loop.model._address)
-        self._data_address = int(loop.data._address)
+        self.calls = mujoco_calls()
+        self.model_address = int(loop.model._address)
+        self.data_address = int(loop.data._address)
         self.steps_run = 0  # control steps the kernel has run
         self._bad_warnings = np.array(bad_state_warnings, dtype=np.int64)
         index = loop.cell.arm
@@ -216,21 +216,12 @@ class FastSweep:
         self, max_steps: int, rows_out: np.ndarray, world: LoopState, stack: SteadyStep
     ) -> tuple[tuple[Any, ...], Any]:
         loop = self.loop
-        m, d, cell, soil = loop.model, loop.data, loop.cell, loop.soil.grids
-        sup, est, law, touch = stack.supervisor, stack.estimator, stack.law, stack.touch
-        planes, penalty = cell.cell_planes, cell.cell_penalty
-        if planes is not None:
-            surface, pressed = planes.arrays(d), no_penalty(d)
-        else:
-            assert penalty is not None, "only with the cells' planes or penalty contact"
-            surface, pressed = penalty.surface_arrays(d), penalty.arrays(d)
+        m, cell, soil = loop.model, loop.cell, loop.soil.grids
+        sup, est, law = stack.supervisor, stack.estimator, stack.law
         edges, plan = sup.edges, sup.plan
-        dm, dd = self._dyn_model, self._dyn_data
-        site = self._dyn_index.flange_site
-        soil_plane, row_plane = cell.surface.plane, world.log_plane
         scalars = np.array([
             sup.last_t_s, sup.saturated_s, float(law.saturated), loop.steps, loop.physics_steps,
-            math.nan, d.time,  # the plan's time: each step writes it
+            math.nan, loop.data.time,  # the plan's time: each step writes it
         ])  # fmt: skip
         edge_active = edges is not None and edges.active
         gap = sup.gap_feel
@@ -252,17 +243,47 @@ class FastSweep:
             world.true_top_column, est.mass_kg, est.dt_s, sup.pad_half_width_m,
             world.true_link_column, float(gap is not None),
             gap.offset_m if gap is not None else 0.0, gap.least_force_n if gap is not None else 0.0,
-            gap.reach_m if gap is not None else 0.0, float(penalty is not None),
+            gap.reach_m if gap is not None else 0.0, float(cell.cell_penalty is not None),
         ])  # fmt: skip
+        world_io, arm, dynamics, estimator, hybrid, soil_io, row = self.shared_arguments(
+            world, est, law, stack.joint_range_rad, rows_out
+        )
+        supervisor = (
+            sup.plane.origin_m, sup.plane.R_0P, sup.R_work, sup.limits, plan.vertices_uv_m,
+            plan.segment_start_s, plan.segment_duration_s, plan.segment_speed_m_s,
+            plan.segment_ramp_s, plan.segment_pass,
+        )  # fmt: skip
+        args = (
+            max_steps, self.calls, self.model_address, self.data_address, scalars,
+            constants, world_io, arm, dynamics, estimator, hybrid, supervisor,
+            tuple(stack.touch), soil_io, row,
+        )  # fmt: skip
+        return args, scalars
+
+    def shared_arguments(
+        self, world: LoopState, est: EstimatorState, law: HybridLawState,
+        joint_range_rad: np.ndarray, rows_out: np.ndarray,
+    ) -> tuple[tuple[Any, ...], ...]:  # fmt: skip
+        """The arguments the compiled steps' kernels share (``first_half``, ``sensed``,
+        ``second_half``, ``true_columns``, the law's): the world's, the arm's, the
+        controller's model's, the estimator's, the law's, the soil's and the log row's."""
+        loop = self.loop
+        d, cell, soil = loop.data, loop.cell, loop.soil.grids
+        planes, penalty = cell.cell_planes, cell.cell_penalty
+        if planes is not None:
+            surface, pressed = planes.arrays(d), no_penalty(d)
+        else:
+            assert penalty is not None, "only with the cells' planes or penalty contact"
+            surface, pressed = penalty.surface_arrays(d), penalty.arrays(d)
+        dm, dd = self._dyn_model, self._dyn_data
+        site = self._dyn_index.flange_site
+        soil_plane, row_plane = cell.surface.plane, world.log_plane
         world_io = (
             *surface, d.sensordata, cell.force_adr, cell.torque_adr, d.warning.number,
             self._bad_warnings, cell.contact_force_adr, d.site_xpos, d.site_xmat,
             cell.link_force_adr, tuple(pressed),
         )  # fmt: skip
-        arm = (
-            d.qpos, d.qvel, d.ctrl, self._dofs, self._qpos_adr, self._actuators,
-            stack.joint_range_rad,
-        )  # fmt: skip
+        arm = (d.qpos, d.qvel, d.ctrl, self._dofs, self._qpos_adr, self._actuators, joint_range_rad)
         dynamics = (
             self._own, *self._dyn_addresses, self._M_full, self._jac, self._jac_dot, site,
             int(dm.site_bodyid[site]), dd.site_xpos[site], dd.site_xmat[site], dd.qpos, dd.qvel,
@@ -277,22 +298,12 @@ class FastSweep:
             law.p_NS, *law.gains, law.integral, law.posture_q_rad, law.torque_limit_nm,
             law.last_tau_nm,
         )  # fmt: skip
-        supervisor = (
-            sup.plane.origin_m, sup.plane.R_0P, sup.R_work, sup.limits, plan.vertices_uv_m,
-            plan.segment_start_s, plan.segment_duration_s, plan.segment_speed_m_s,
-            plan.segment_ramp_s, plan.segment_pass,
-        )  # fmt: skip
         soil_io = (
             soil.removed, soil.pressed, soil.uv_at_index0_m, world.touch_sites,
             soil_plane.origin_m, soil_plane.R_0P, world.cells_uv_prev, cell.touch_adr,
         )  # fmt: skip
         row = (row_plane.origin_m, row_plane.R_0P, rows_out)
-        args = (
-            max_steps, self._calls, self._model_address, self._data_address, scalars,
-            constants, world_io, arm, dynamics, estimator, hybrid, supervisor, tuple(touch),
-            soil_io, row,
-        )  # fmt: skip
-        return args, scalars
+        return world_io, arm, dynamics, estimator, hybrid, soil_io, row
 
     def _write_back(self, scalars: np.ndarray, steps: int) -> None:
         if steps == 0:
@@ -306,6 +317,169 @@ class FastSweep:
         loop.physics_steps = int(scalars[_PHYSICS_STEPS])
 
 
+@kernel(inline=True)
+def stopped(warnings: np.ndarray, bad_warnings: np.ndarray, t_s: float, patch_t0_s: float,
+            max_duration_s: float) -> bool:  # fmt: skip
+    """Whether the next step is the Python path's to stop: the time budget spent or a state
+    MuJoCo found bad (``TrialLoop._abort_reason`` words either)."""
+    bad = t_s - patch_t0_s > max_duration_s
+    for w in bad_warnings:
+        bad = bad or warnings[w] > 0
+    return bad
+
+
+@kernel(inline=True)
+def first_half(calls: MujocoCalls, model: int, data: int, world: Any, penalty: bool) -> np.ndarray:
+    """The world's first half step (``TrialLoop.step``): the cells' planes or, after MuJoCo's
+    ``mj_step1``, their penalty forces; the F/T sensor's reading then, force and torque."""
+    (geom_xpos, spheres, p_0H, R_0H, heights_m, dx_m, dy_m, reach_m, mocap_pos, mocap_quat,
+     sensordata, force_adr, torque_adr, _, _, _, _, _, _, pressed) = world  # fmt: skip
+    (cell_bodies, cell_roots, xipos, subtree_com, cvel, penalty_law, xfrc_applied, cell_force_0,
+     cell_normal_n) = pressed  # fmt: skip
+    if not penalty:
+        tangent_planes(geom_xpos, spheres, p_0H, R_0H, heights_m, dx_m, dy_m, reach_m,
+                       mocap_pos, mocap_quat)  # fmt: skip
+    void_call(calls.step1, (model, data))
+    if penalty:
+        penalty_forces(geom_xpos, spheres, p_0H, R_0H, heights_m, dx_m, dy_m, reach_m,
+                       cell_bodies, cell_roots, xipos, subtree_com, cvel, penalty_law,
+                       xfrc_applied, cell_force_0, cell_normal_n)  # fmt: skip
+    return mujoco_reading(sensordata, force_adr, torque_adr)
+
+
+@kernel(inline=True)
+def sensed(
+    reading_F: np.ndarray, calls: MujocoCalls, arm: Any, dyn: Any, est: Any, p_NS: np.ndarray,
+    tool_mass_kg: float, control_dt_s: float, saved: Any,
+) -> tuple[Any, ...]:  # fmt: skip
+    """The robot's signals of a step (``MujocoArm``), the controller's terms of Eq. 1, the
+    estimate (Eq. 8-11, ``ContactWrenchEstimator``; its state first copied into ``saved`` for
+    ``undo_estimate``) and S's kinematics: q, qdot, M, the bias forces, R_0N, J_0N, the wrench
+    about S, the unfiltered force, and S's pose, Jacobian, its rate's term and twist."""
+    qpos, qvel, _, dofs, qpos_adr, _, _ = arm
+    (own, dyn_model, dyn_data, M_full, jac, jac_dot, site, body, site_xpos, site_xmat, dyn_qpos,
+     dyn_qvel, qfrc_bias, dyn_dofs, dyn_qpos_adr) = dyn  # fmt: skip
+    (gravity_map_F, shift_SF, filter_step, filter_state, offset_S, mean_S, mean_rate,
+     unfiltered_S, _, p_N_com, com_velocity_0, force_S, bias_F) = est  # fmt: skip
+    fresh_reading = bool(True)  # noqa: UP018  (a literal is a type of its own: see the kernel)
+    for k in range(6):
+        reading_F[k] -= bias_F[k]  # the sensor's as identified (``ContactWrenchEstimator``)
+    n = dofs.size
+    q_rad = np.empty(n)
+    qdot_rad_s = np.empty(n)
+    for a in range(n):
+        q_rad[a] = qpos[qpos_adr[a]]
+        qdot_rad_s[a] = qvel[dofs[a]]
+    if own:  # the controller's model at the measured state (``arm.model.propagate``)
+        for a in range(n):
+            dyn_qpos[dyn_qpos_adr[a]] = q_rad[a]
+            dyn_qvel[dyn_dofs[a]] = qdot_rad_s[a]
+        void_call(calls.kinematics, (dyn_model, dyn_data))
+        void_call(calls.comPos, (dyn_model, dyn_data))
+        void_call(calls.makeM, (dyn_model, dyn_data))
+        void_call(calls.comVel, (dyn_model, dyn_data))
+        void_call(calls.rne, (dyn_model, dyn_data, np.int32(0), qfrc_bias.ctypes.data))
+    void_call(calls.fullM, (dyn_model, dyn_data, M_full.ctypes.data))
+    void_call(calls.jacSite, (dyn_model, dyn_data, jac.ctypes.data, jac[3:].ctypes.data,
+                              np.int32(site)))  # fmt: skip
+    void_call(calls.jacDot, (dyn_model, dyn_data, jac_dot.ctypes.data,
+                             jac_dot[3:].ctypes.data, site_xpos.ctypes.data,
+                             np.int32(body)))  # fmt: skip
+    M, bias_q, R_0N, J_0N, Jdot_qdot_0N = arm_terms(
+        M_full, jac, jac_dot, dyn_qvel, qfrc_bias, site_xmat, dyn_dofs
+    )
+    filter_before, mean_before, unfiltered_before, com_velocity_before, force_before = saved
+    filter_before[:] = filter_state
+    mean_before[:] = mean_S
+    unfiltered_before[:] = unfiltered_S
+    com_velocity_before[:] = com_velocity_0
+    force_before[:] = force_S
+    wrench_S = estimate_wrench(
+        reading_F, np.ascontiguousarray(R_0N[2]), gravity_map_F, shift_SF, filter_step,
+        filter_state, offset_S, mean_S, mean_rate, unfiltered_S,
+    )  # fmt: skip
+    inertia_removed(
+        unfiltered_S, J_0N, qdot_rad_s, R_0N, p_N_com, tool_mass_kg, control_dt_s,
+        com_velocity_0, fresh_reading, force_S,
+    )  # fmt: skip
+    p_0S, R_0S, J_tool, Jdot_qdot_tool, twist_tool = offset_point(
+        site_xpos.copy(), R_0N, J_0N, Jdot_qdot_0N, qdot_rad_s, p_NS
+    )
+    return (q_rad, qdot_rad_s, M, bias_q, wrench_S, force_S, p_0S, R_0S, J_tool,
+            Jdot_qdot_tool, twist_tool)  # fmt: skip
+
+
+@kernel(inline=True)
+def undo_estimate(est: Any, saved: Any) -> None:
+    """The estimator's state as ``sensed`` found it: the step is handed back to Python."""
+    _, _, _, filter_state, _, mean_S, _, unfiltered_S, _, _, com_velocity_0, force_S, _ = est
+    filter_before, mean_before, unfiltered_before, com_velocity_before, force_before = saved
+    filter_state[:] = filter_before
+    mean_S[:] = mean_before
+    unfiltered_S[:] = unfiltered_before
+    com_velocity_0[:] = com_velocity_before
+    force_S[:] = force_before
+
+
+@kernel(inline=True)
+def second_half(
+    tau: np.ndarray, calls: MujocoCalls, model: int, data: int, world: Any, arm: Any,
+    last_tau: np.ndarray, soil: Any, s: np.ndarray, timestep_s: float, soil_every: int,
+    cell_area_m2: float, soil_constants: Any, penalty: bool,
+) -> None:  # fmt: skip
+    """The torques applied and the world's second half step (``TrialLoop._physics_step``):
+    the penalty forces' sensors, the clock (``s[time_index]``), and every ``soil_every``-th
+    physics step the soil wiped (``SoilMap.apply_pad``)."""
+    sensordata = world[10]
+    contact_force_adr, all_site_xpos = world[15], world[16]
+    cell_force_0, cell_normal_n = world[19][7], world[19][8]
+    ctrl, actuators = arm[2], arm[5]
+    (removed, pressed, uv_at_index0_m, touch_sites, soil_origin_0, R_0Q, cells_uv_prev,
+     touch_adr) = soil  # fmt: skip
+    soil_cell_m, cell_side_m, threshold_pa, removal = soil_constants
+    for a in range(tau.size):
+        ctrl[actuators[a]] = tau[a]
+        last_tau[a] = tau[a]
+    void_call(calls.step2, (model, data))
+    if penalty:
+        penalty_sensed(sensordata, touch_adr, contact_force_adr, cell_force_0, cell_normal_n)
+    s[_TIME_S] = s[_TIME_S] + timestep_s  # as mj_step2 advances it
+    s[_PHYSICS_STEPS] += 1.0
+    if int(s[_PHYSICS_STEPS]) % soil_every == 0:
+        cells_uv = sites_on_plane_uv(all_site_xpos, touch_sites, soil_origin_0, R_0Q)
+        slide_m = distances_m(cells_uv, cells_uv_prev)
+        cells_uv_prev[:] = cells_uv
+        pressure_pa = np.empty(touch_adr.size)
+        for k in range(touch_adr.size):
+            pressure_pa[k] = sensordata[touch_adr[k]] / cell_area_m2
+        wipe(
+            removed, pressed, cells_uv, pressure_pa, slide_m, uv_at_index0_m, soil_cell_m,
+            cell_side_m, threshold_pa, removal,
+        )  # fmt: skip
+    s[_STEPS] += 1.0
+
+
+@kernel(inline=True)
+def true_columns(row: np.ndarray, world: Any, soil: Any, columns: Any, radius_m: float,
+                 half_side_m: float) -> None:  # fmt: skip
+    """The log row's true contact force, the pad's true top and the links' force
+    (``TrialLoop._fill_row``); ``columns``: where the three go."""
+    sensordata, contact_force_adr, all_site_xpos, all_site_xmat = (
+        world[10],
+        world[15],
+        world[16],
+        world[17],
+    )
+    link_force_adr, touch_sites, touch_adr = world[18], soil[3], soil[7]
+    force_column, top_column, link_column = columns
+    for k in range(3):
+        row[force_column + k] = sensordata[contact_force_adr + k]
+    row[top_column] = contact_top_m(
+        all_site_xpos, all_site_xmat, touch_sites, sensordata, touch_adr, radius_m, half_side_m
+    )
+    row[link_column] = links_force_n(sensordata, link_force_adr)
+
+
 @kernel()
 def _sweep_steps(
     max_steps: int, calls: MujocoCalls, model: int, data: int, s: np.ndarray, c: np.ndarray,
@@ -316,190 +490,41 @@ def _sweep_steps(
     rows written, and whether the step handed back is begun (the cells' planes, which depend
     on the positions of the step before, and MuJoCo's first half step, done).
     ``s`` (``_LAST_T_S`` ...) is updated in place; ``c`` holds constants."""
-    (
-        geom_xpos,
-        spheres,
-        p_0H,
-        R_0H,
-        heights_m,
-        dx_m,
-        dy_m,
-        reach_m,
-        mocap_pos,
-        mocap_quat,
-        sensordata,
-        force_adr,
-        torque_adr,
-        warnings,
-        bad_warnings,
-        contact_force_adr,
-        all_site_xpos,
-        all_site_xmat,
-        link_force_adr,
-        pressed,
-    ) = world
-    (
-        cell_bodies,
-        cell_roots,
-        xipos,
-        subtree_com,
-        cvel,
-        penalty_law,
-        xfrc_applied,
-        cell_force_0,
-        cell_normal_n,
-    ) = pressed
+    warnings, bad_warnings, joint_range_rad = world[13], world[14], arm[6]
     penalty = c[_PENALTY] > 0.0
-    qpos, qvel, ctrl, dofs, qpos_adr, actuators, joint_range_rad = arm
-    (
-        own,
-        dyn_model,
-        dyn_data,
-        M_full,
-        jac,
-        jac_dot,
-        site,
-        body,
-        site_xpos,
-        site_xmat,
-        dyn_qpos,
-        dyn_qvel,
-        qfrc_bias,
-        dyn_dofs,
-        dyn_qpos_adr,
-    ) = dyn
-    (
-        gravity_map_F,
-        shift_SF,
-        filter_step,
-        filter_state,
-        offset_S,
-        mean_S,
-        mean_rate,
-        unfiltered_S,
-        last_wrench_S,
-        p_N_com,
-        com_velocity_0,
-        force_S,
-        bias_F,
-    ) = est
     (p_NS, kp, ki_dt, kd, integral_limit, integral, posture_q, torque_limit, last_tau) = law
-    (
-        plane_origin_0,
-        R_0P,
-        R_work,
-        limits,
-        vertices_uv_m,
-        seg_start_s,
-        seg_duration_s,
-        seg_speed_m_s,
-        seg_ramp_s,
-        seg_pass,
-    ) = sup
-    (
-        count,
-        point_sum,
-        normal_sum,
-        last_seen_s,
-        lag_s,
-        map_origin_0,
-        R_0M,
-        u0_m,
-        v0_m,
-        map_cell_m,
-    ) = felt
-    (
-        removed,
-        pressed,
-        uv_at_index0_m,
-        touch_sites,
-        soil_origin_0,
-        R_0Q,
-        cells_uv_prev,
-        touch_adr,
-    ) = soil
-    row_origin_0, R_0R, rows_out = row_io  # fmt: skip
+    (plane_origin_0, R_0P, R_work, limits, vertices_uv_m, seg_start_s, seg_duration_s,
+     seg_speed_m_s, seg_ramp_s, seg_pass) = sup  # fmt: skip
+    (count, point_sum, normal_sum, last_seen_s, lag_s, map_origin_0, R_0M, u0_m, v0_m,
+     map_cell_m) = felt  # fmt: skip
+    row_origin_0, R_0R, rows_out = row_io
     # The callees' flags and the phase as a boolean and an integer: a literal (True, 3) is a
     # type of its own, for which Numba would compile the callee again here rather than take
     # the one warm_up compiled (in parallel, before this kernel).
-    sweeping, fresh_reading, hybrid = bool(True), bool(True), bool(True)  # noqa: UP018
-    prioritise = bool(False)  # noqa: UP018
+    sweeping, hybrid, prioritise = bool(True), bool(True), bool(False)  # noqa: UP018
     phase = int(_SWEEP)
     log_every = int(c[_LOG_EVERY])
-    n = dofs.size
     zero2 = np.zeros(2)
     row = np.empty(rows_out.shape[1])
     row[:] = np.nan
     steps, rows, begun = 0, 0, False
-    filter_before = np.empty_like(filter_state)
-    mean_before = np.empty(6)
-    unfiltered_before = np.empty(6)
-    com_velocity_before = np.empty(3)
-    force_before = np.empty(3)
+    saved = (np.empty_like(est[3]), np.empty(6), np.empty(6), np.empty(3), np.empty(3))
+    soil_constants = (c[_SOIL_CELL_M], c[_CELL_SIDE_M], c[_SOIL_THRESHOLD_PA], c[_SOIL_REMOVAL])
+    true_at = (int(c[_TRUE_F_COLUMN]), int(c[_TRUE_TOP_COLUMN]), int(c[_TRUE_LINK_COLUMN]))
     while steps < max_steps:
         t_s = s[_TIME_S]
-        if t_s - c[_PATCH_T0_S] > c[_MAX_DURATION_S]:
-            break  # the time budget: the Python path words the stop
-        bad = False
-        for w in bad_warnings:
-            bad = bad or warnings[w] > 0
-        if bad:
-            break
+        if stopped(warnings, bad_warnings, t_s, c[_PATCH_T0_S], c[_MAX_DURATION_S]):
+            break  # the Python path words the stop
         # --- the world's first half step and the robot's signals (TrialLoop.step) ---
-        if not penalty:
-            tangent_planes(geom_xpos, spheres, p_0H, R_0H, heights_m, dx_m, dy_m, reach_m,
-                           mocap_pos, mocap_quat)  # fmt: skip
-        void_call(calls.step1, (model, data))
-        if penalty:
-            penalty_forces(geom_xpos, spheres, p_0H, R_0H, heights_m, dx_m, dy_m, reach_m,
-                           cell_bodies, cell_roots, xipos, subtree_com, cvel, penalty_law,
-                           xfrc_applied, cell_force_0, cell_normal_n)  # fmt: skip
-        reading_F = mujoco_reading(sensordata, force_adr, torque_adr)
+        reading_F = first_half(calls, model, data, world, penalty)
         begun = True  # from here a step handed back is the Python path's to finish
         if not math.isfinite(reading_F.sum()):
             break
-        for k in range(6):
-            reading_F[k] -= bias_F[k]  # the sensor's as identified (``ContactWrenchEstimator``)
-        q_rad = np.empty(n)
-        qdot_rad_s = np.empty(n)
-        for a in range(n):
-            q_rad[a] = qpos[qpos_adr[a]]
-            qdot_rad_s[a] = qvel[dofs[a]]
-        if own:  # the controller's model at the measured state (``arm.model.propagate``)
-            for a in range(n):
-                dyn_qpos[dyn_qpos_adr[a]] = q_rad[a]
-                dyn_qvel[dyn_dofs[a]] = qdot_rad_s[a]
-            void_call(calls.kinematics, (dyn_model, dyn_data))
-            void_call(calls.comPos, (dyn_model, dyn_data))
-            void_call(calls.makeM, (dyn_model, dyn_data))
-            void_call(calls.comVel, (dyn_model, dyn_data))
-            void_call(calls.rne, (dyn_model, dyn_data, np.int32(0), qfrc_bias.ctypes.data))
-        void_call(calls.fullM, (dyn_model, dyn_data, M_full.ctypes.data))
-        void_call(calls.jacSite, (dyn_model, dyn_data, jac.ctypes.data, jac[3:].ctypes.data,
-                                  np.int32(site)))  # fmt: skip
-        void_call(calls.jacDot, (dyn_model, dyn_data, jac_dot.ctypes.data,
-                                 jac_dot[3:].ctypes.data, site_xpos.ctypes.data,
-                                 np.int32(body)))  # fmt: skip
-        M, bias_q, R_0N, J_0N, Jdot_qdot_0N = arm_terms(
-            M_full, jac, jac_dot, dyn_qvel, qfrc_bias, site_xmat, dyn_dofs
-        )
         # --- the stack (CleaningStack.step): the estimate, on a copy of its state ---
-        filter_before[:] = filter_state
-        mean_before[:] = mean_S
-        unfiltered_before[:] = unfiltered_S
-        com_velocity_before[:] = com_velocity_0
-        force_before[:] = force_S
-        wrench_S = estimate_wrench(
-            reading_F, np.ascontiguousarray(R_0N[2]), gravity_map_F, shift_SF, filter_step,
-            filter_state, offset_S, mean_S, mean_rate, unfiltered_S,
+        (q_rad, qdot_rad_s, M, bias_q, wrench_S, force_S, p_0S, R_0S, J_tool, Jdot_qdot_tool,
+         twist_tool) = sensed(
+            reading_F, calls, arm, dyn, est, p_NS, c[_TOOL_MASS_KG], c[_CONTROL_DT_S], saved
         )  # fmt: skip
-        inertia_removed(
-            unfiltered_S, J_0N, qdot_rad_s, R_0N, p_N_com, c[_TOOL_MASS_KG], c[_CONTROL_DT_S],
-            com_velocity_0, fresh_reading, force_S,
-        )  # fmt: skip
-        p_0S, R_0S, J_tool, Jdot_qdot_tool, twist_tool = offset_point(
-            site_xpos.copy(), R_0N, J_0N, Jdot_qdot_0N, qdot_rad_s, p_NS
-        )
         # --- the supervisor (Supervisor.step, _check_safety, _sweep) ---
         dt_s = t_s - s[_LAST_T_S]
         saturated_s = s[_SATURATED_S] + dt_s if s[_WAS_SATURATED] > 0.0 else 0.0
@@ -527,11 +552,7 @@ def _sweep_steps(
                     lag_s, u0_m, v0_m, map_cell_m, map_origin_0, R_0M, p_0S, c[_GAP_REACH_M]
                 )
         if hand_back:  # the step is the Python path's: undo the estimate
-            filter_state[:] = filter_before
-            mean_S[:] = mean_before
-            unfiltered_S[:] = unfiltered_before
-            com_velocity_0[:] = com_velocity_before
-            force_S[:] = force_before
+            undo_estimate(est, saved)
             break
         x = min(max((t_s - c[_RAMP_T0_S]) / c[_RAMP_S], 0.0), 1.0)
         ramp = x * x * (3.0 - 2.0 * x)
@@ -555,31 +576,15 @@ def _sweep_steps(
             c[_POSITION_KD], c[_DAMPING], posture_q, c[_POSTURE_KP], c[_POSTURE_KD],
             torque_limit, prioritise,
         )  # fmt: skip
-        last_wrench_S[:] = wrench_S
+        est[8][:] = wrench_S  # the estimator's last estimate
         s[_LAST_T_S], s[_SATURATED_S] = t_s, saturated_s
         s[_WAS_SATURATED] = 1.0 if saturated else 0.0
         s[_PLAN_T_S] = plan_t_s
         # --- the world's second half step, the soil, the log row ---
-        for a in range(n):
-            ctrl[actuators[a]] = tau[a]
-            last_tau[a] = tau[a]
-        void_call(calls.step2, (model, data))
-        if penalty:
-            penalty_sensed(sensordata, touch_adr, contact_force_adr, cell_force_0, cell_normal_n)
-        s[_TIME_S] = t_s + c[_TIMESTEP_S]  # as mj_step2 advances it
-        s[_PHYSICS_STEPS] += 1.0
-        if int(s[_PHYSICS_STEPS]) % int(c[_SOIL_EVERY]) == 0:
-            cells_uv = sites_on_plane_uv(all_site_xpos, touch_sites, soil_origin_0, R_0Q)
-            slide_m = distances_m(cells_uv, cells_uv_prev)
-            cells_uv_prev[:] = cells_uv
-            pressure_pa = np.empty(touch_adr.size)
-            for k in range(touch_adr.size):
-                pressure_pa[k] = sensordata[touch_adr[k]] / c[_CELL_AREA_M2]
-            wipe(
-                removed, pressed, cells_uv, pressure_pa, slide_m, uv_at_index0_m,
-                c[_SOIL_CELL_M], c[_CELL_SIDE_M], c[_SOIL_THRESHOLD_PA], c[_SOIL_REMOVAL],
-            )  # fmt: skip
-        s[_STEPS] += 1.0
+        second_half(
+            tau, calls, model, data, world, arm, last_tau, soil, s, c[_TIMESTEP_S],
+            int(c[_SOIL_EVERY]), c[_CELL_AREA_M2], soil_constants, penalty,
+        )  # fmt: skip
         steps += 1
         begun = False
         if int(s[_STEPS]) % log_every == 0:
@@ -589,13 +594,7 @@ def _sweep_steps(
                 pad_top_m(p_0S, R_0S, c[_PAD_HALF_WIDTH_M]), uv_m, row_origin_0, R_0R,
                 q_rad, tau,
             )  # fmt: skip
-            for k in range(3):
-                row[int(c[_TRUE_F_COLUMN]) + k] = sensordata[contact_force_adr + k]
-            row[int(c[_TRUE_TOP_COLUMN])] = contact_top_m(
-                all_site_xpos, all_site_xmat, touch_sites, sensordata, touch_adr,
-                c[_CONTACT_RADIUS_M], 0.5 * c[_CELL_SIDE_M],
-            )  # fmt: skip
-            row[int(c[_TRUE_LINK_COLUMN])] = links_force_n(sensordata, link_force_adr)
+            true_columns(row, world, soil, true_at, c[_CONTACT_RADIUS_M], 0.5 * c[_CELL_SIDE_M])
             rows_out[rows] = row
             rows += 1
     return steps, rows, begun

@@ -46,6 +46,7 @@ from cabclean.sim.checkpoint import (
     write_checkpoint,
 )
 from cabclean.sim.contact import contact_top_m, links_force_n
+from cabclean.sim.fast_moves import FastMoves
 from cabclean.sim.fast_sweep import CHUNK_STEPS, FastSweep, LoopState
 from cabclean.sim.faults import Delay, RtdeLink, SensorFaults
 from cabclean.sim.ft_sensor import SENSORS
@@ -134,6 +135,7 @@ class TrialLoop:
         self._cell_area_m2 = cell.pad.cell_side_m**2
         self._warning_counts = self.data.warning.number  # a view: MuJoCo counts as it warns
         self.fast = FastSweep(self, tuple(int(w) for w in _BAD_STATE.values()))
+        self.moves = FastMoves(self.fast)
         self.true_load = carried_load(self.model, self.data, ARM_PREFIX)  # at rest, unloaded
 
     def _cells_uv(self) -> np.ndarray:
@@ -454,7 +456,9 @@ class TrialRun:
         self.compiled_sweep = (  # the kernel steps the cells on their planes or penalty alone
             config.sim.compiled_sweep and self.cell.compiled_contact
         )
-        self.warmup_s = self.loop.fast.warm_up() if self.compiled_sweep else 0.0
+        self.warmup_s = (
+            self.loop.fast.warm_up() + self.loop.moves.warm_up() if self.compiled_sweep else 0.0
+        )
 
     def open(self) -> None:
         """Start the log and take the before images (a resumed job's are its first run's);
@@ -485,7 +489,7 @@ class TrialRun:
     def _compiled_steps(self) -> int:
         """The compiled sweep's steps, a resumed job's earlier runs' kept work included."""
         earlier = 0 if self.start is None else self.start.compiled_steps
-        return earlier + self.loop.fast.steps_run
+        return earlier + self.loop.fast.steps_run + self.loop.moves.steps_run
 
     def _patch_started(self, index: int) -> None:
         """As patch ``index`` begins, the one before lifted off from and the way to this one
@@ -771,6 +775,8 @@ def _run(
         begun = False
         if fast and requests.count == 0:
             steps, begun = loop.fast.run(writer, chunk_steps())
+            if steps == 0 and not begun:
+                steps, begun = loop.moves.run(writer, chunk_steps())
             if steps > 0:
                 after_step()
                 if not begun:
