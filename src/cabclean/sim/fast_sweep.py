@@ -10,7 +10,9 @@ centre of pressure, the hybrid law (Eq. 7), the touch map, MuJoCo's second half 
 penalty forces' sensors), the soil and the log row.
 ``FastSweep.run`` does up to a chunk of such steps in one compiled kernel that calls MuJoCo
 through ``jit.void_call`` on the model's and data's addresses, and the same kernels the Python
-path calls, in the same order. Python runs only between chunks.
+path calls, in the same order. Python runs only between chunks. The parts of a step that are
+not the sweep's own (``first_half``, ``sensed``, ``second_half``, ``true_columns``) are also
+those of the supervisor's compiled line moves (``sim.fast_moves``).
 
 A step that would be anything else (a limit broken, the contact lost, the raster's end, an edge
 felt ahead, a gap felt under the pad's leading cells or ground felt rising ahead
