@@ -19,6 +19,7 @@ import pytest
 import cabclean
 from cabclean import jit
 from cabclean.jit import kernel, warm_up
+from cabclean.planning.supervisor import pad_top_m
 
 TRIAL_AFTER_WARM_UP = """
 import json
@@ -195,6 +196,55 @@ def test_a_warm_up_in_two_processes_leaves_every_kernel_loadable(tmp_path: Path)
     assert first["compiled"] > 0 and first["loaded"] > 0  # a share here, a share in the worker
     after = counts(1)
     assert (after["compiled"], after["loaded"]) == (0, after["kernels"])
+
+
+COMPILE_FOR_COUNTS = """
+import json
+import sys
+import numpy as np
+from cabclean.jit import compile_for
+from cabclean.planning.supervisor import pad_top_m, projected_target
+
+eye, v3, v2 = np.eye(3), np.zeros(3), np.zeros(2)
+kernels = [
+    (pad_top_m, (v3, eye, 0.1)),  # two kernels, called with a loop's values
+    (projected_target, (v3, eye, v2, v2, v2, v3, eye, eye)),
+]
+compile_for(kernels, int(sys.argv[1]))
+print(json.dumps({
+    "compiled": sum(len(kernel.stats.cache_misses) for kernel, _ in kernels),
+    "loaded": sum(len(kernel.stats.cache_hits) for kernel, _ in kernels),
+}))
+"""
+
+
+def test_kernels_compiled_for_a_loops_types_in_two_processes_load_in_the_next(
+    tmp_path: Path,
+) -> None:
+    """``compile_for`` on an empty cache compiles each kernel here or loads it from the worker
+    (which of the two is a race: these compile in well under a worker's start; the split is
+    ``warm_up``'s, tested above); a fresh process then loads both, compiling none."""
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path)}
+
+    def counts(processes: int) -> dict[str, int]:
+        done = subprocess.run(
+            [sys.executable, "-c", COMPILE_FOR_COUNTS, str(processes)], env=env,
+            capture_output=True, text=True, check=True,
+        )  # fmt: skip
+        return json.loads(done.stdout.splitlines()[-1])
+
+    first = counts(2)
+    assert first["compiled"] + first["loaded"] == 2
+    assert counts(1) == {"compiled": 0, "loaded": 2}
+
+
+def test_kernels_compile_for_marks_start_no_worker(unfilled_cache: Path) -> None:
+    """Marked once compiled for their types, the kernels load here alone after."""
+    eye, v3 = np.eye(3), np.zeros(3)
+    kernels = [(pad_top_m, (v3, eye, 0.1)), (pad_top_m, (v3, eye, 0.2))]
+    jit.compile_for(kernels, 1)
+    assert len(list(unfilled_cache.glob("compiled-*"))) == 1  # one kernel, the same types
+    jit.compile_for(kernels, 2)  # would start a worker for kernels not marked
 
 
 @pytest.fixture

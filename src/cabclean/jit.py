@@ -21,14 +21,17 @@ share. Numba keeps one index file a kernel and writes each file whole (a tempora
 rename): processes writing different kernels do not disturb each other, and a kernel two of
 them compiled (one as another's callee) is the same machine code either way, from the same
 sources. A kernel missing after that (a worker that failed) is compiled by the main process.
+The compiled steps' kernels (``sim.fast_sweep``, ``sim.fast_moves``) take arguments a loop
+builds at run time: ``compile_for`` compiles those for the types of a loop's arguments, the
+same way, the first time a cache folder meets them.
 """
 
 from __future__ import annotations
 
 import hashlib
 import importlib
-import json
 import os
+import pickle
 import shutil
 import subprocess
 import sys
@@ -125,13 +128,50 @@ def warm_up(processes: int = 1) -> float:
     processes (this one and workers, see the module); with one, or without a cache, here alone."""
     started_s = time.perf_counter()
     if processes > 1 and _CACHE_FOLDER is not None and not cache_filled():
-        _compile_in_processes(processes)
+        _compile_in_processes(_LOOP_SIGNATURES, processes)
     for dispatcher, signature in _LOOP_SIGNATURES:
         dispatcher.compile(signature)
-    if _CACHE_FOLDER is not None:  # made again if a process of other sources removed it
-        _CACHE_FOLDER.mkdir(parents=True, exist_ok=True)
-        (_CACHE_FOLDER / FILLED_MARK).touch()
+    _mark(FILLED_MARK)
     return time.perf_counter() - started_s
+
+
+def compile_for(kernels: Sequence[tuple[Any, tuple[Any, ...]]], processes: int = 1) -> float:
+    """Compile, or load from the cache, each kernel of ``kernels`` for the types of the
+    arguments given with it (a loop's, built at run time: the compiled steps'); the seconds it
+    took. The kernels this cache folder has compiled for those types before (a mark a kernel
+    and types) load here; the others compile in up to ``processes`` processes, each claiming
+    the next (see the module), and are marked."""
+    started_s = time.perf_counter()
+    typed = [
+        (dispatcher, tuple(numba.typeof(value) for value in arguments))
+        for dispatcher, arguments in kernels
+    ]  # fmt: skip
+    marks = [_types_mark(dispatcher, signature) for dispatcher, signature in typed]
+    new = [kernel for kernel, mark in zip(typed, marks, strict=True) if not _marked(mark)]
+    if processes > 1 and _CACHE_FOLDER is not None and len(new) > 1:
+        _compile_in_processes(new, processes)
+    for (dispatcher, signature), mark in zip(typed, marks, strict=True):
+        dispatcher.compile(signature)
+        _mark(mark)
+    return time.perf_counter() - started_s
+
+
+def _types_mark(dispatcher: Any, signature: tuple[Any, ...]) -> str:
+    """The name of ``compile_for``'s mark of a kernel and argument types."""
+    function = dispatcher.py_func
+    key = pickle.dumps((function.__module__, function.__qualname__, signature))
+    return f"compiled-{hashlib.sha256(key).hexdigest()[:16]}"
+
+
+def _marked(mark: str) -> bool:
+    return _CACHE_FOLDER is not None and (_CACHE_FOLDER / mark).exists()
+
+
+def _mark(mark: str) -> None:
+    """Leave ``mark`` in the cache folder, made again if a process of other sources removed it."""
+    if _CACHE_FOLDER is not None:
+        _CACHE_FOLDER.mkdir(parents=True, exist_ok=True)
+        (_CACHE_FOLDER / mark).touch()
 
 
 def loop_kernels() -> int:
@@ -161,30 +201,33 @@ def cores() -> int:
 
 
 WORKER = "import sys; from cabclean.jit import compile_claimed; compile_claimed(*sys.argv[1:])"
+TASKS_FILE = "tasks.pickle"  # in the claims folder: the kernels to compile, in order
 
 
-def _compile_in_processes(processes: int) -> None:
-    """Compile ``warm_up``'s kernels into the cache here and in ``processes - 1`` workers, each
-    claiming the next kernel left; the workers are killed if this process is interrupted."""
-    tasks = json.dumps([
-        [dispatcher.py_func.__module__, dispatcher.py_func.__qualname__, signature]
-        for dispatcher, signature in _LOOP_SIGNATURES
-    ])  # fmt: skip
+def _compile_in_processes(kernels: Sequence[tuple[Any, Any]], processes: int) -> None:
+    """Compile ``kernels`` (dispatchers and signatures: a string of ``args`` or a tuple of
+    types) into the cache here and in ``processes - 1`` workers, each claiming the next kernel
+    left; the workers are killed if this process is interrupted."""
+    tasks = [
+        (dispatcher.py_func.__module__, dispatcher.py_func.__qualname__, signature)
+        for dispatcher, signature in kernels
+    ]  # fmt: skip
     path = os.pathsep.join([str(PACKAGE.parent), *filter(None, [os.environ.get("PYTHONPATH")])])
     env = {**os.environ, "PYTHONPATH": path}  # the workers import this very package
     with tempfile.TemporaryDirectory(prefix="cabclean-claims-") as claims:
+        (Path(claims) / TASKS_FILE).write_bytes(pickle.dumps(tasks))
         workers: list[subprocess.Popen[bytes]] = []
         try:
-            for _ in range(min(processes, len(_LOOP_SIGNATURES)) - 1):
+            for _ in range(min(processes, len(tasks)) - 1):
                 workers.append(
                     subprocess.Popen(
-                        [sys.executable, "-c", WORKER, claims, tasks], env=env,
+                        [sys.executable, "-c", WORKER, claims], env=env,
                         stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
                         start_new_session=True,  # a terminal's Ctrl-C is this process's to answer
                     )
                 )  # fmt: skip
-            _compile_claimed(Path(claims), [dispatcher for dispatcher, _ in _LOOP_SIGNATURES],
-                             [signature for _, signature in _LOOP_SIGNATURES])  # fmt: skip
+            _compile_claimed(Path(claims), [dispatcher for dispatcher, _ in kernels],
+                             [signature for _, signature in kernels])  # fmt: skip
             for worker in workers:
                 worker.wait()
         finally:
@@ -194,15 +237,19 @@ def _compile_in_processes(processes: int) -> None:
                     worker.wait()
 
 
-def compile_claimed(claims: str, tasks: str) -> None:
-    """A worker's part of ``_compile_in_processes``: ``tasks`` is the JSON list of the kernels'
-    modules, names and signatures, in the main process's order."""
-    listed = json.loads(tasks)
+def compile_claimed(claims: str) -> None:
+    """A worker's part of ``_compile_in_processes``: the claims folder's ``TASKS_FILE`` lists
+    the kernels' modules, names and signatures, in the main process's order (none if the
+    folder is gone: the warm-up that started this worker has ended)."""
+    try:
+        listed = pickle.loads((Path(claims) / TASKS_FILE).read_bytes())
+    except FileNotFoundError:
+        return
     dispatchers = [getattr(importlib.import_module(module), name) for module, name, _ in listed]
     _compile_claimed(Path(claims), dispatchers, [signature for _, _, signature in listed])
 
 
-def _compile_claimed(claims: Path, dispatchers: Sequence[Any], signatures: Sequence[str]) -> None:
+def _compile_claimed(claims: Path, dispatchers: Sequence[Any], signatures: Sequence[Any]) -> None:
     """Compile each kernel whose claim (a file named by its place in the list, made if none
     is) this process wins. A worker whose claims folder is gone stops: the warm-up that
     started it has ended (a signal can land in the main process between a worker's start and

@@ -24,7 +24,7 @@ from cabclean.config import ControlConfig, SafetyConfig, TaskConfig, TrialConfig
 from cabclean.control.hybrid import ControlOutput, HybridController, HybridLawState, MotionTarget
 from cabclean.control.identification import PayloadEstimate
 from cabclean.control.posture import WalkPosture
-from cabclean.control.sensing import ContactWrenchEstimator, EstimatorState
+from cabclean.control.sensing import ContactWrenchEstimator, EstimatorState, FramesAtLoad
 from cabclean.control.tool import ToolModel
 from cabclean.control.torque_force import ForceAgreement, TorqueForce
 from cabclean.jit import MAT, VEC, args, kernel
@@ -58,6 +58,7 @@ from cabclean.planning.supervisor import (
     StopPoint,
     Supervisor,
     free_motion_contact,
+    line_targets,
     pad_top_m,
 )
 from cabclean.planning.touch_map import TouchGrids, TouchMap
@@ -107,11 +108,41 @@ class SteadyMove(NamedTuple):
 
     supervisor: SteadyLine
     estimator: EstimatorState
-    law: HybridLawState  # with the pure motion law's gains
+    law: HybridLawState  # with the pure motion law's gains, or the hybrid law's in contact
     patch_index: int
     patch_started_s: float
-    force_n: float  # the set point logged (0: none), which places S
     joint_range_rad: np.ndarray  # (n, 2)
+    loads: StepLoads
+
+
+class StepLoads(NamedTuple):
+    """What the pad's load places at each of the next steps: the load of a step is the set
+    point of the step before (``CleaningStack.step``), the estimator's maps and S are the
+    load's (``ContactWrenchEstimator.frames_at``, ``HybridController.contact_point_at``)."""
+
+    frames: tuple[FramesAtLoad, ...]
+    contact_points: tuple[tuple[float, np.ndarray], ...]
+    gravity_map_F: np.ndarray  # (k, 6, 3) the frames' maps, a step's to a row
+    shift_SF: np.ndarray  # (k, 6, 6)
+    p_NS: np.ndarray  # (k, 3) S on the flange
+
+    @staticmethod
+    def of(
+        estimator: ContactWrenchEstimator, controller: HybridController, loads_n: list[float]
+    ) -> StepLoads:
+        """The maps and S at the loads ``loads_n``, each found as its step would find it."""
+        frames, point = estimator.frames, controller.contact_point
+        all_frames, points = [], []
+        for load_n in loads_n:
+            frames = frames if load_n == frames.force_n else estimator.frames_at(load_n)
+            point = point if load_n == point[0] else controller.contact_point_at(load_n)
+            all_frames.append(frames)
+            points.append(point)
+        return StepLoads(
+            tuple(all_frames), tuple(points),
+            np.array([f.gravity_map_F for f in all_frames]),
+            np.array([f.shift_SF for f in all_frames]), np.array([p for _, p in points]),
+        )  # fmt: skip
 
 
 class PatchCounts(NamedTuple):
@@ -226,6 +257,20 @@ class _Transfer:
         target = MotionTarget(p_0 + offset_0, v_0, a_0, self.R_hold_0)
         phase = Phase.RAIL if waiting and not settled else Phase.MOVE
         return Command(phase, target, None, -1, _NO_REFERENCE), waiting and settled
+
+    def steady_targets(self, times_s: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+        """The targets of the park's or the traverse's line at ``times_s`` up to its end, and
+        their set points (none: 0; ``supervisor.line_targets``), as ``step`` gives them; None
+        on the rail, in a joint move or with the rail's move overlapped (its targets ride with
+        the rail)."""
+        if self.overlapped or self.stage not in ("park", "traverse"):
+            return None
+
+        def target_at(t_s: float) -> tuple[MotionTarget, float] | None:
+            p_0, v_0, a_0, done = self.line.at(t_s)
+            return None if done else (MotionTarget(p_0, v_0, a_0, self.R_hold_0), 0.0)
+
+        return line_targets(times_s, target_at)
 
     def _rail_settled(self, rail_position_m: float, dt_s: float) -> bool:
         """Whether the rail has been within ``RAIL_IN_POSITION_M`` of its target for
@@ -444,32 +489,60 @@ class CleaningStack:
 
     def steady_line(self, times_s: np.ndarray) -> SteadyMove | None:
         """The state of the steps at ``times_s`` if the first is a steady line step of the
-        patch's supervisor (``Supervisor.steady_line``), the law a pure motion law since the
-        last step and the estimator and controller at its load; else None."""
-        if self._transfer is not None or self._abort_reason is not None or self._identify:
+        patch's supervisor (``Supervisor.steady_line``: a free move, the approach, the
+        contact's ramp and settle, a lift-off) or of a transfer's park or traverse
+        (``_Transfer.steady_targets``), the law the same since the last step and the estimator
+        primed; else None."""
+        if self._abort_reason is not None or self._identify:
             return None
         if self._walk_posture is not None or self.torque_force is not None:
             return None
-        if self._last_force_n is not None:
+        contact = self._transfer is None and self.supervisor.phase == Phase.CONTACT
+        if (self._last_force_n is not None) != contact:  # the law changes: Python's step
             return None
-        estimator = self.estimator.steady_step(self.force_n)
-        law = self.controller.steady_motion(self.force_n)
+        estimator = self.estimator.primed_state()
+        law = self.controller.steady_law(motion=not contact)
         if estimator is None or law is None:
             return None
-        supervisor = self.supervisor.steady_line(times_s)
+        supervisor = (
+            self.supervisor.steady_line(times_s)
+            if self._transfer is None
+            else self._transfer_line(self._transfer, times_s)
+        )
         if supervisor is None:
             return None
+        loads_n = [self.force_n, *supervisor.set_points_n[:-1].tolist()]
         return SteadyMove(
-            supervisor, estimator, law, self.patch_index, self.patch_started_s, self.force_n,
-            self.joint_range_rad,
+            supervisor, estimator, law, self.patch_index, self.patch_started_s,
+            self.joint_range_rad, StepLoads.of(self.estimator, self.controller, loads_n),
         )  # fmt: skip
 
-    def line_steps_taken(self, t_s: float, saturated_s: float, saturated: bool) -> None:
-        """Steady line steps were taken on ``steady_line``'s arrays elsewhere, the last at
-        ``t_s`` (``Supervisor.line_steps_taken``), its torques at a limit if ``saturated``."""
-        self.supervisor.line_steps_taken(t_s, saturated_s)
+    def _transfer_line(self, transfer: _Transfer, times_s: np.ndarray) -> SteadyLine | None:
+        """``steady_line``'s part of the transfer: a line of its park or traverse, checked as
+        a free move on the force as read (``_transfer_step``), and logged with no reference."""
+        table = transfer.steady_targets(times_s)
+        if table is None:
+            return None
+        return self.supervisor.line_state(*table)._replace(
+            phase=Phase.MOVE, free_air_S=np.zeros(3), ref_uv_m=_NO_REFERENCE
+        )
+
+    def line_steps_taken(
+        self, line: SteadyMove, steps: int, t_s: float, saturated_s: float, saturated: bool
+    ) -> None:
+        """``steps`` steady line steps of ``line`` were taken on its arrays elsewhere, the last
+        at ``t_s``: its time to the supervisor (``Supervisor.line_steps_taken``, not in a
+        transfer) with how long the torques were then at a limit, and whether its were; its
+        set point, and its load to the estimator and the controller."""
+        last = steps - 1
+        if self._transfer is None:
+            self.supervisor.line_steps_taken(t_s, saturated_s)
         self.controller.steady_steps_taken(saturated)
+        self.controller.loaded(line.loads.contact_points[last])
+        self.estimator.loaded(line.loads.frames[last])
         self.estimator.steady_steps_taken()
+        if self._last_force_n is not None:  # in contact: the set point the step logged
+            self.force_n = self._last_force_n = float(line.supervisor.set_points_n[last])
 
     def sweep_state(self) -> SteadyStep:
         """The state of ``steady_step`` whatever the next step, for compiling the kernel that

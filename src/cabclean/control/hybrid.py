@@ -258,12 +258,31 @@ class HybridController:
             self.last_tau_nm,
         )  # fmt: skip
 
-    def steady_motion(self, force_n: float) -> HybridLawState | None:
-        """``steady_step``'s state for the pure motion law (a free move, an approach, a
-        lift-off): also none while the motion axes' torques were last scaled down."""
-        if self.steady_step(force_n) is None or self.motion_scale < 1.0:
+    def steady_law(self, motion: bool) -> HybridLawState | None:
+        """``sweep_state`` of the pure motion law (``motion``: a free move, an approach, a
+        lift-off) or of the hybrid law at its whole gains, at any load, if no friction is
+        compensated, the torques are not prioritised and the motion axes' were not scaled
+        down; else None (a compiled step that changes the load takes S from
+        ``contact_point_at``)."""
+        if self.friction.active or self.gains.torque_priority or self.motion_scale < 1.0:
             return None
-        return self.sweep_state(motion=True)
+        if not motion and self._gain_share != 1.0:
+            return None
+        return self.sweep_state(motion)
+
+    @property
+    def contact_point(self) -> tuple[float, np.ndarray]:
+        """The load of the last step's kinematics and S on the flange there."""
+        return self._p_NS_at
+
+    def contact_point_at(self, force_n: float) -> tuple[float, np.ndarray]:
+        """The load ``force_n`` and S on the flange there: those held if it is theirs (as
+        ``contact_kinematics`` finds them)."""
+        return self._p_NS_at if force_n == self._p_NS_at[0] else (force_n, self.tool.p_NS(force_n))
+
+    def loaded(self, contact_point: tuple[float, np.ndarray]) -> None:
+        """Steps were taken elsewhere (a compiled step), the last's S at ``contact_point``."""
+        self._p_NS_at = contact_point
 
     def steady_steps_taken(self, saturated: bool) -> None:
         """Steady steps ran the hybrid law on ``steady_step``'s arrays; the last one's torques

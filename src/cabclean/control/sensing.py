@@ -66,7 +66,7 @@ def _filter_step(step: np.ndarray, stack: np.ndarray, x: np.ndarray) -> np.ndarr
     return out[0]
 
 
-class _FramesAtLoad(NamedTuple):
+class FramesAtLoad(NamedTuple):
     """The estimator's fixed maps for one pad load (the sponge's squash moves S and the mass)."""
 
     force_n: float
@@ -79,7 +79,7 @@ class EstimatorState(NamedTuple):
     ``estimate_wrench`` and ``inertia_removed`` on them (``sim.fast_sweep``): the arrays are the
     estimator's own, which the step advances in place."""
 
-    gravity_map_F: np.ndarray  # (6, 3) of the load (``_FramesAtLoad``)
+    gravity_map_F: np.ndarray  # (6, 3) of the load (``FramesAtLoad``)
     shift_SF: np.ndarray  # (6, 6)
     filter_step: np.ndarray  # (3, 3) the low-pass's ``step_matrix``
     filter_state: np.ndarray  # (3, 6) its states
@@ -124,9 +124,9 @@ class ContactWrenchEstimator:
         self._com_velocity_0 = np.full(3, np.nan)  # its velocity one step before (NaN: none)
         self.force_S = np.zeros(3)  # the pad's force on the surface, for the force limits
 
-    def _frames_at(self, force_n: float) -> _FramesAtLoad:
+    def _frames_at(self, force_n: float) -> FramesAtLoad:
         tool = self.tool
-        return _FramesAtLoad(
+        return FramesAtLoad(
             force_n,
             gravity_map_F(tool.mass_kg, tool.com_F(force_n)),
             shift_transform(-tool.p_FS(force_n)),
@@ -175,6 +175,25 @@ class ContactWrenchEstimator:
             self.dt_s, self._com_velocity_0, self._stale_steps == 0, self.force_S,
         )  # fmt: skip
         return self.force_S
+
+    @property
+    def frames(self) -> FramesAtLoad:
+        """The maps of the load the last estimate was made at."""
+        return self._frames
+
+    def frames_at(self, force_n: float) -> FramesAtLoad:
+        """The maps of the load ``force_n``: those held if it is theirs (as an estimate finds
+        them, ``__call__``)."""
+        return self._frames if force_n == self._frames.force_n else self._frames_at(force_n)
+
+    def loaded(self, frames: FramesAtLoad) -> None:
+        """Estimates were made elsewhere (a compiled step), the last at ``frames``' load."""
+        self._frames = frames
+
+    def primed_state(self) -> EstimatorState | None:
+        """``sweep_state`` once the filter is primed, at any load; else None (a compiled step
+        that changes the load takes its maps from ``frames_at``)."""
+        return self.sweep_state() if self._filter.primed else None
 
     def steady_step(self, force_n: float) -> EstimatorState | None:
         """The state the next estimate runs on if it is a steady one at the load ``force_n``

@@ -10,6 +10,7 @@ control and the force set point ramps up smoothly before the sweep starts.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from enum import IntEnum
 from typing import NamedTuple
 
@@ -130,6 +131,30 @@ def _slerp(R_a: np.ndarray, R_b: np.ndarray, s: float) -> np.ndarray:
     return (np.eye(3) + np.sin(a) * K + (1 - np.cos(a)) * K @ K) @ R_a
 
 
+def line_targets(
+    times_s: np.ndarray, target_at: Callable[[float], tuple[MotionTarget, float] | None]
+) -> tuple[np.ndarray, np.ndarray] | None:
+    """``target_at``'s targets and set points at ``times_s`` up to the first it gives none
+    for, a row each (``SteadyLine.targets``: p, v, a, R_0 by rows; ``set_points_n``); None if
+    it gives none for the first."""
+    targets = np.empty((times_s.size, 18))
+    set_points_n = np.empty(times_s.size)
+    k = 0
+    for t_s in times_s.tolist():
+        at = target_at(t_s)
+        if at is None:
+            break
+        target, set_points_n[k] = at
+        targets[k] = np.concatenate([target.p_0, target.v_0, target.a_0, target.R_0.ravel()])
+        k += 1
+    return None if k == 0 else (targets[:k], set_points_n[:k])
+
+
+# The contact's target is S's projection of the raster's start, made in the step from where S
+# is (``Supervisor._projected``): a compiled step (``sim.fast_moves``) projects it there.
+_PROJECTED_IN_STEP = MotionTarget(np.zeros(3), np.zeros(3), np.zeros(3), np.zeros((3, 3)))
+
+
 def free_motion_contact(force_S: np.ndarray, limit_n: float) -> str | None:
     """Why a free move must stop: a force on the tool (``force_S``, tool axes) above the limit
     (it has hit something)."""
@@ -221,8 +246,10 @@ class SteadyLine(NamedTuple):
     compiled step (``sim.fast_moves``) that follows ``targets`` and hands back the first step
     a check of the phase would act on."""
 
-    phase: Phase  # MOVE, APPROACH or RETRACT
+    phase: Phase  # MOVE, APPROACH, CONTACT or RETRACT
     targets: np.ndarray  # (k, 18) S's target at the next k steps: p, v, a (world), R_0 by rows
+    # (the contact's: none, projected from ``start_sample`` in the step)
+    set_points_n: np.ndarray  # (k,) the normal force's at those steps (0: none, pure motion)
     last_t_s: float  # the last step's time
     saturated_s: float  # how long the torques have been at their limits (the approach's)
     free_air_S: np.ndarray  # (3,) what the sensor read in free air (``_untared``)
@@ -231,6 +258,8 @@ class SteadyLine(NamedTuple):
     plane: ReferencePlane  # the patch's, for ``first_breach``
     limits: np.ndarray  # ``safety_limits``
     ref_uv_m: np.ndarray  # (2,) the log's reference: the raster's start
+    start_sample: tuple[np.ndarray, np.ndarray, np.ndarray]  # the raster's at 0: uv, its rates
+    R_work: np.ndarray  # (3, 3) for ``projected_target``
 
 
 class Supervisor:
@@ -365,61 +394,63 @@ class Supervisor:
 
     def steady_line(self, times_s: np.ndarray) -> SteadyLine | None:
         """The state of the steps at ``times_s`` (the next steps' times, in order) if the first
-        is a steady line step: a free move under way, the approach (not adapted to a first
-        contact, before its tare, within its travel) or a lift-off, no stop asked; else None.
-        Its targets end before the first step that ends the line, tares or gives up."""
+        is a steady line step: a free move under way, the approach (before its tare, within
+        its travel), the contact's force ramp and settle or a lift-off, the first contact not
+        adapted (``task.adaptive_contact``) and no stop asked; else None. Its targets end
+        before the first step that ends the line or the contact's settle, tares or gives up."""
         if self.abort_reason is not None or self._free_air_S is None or self._last_t_s is None:
             return None
         if self.phase in (Phase.MOVE, Phase.RETRACT) and self._line is None:
             return None
-        if self.phase == Phase.APPROACH and self.first_contact is not None:
+        if self.phase in (Phase.APPROACH, Phase.CONTACT) and self.first_contact is not None:
             return None
-        if self.phase not in (Phase.MOVE, Phase.APPROACH, Phase.RETRACT):
+        if self.phase not in (Phase.MOVE, Phase.APPROACH, Phase.CONTACT, Phase.RETRACT):
             return None
-        targets = np.empty((times_s.size, 18))
-        k = 0
-        for t_s in times_s.tolist():
-            target = self._line_target(t_s)
-            if target is None:
-                break
-            targets[k] = np.concatenate([target.p_0, target.v_0, target.a_0, target.R_0.ravel()])
-            k += 1
-        return None if k == 0 else self.line_state(targets[:k])
+        table = line_targets(times_s, self._line_target)
+        return None if table is None else self.line_state(*table)
 
-    def line_state(self, targets: np.ndarray) -> SteadyLine:
-        """The state of ``steady_line`` with ``targets``, whatever the phase (for compiling the
-        kernel that runs on it ahead of a run)."""
+    def line_state(self, targets: np.ndarray, set_points_n: np.ndarray) -> SteadyLine:
+        """The state of ``steady_line`` with ``targets`` and ``set_points_n``, whatever the
+        phase (for compiling the kernel that runs on it ahead of a run)."""
         free_air_S = np.zeros(3) if self._free_air_S is None else self._free_air_S
+        start = self.plan.sample(0.0)
         return SteadyLine(
-            self.phase, targets, self._last_t_s or 0.0, self._saturated_s, free_air_S,
-            self.safety.force_limit_factor * self.task.force_n, self.task.contact_threshold_n,
-            self.prior.plane, self._limits, self.start_uv_m,
+            self.phase, targets, set_points_n, self._last_t_s or 0.0, self._saturated_s,
+            free_air_S, self.safety.force_limit_factor * self.task.force_n,
+            self.task.contact_threshold_n, self.prior.plane, self._limits, self.start_uv_m,
+            (start.uv_m, start.uv_dot_m_s, start.uv_ddot_m_s2), self.R_work,
         )  # fmt: skip
 
-    def _line_target(self, t_s: float) -> MotionTarget | None:
-        """The target of ``steady_line``'s phase at ``t_s``, as its step would give it; None
-        where that step does more (the line ends, the approach tares or gives up)."""
+    def _line_target(self, t_s: float) -> tuple[MotionTarget, float] | None:
+        """The target and the force's set point of ``steady_line``'s phase at ``t_s``, as its
+        step would give them; None where that step does more (the line or the settle ends,
+        the approach tares or gives up)."""
         if self.phase == Phase.MOVE:
             target, done = self._move_target(t_s)
-            return None if done else target
+            return None if done else (target, 0.0)
         if self.phase == Phase.APPROACH:
             elapsed_s, travel_m, speed = self._approach_travel(t_s)
             if self._tares_at(elapsed_s) or self._approach_gives_up(travel_m):
                 return None
             n = self.prior.plane.normal
             p = self.p_start_0 + travel_m * n
-            return MotionTarget(p, speed * n, np.zeros(3), self.R_approach)
+            return MotionTarget(p, speed * n, np.zeros(3), self.R_approach), 0.0
+        if self.phase == Phase.CONTACT:
+            elapsed_s, force_n, transition_s = self._contact_ramp(t_s)
+            return None if elapsed_s >= transition_s else (_PROJECTED_IN_STEP, force_n)
         assert self._line is not None, "a retract starts with its line"
         p, v, a, done = self._line.at(t_s)
-        return None if done else MotionTarget(p, v, a, self._R_from)
+        return None if done else (MotionTarget(p, v, a, self._R_from), 0.0)
 
     def line_steps_taken(self, t_s: float, saturated_s: float) -> None:
         """Steady line steps were taken elsewhere (``sim.fast_moves``), the last at ``t_s``;
-        on the approach the torques were then at their limits for ``saturated_s``, and its
-        force under the touch's threshold."""
+        in contact or near it (the approach, the contact) the torques were then at their
+        limits for ``saturated_s``, and on the approach its force under the touch's
+        threshold."""
         self._last_t_s = t_s
-        if self.phase == Phase.APPROACH:
+        if self.phase in (Phase.APPROACH, Phase.CONTACT):
             self._saturated_s = saturated_s
+        if self.phase == Phase.APPROACH:
             self._above_threshold_s = 0.0
 
     def step(self, obs: Observation) -> Command:
@@ -531,11 +562,16 @@ class Supervisor:
             self._touched_at = (obs.t_s, travel_m)
         return travel_m, speed
 
-    def _contact(self, obs: Observation) -> Command:
-        elapsed_s = obs.t_s - self._phase_t0_s
+    def _contact_ramp(self, t_s: float) -> tuple[float, float, float]:
+        """The contact's time in its phase at ``t_s``, its set point on the ramp from the force
+        at the touch to the task's, and the ramp's and the settle's length."""
+        elapsed_s = t_s - self._phase_t0_s
         ramp = smoothstep(elapsed_s / self._ramp_s)
         force_n = self._ramp_from_n + (self.task.force_n - self._ramp_from_n) * ramp
-        transition_s = self._ramp_s + self.task.settle_s
+        return elapsed_s, force_n, self._ramp_s + self.task.settle_s
+
+    def _contact(self, obs: Observation) -> Command:
+        elapsed_s, force_n, transition_s = self._contact_ramp(obs.t_s)
         if elapsed_s >= transition_s:
             self._enter(Phase.SWEEP, obs.t_s)
         target = self._projected(self.plan.sample(0.0), obs)

@@ -31,7 +31,13 @@ import numpy as np
 
 from cabclean.control.hybrid import hybrid_law
 from cabclean.jit import kernel
-from cabclean.planning.supervisor import Breach, Phase, first_breach, pad_top_m
+from cabclean.planning.supervisor import (
+    Breach,
+    Phase,
+    first_breach,
+    pad_top_m,
+    projected_target,
+)
 from cabclean.sim.fast_sweep import (
     _LAST_T_S,
     _PHYSICS_STEPS,
@@ -47,7 +53,7 @@ from cabclean.sim.fast_sweep import (
     undo_estimate,
 )
 from cabclean.sim.soil import SOIL_EVERY
-from cabclean.stack import SteadyMove, fill_row
+from cabclean.stack import SteadyMove, StepLoads, fill_row
 
 if TYPE_CHECKING:
     from cabclean.log import LogWriter
@@ -59,11 +65,11 @@ FIRST_BATCH = 8  # the targets computed for a first try of the kernel, after a s
 
 # The entries of the kernel's constants.
 (_PHASE, _PATCH_T0_S, _MAX_DURATION_S, _CELL_AREA_M2, _CELL_SIDE_M, _LOG_EVERY, _PATCH,
- _SETPOINT_N, _SOIL_EVERY, _POSITION_KD, _DAMPING, _POSTURE_KP, _POSTURE_KD, _SOIL_CELL_M,
+ _SOIL_EVERY, _POSITION_KD, _DAMPING, _POSTURE_KP, _POSTURE_KD, _SOIL_CELL_M,
  _SOIL_THRESHOLD_PA, _SOIL_REMOVAL, _TIMESTEP_S, _TRUE_F_COLUMN, _CONTACT_RADIUS_M,
  _TRUE_TOP_COLUMN, _TOOL_MASS_KG, _CONTROL_DT_S, _PAD_HALF_WIDTH_M, _TRUE_LINK_COLUMN,
- _PENALTY, _THRESHOLD_N, _FREE_MOVE_LIMIT_N) = range(27)  # fmt: skip
-_MOVE, _APPROACH = int(Phase.MOVE), int(Phase.APPROACH)
+ _PENALTY, _THRESHOLD_N, _FREE_MOVE_LIMIT_N) = range(26)  # fmt: skip
+_MOVE, _APPROACH, _CONTACT = int(Phase.MOVE), int(Phase.APPROACH), int(Phase.CONTACT)
 _HALF_WIDTH = 12  # ``supervisor._PAD_HALF_WIDTH_M``: the pad's half side in the safety limits
 
 
@@ -100,7 +106,7 @@ class FastMoves:
         self._batch = min(2 * self._batch, max_steps) if steps == targets else FIRST_BATCH
         if steps > 0:
             loop.stack.line_steps_taken(
-                float(scalars[_LAST_T_S]), float(scalars[_SATURATED_S]),
+                stack, steps, float(scalars[_LAST_T_S]), float(scalars[_SATURATED_S]),
                 bool(scalars[_WAS_SATURATED]),
             )  # fmt: skip
             loop.steps = int(scalars[_STEPS])
@@ -112,17 +118,26 @@ class FastMoves:
     def warm_up(self) -> float:
         """Compile (or load from the disk cache) the kernel with no step run; its seconds."""
         began = time.perf_counter()
+        kernel, args = self.kernel_arguments()
+        kernel(*args)
+        return time.perf_counter() - began
+
+    def kernel_arguments(self) -> tuple[Any, tuple[Any, ...]]:
+        """The kernel and arguments of a call that runs no step, for compiling it ahead of a
+        run (``jit.compile_for``)."""
         loop = self.loop
         world = loop.sweep_state()
         stack = loop.stack
         law = stack.controller.sweep_state(motion=True)
         est = stack.estimator.sweep_state()
-        line = stack.supervisor.line_state(np.zeros((0, 18)))
-        state = SteadyMove(line, est, law, stack.patch_index, 0.0, 0.0, stack.joint_range_rad)
-        rows_out = np.zeros((1, world.row_width))
-        args, _ = self._arguments(rows_out, world, state)
-        _line_steps(*args)
-        return time.perf_counter() - began
+        line = stack.supervisor.line_state(np.zeros((0, 18)), np.zeros(0))
+        loads = StepLoads.of(stack.estimator, stack.controller, [])
+        loads = loads._replace(
+            gravity_map_F=np.zeros((0, 6, 3)), shift_SF=np.zeros((0, 6, 6)), p_NS=np.zeros((0, 3))
+        )  # no step: the tables' shapes alone
+        state = SteadyMove(line, est, law, stack.patch_index, 0.0, stack.joint_range_rad, loads)
+        args, _ = self._arguments(np.zeros((1, world.row_width)), world, state)
+        return _line_steps, args
 
     def _times_s(self, count: int) -> np.ndarray:
         """The next ``count`` steps' times, each the last plus the physics step, as MuJoCo's
@@ -147,7 +162,7 @@ class FastMoves:
         constants = np.array([
             float(line.phase), stack.patch_started_s, loop.config.safety.max_duration_s,
             world.cell_area_m2, cell.pad.cell_side_m, loop.config.sim.log_every,
-            stack.patch_index, stack.force_n, SOIL_EVERY, law.position_kd, law.singular_damping,
+            stack.patch_index, SOIL_EVERY, law.position_kd, law.singular_damping,
             law.posture_kp, law.posture_kd, soil.cell_m, soil.pressure_threshold_pa,
             soil.removal_per_pa_m, loop.model.opt.timestep, world.true_force_column,
             cell.pad.contact_radius_m, world.true_top_column, est.mass_kg, est.dt_s,
@@ -158,9 +173,11 @@ class FastMoves:
         world_io, arm, dynamics, estimator, hybrid, soil_io, row = sweep.shared_arguments(
             world, est, law, stack.joint_range_rad, rows_out
         )
+        loads = stack.loads
         targets = (
-            np.ascontiguousarray(line.targets), line.free_air_S, line.plane.origin_m,
-            line.plane.R_0P, line.limits, line.ref_uv_m,
+            np.ascontiguousarray(line.targets), line.set_points_n, loads.gravity_map_F,
+            loads.shift_SF, loads.p_NS, line.free_air_S, line.plane.origin_m, line.plane.R_0P,
+            line.limits, line.ref_uv_m, *line.start_sample, line.R_work,
         )  # fmt: skip
         args = (
             sweep.calls, sweep.model_address, sweep.data_address, scalars, constants, world_io,
@@ -179,12 +196,16 @@ def _line_steps(
     back is begun (``FastSweep.run``). ``s`` is updated in place; ``c`` holds constants."""
     warnings, bad_warnings, joint_range_rad = world[13], world[14], arm[6]
     penalty = c[_PENALTY] > 0.0
-    (p_NS, kp, ki_dt, kd, integral_limit, integral, posture_q, torque_limit, last_tau) = law
-    targets, free_air_S, plane_origin_0, R_0P, limits, ref_uv_m = line
+    (_, kp, ki_dt, kd, integral_limit, integral, posture_q, torque_limit, last_tau) = law
+    (targets, set_points_n, gravity_maps_F, shifts_SF, points_NS, free_air_S, plane_origin_0,
+     R_0P, limits, ref_uv_m, start_uv_m, start_uv_dot_m_s, start_uv_ddot_m_s2,
+     R_work) = line  # fmt: skip
     row_origin_0, R_0R, rows_out = row_io
-    # Flags and the phase as values, not literals (see ``fast_sweep._sweep_steps``).
-    sweeping, hybrid, prioritise = bool(False), bool(False), bool(False)  # noqa: UP018
-    phase, no_pass = int(c[_PHASE]), int(-1)  # noqa: RUF046, UP018  (a value: see above)
+    phase, no_pass = int(c[_PHASE]), int(-1)  # noqa: RUF046, UP018  (values: see below)
+    # Flags as values, not literals (see ``fast_sweep._sweep_steps``).
+    sweeping, prioritise = bool(False), bool(False)  # noqa: UP018
+    hybrid = phase == _CONTACT  # the contact's ramp and settle: the hybrid law, else motion's
+    near_contact = phase == _APPROACH or hybrid  # ``Supervisor._check_safety``'s phases
     log_every = int(c[_LOG_EVERY])
     no_wrench, zero2 = np.zeros(6), np.zeros(2)
     row = np.empty(rows_out.shape[1])
@@ -201,43 +222,53 @@ def _line_steps(
         begun = True  # from here a step handed back is the Python path's to finish
         if not math.isfinite(reading_F.sum()):
             break
+        load = (
+            np.ascontiguousarray(gravity_maps_F[steps]), np.ascontiguousarray(shifts_SF[steps]),
+            np.ascontiguousarray(points_NS[steps]),
+        )  # fmt: skip  # the maps and S of the step's load
         (q_rad, qdot_rad_s, M, bias_q, wrench_S, force_S, p_0S, R_0S, J_tool, Jdot_qdot_tool,
          twist_tool) = sensed(
-            reading_F, calls, arm, dyn, est, p_NS, c[_TOOL_MASS_KG], c[_CONTROL_DT_S], saved
+            reading_F, calls, arm, dyn, est, load, c[_TOOL_MASS_KG], c[_CONTROL_DT_S], saved
         )  # fmt: skip
         # --- the supervisor's check of the phase (Supervisor.step) ---
-        fx, fy, fz = (
-            force_S[0] - free_air_S[0],
-            force_S[1] - free_air_S[1],
-            force_S[2] - free_air_S[2],
-        )
+        fx, fy, fz = (force_S[0] - free_air_S[0], force_S[1] - free_air_S[1],
+                      force_S[2] - free_air_S[2])  # fmt: skip
         saturated_s = s[_SATURATED_S]
         hand_back = False
-        if phase == _APPROACH:
+        if near_contact:
             dt_s = t_s - s[_LAST_T_S]
             saturated_s = saturated_s + dt_s if s[_WAS_SATURATED] > 0.0 else 0.0
             breach, _, _, _ = first_breach(
                 np.array([fx, fy, fz]), 0.0, saturated_s, q_rad, qdot_rad_s, joint_range_rad,
                 sweeping, -1.0, p_0S, R_0S, plane_origin_0, R_0P, limits,
             )  # fmt: skip
-            hand_back = breach != Breach.NONE or wrench_S[2] - free_air_S[2] > c[_THRESHOLD_N]
+            hand_back = breach != Breach.NONE
+            if phase == _APPROACH:  # a touch: its debounce is the Python path's
+                hand_back = hand_back or wrench_S[2] - free_air_S[2] > c[_THRESHOLD_N]
         elif phase == _MOVE:
             hand_back = math.sqrt(fx * fx + fy * fy + fz * fz) > c[_FREE_MOVE_LIMIT_N]
         if hand_back:  # the step is the Python path's: undo the estimate
             undo_estimate(est, saved)
             break
-        target = targets[steps]
-        target_p_0 = np.ascontiguousarray(target[0:3])
-        target_v_0 = np.ascontiguousarray(target[3:6])
-        target_a_0 = np.ascontiguousarray(target[6:9])
-        target_R_0 = np.ascontiguousarray(target[9:18]).reshape((3, 3))
-        # --- the law (CleaningStack.step, HybridController.torque: pure motion control) ---
+        if hybrid:  # S's projection of the raster's start (``Supervisor._contact``)
+            target_p_0, target_v_0, target_a_0, target_R_0 = projected_target(
+                plane_origin_0, R_0P, start_uv_m, start_uv_dot_m_s, start_uv_ddot_m_s2, p_0S,
+                R_0S, R_work,
+            )  # fmt: skip
+        else:
+            target = targets[steps]
+            target_p_0 = np.ascontiguousarray(target[0:3])
+            target_v_0 = np.ascontiguousarray(target[3:6])
+            target_a_0 = np.ascontiguousarray(target[6:9])
+            target_R_0 = np.ascontiguousarray(target[9:18]).reshape((3, 3))
+        # --- the law (CleaningStack.step, HybridController.torque) ---
+        set_point_n = set_points_n[steps]
         tau, saturated, _ = hybrid_law(
             p_0S, R_0S, J_tool, Jdot_qdot_tool, twist_tool, M, bias_q, q_rad, qdot_rad_s,
-            target_p_0, target_v_0, target_a_0, target_R_0, hybrid, no_wrench, 0.0, zero2,
-            kp, ki_dt, kd, integral_limit, integral, not s[_WAS_SATURATED] > 0.0,
-            c[_POSITION_KD], c[_DAMPING], posture_q, c[_POSTURE_KP], c[_POSTURE_KD],
-            torque_limit, prioritise,
+            target_p_0, target_v_0, target_a_0, target_R_0, hybrid,
+            wrench_S if hybrid else no_wrench, set_point_n, zero2, kp, ki_dt, kd,
+            integral_limit, integral, not s[_WAS_SATURATED] > 0.0, c[_POSITION_KD],
+            c[_DAMPING], posture_q, c[_POSTURE_KP], c[_POSTURE_KD], torque_limit, prioritise,
         )  # fmt: skip
         est[8][:] = wrench_S  # the estimator's last estimate
         s[_LAST_T_S], s[_SATURATED_S] = t_s, saturated_s
@@ -251,7 +282,7 @@ def _line_steps(
         begun = False
         if int(s[_STEPS]) % log_every == 0:
             fill_row(
-                row, t_s, phase, int(c[_PATCH]), no_pass, c[_SETPOINT_N], wrench_S, force_S, p_0S,
+                row, t_s, phase, int(c[_PATCH]), no_pass, set_point_n, wrench_S, force_S, p_0S,
                 R_0S, pad_top_m(p_0S, R_0S, c[_PAD_HALF_WIDTH_M]), ref_uv_m, row_origin_0, R_0R,
                 q_rad, tau,
             )  # fmt: skip

@@ -200,11 +200,17 @@ class FastSweep:
     def warm_up(self) -> float:
         """Compile (or load from the disk cache) the kernel with no step run; its seconds."""
         began = time.perf_counter()
+        kernel, args = self.kernel_arguments()
+        kernel(*args)
+        return time.perf_counter() - began
+
+    def kernel_arguments(self) -> tuple[Any, tuple[Any, ...]]:
+        """The kernel and arguments of a call that runs no step, for compiling it ahead of a
+        run (``jit.compile_for``)."""
         world = self.loop.sweep_state()
         rows_out = np.zeros((1, world.row_width))
         args, _ = self._arguments(0, rows_out, world, self.loop.stack.sweep_state())
-        _sweep_steps(*args)
-        return time.perf_counter() - began
+        return _sweep_steps, args
 
     def _steady(self) -> tuple[LoopState, SteadyStep] | None:
         """The loop's and the stack's state for the next step, if both say it is steady."""
@@ -351,18 +357,21 @@ def first_half(calls: MujocoCalls, model: int, data: int, world: Any, penalty: b
 
 @kernel(inline=True)
 def sensed(
-    reading_F: np.ndarray, calls: MujocoCalls, arm: Any, dyn: Any, est: Any, p_NS: np.ndarray,
+    reading_F: np.ndarray, calls: MujocoCalls, arm: Any, dyn: Any, est: Any, load: Any,
     tool_mass_kg: float, control_dt_s: float, saved: Any,
 ) -> tuple[Any, ...]:  # fmt: skip
     """The robot's signals of a step (``MujocoArm``), the controller's terms of Eq. 1, the
     estimate (Eq. 8-11, ``ContactWrenchEstimator``; its state first copied into ``saved`` for
     ``undo_estimate``) and S's kinematics: q, qdot, M, the bias forces, R_0N, J_0N, the wrench
-    about S, the unfiltered force, and S's pose, Jacobian, its rate's term and twist."""
+    about S, the unfiltered force, and S's pose, Jacobian, its rate's term and twist. ``load``:
+    what the pad's load places, the estimator's gravity map and shift (Eq. 10) and S on the
+    flange."""
     qpos, qvel, _, dofs, qpos_adr, _, _ = arm
     (own, dyn_model, dyn_data, M_full, jac, jac_dot, site, body, site_xpos, site_xmat, dyn_qpos,
      dyn_qvel, qfrc_bias, dyn_dofs, dyn_qpos_adr) = dyn  # fmt: skip
-    (gravity_map_F, shift_SF, filter_step, filter_state, offset_S, mean_S, mean_rate,
-     unfiltered_S, _, p_N_com, com_velocity_0, force_S, bias_F) = est  # fmt: skip
+    (_, _, filter_step, filter_state, offset_S, mean_S, mean_rate, unfiltered_S, _, p_N_com,
+     com_velocity_0, force_S, bias_F) = est  # fmt: skip
+    gravity_map_F, shift_SF, p_NS = load
     fresh_reading = bool(True)  # noqa: UP018  (a literal is a type of its own: see the kernel)
     for k in range(6):
         reading_F[k] -= bias_F[k]  # the sensor's as identified (``ContactWrenchEstimator``)
@@ -513,6 +522,7 @@ def _sweep_steps(
     saved = (np.empty_like(est[3]), np.empty(6), np.empty(6), np.empty(3), np.empty(3))
     soil_constants = (c[_SOIL_CELL_M], c[_CELL_SIDE_M], c[_SOIL_THRESHOLD_PA], c[_SOIL_REMOVAL])
     true_at = (int(c[_TRUE_F_COLUMN]), int(c[_TRUE_TOP_COLUMN]), int(c[_TRUE_LINK_COLUMN]))
+    load = (est[0], est[1], p_NS)  # the sweep's, held
     while steps < max_steps:
         t_s = s[_TIME_S]
         if stopped(warnings, bad_warnings, t_s, c[_PATCH_T0_S], c[_MAX_DURATION_S]):
@@ -525,7 +535,7 @@ def _sweep_steps(
         # --- the stack (CleaningStack.step): the estimate, on a copy of its state ---
         (q_rad, qdot_rad_s, M, bias_q, wrench_S, force_S, p_0S, R_0S, J_tool, Jdot_qdot_tool,
          twist_tool) = sensed(
-            reading_F, calls, arm, dyn, est, p_NS, c[_TOOL_MASS_KG], c[_CONTROL_DT_S], saved
+            reading_F, calls, arm, dyn, est, load, c[_TOOL_MASS_KG], c[_CONTROL_DT_S], saved
         )  # fmt: skip
         # --- the supervisor (Supervisor.step, _check_safety, _sweep) ---
         dt_s = t_s - s[_LAST_T_S]

@@ -21,6 +21,7 @@ import numpy as np
 
 from cabclean.arm.mjcf import ARM_PREFIX
 from cabclean.config import TrialConfig
+from cabclean.jit import compile_for, compile_processes
 from cabclean.job import JobPlan
 from cabclean.log import LogWriter, join_logs, log_columns
 from cabclean.planning.supervisor import ArmLimits, Phase
@@ -137,6 +138,13 @@ class TrialLoop:
         self.fast = FastSweep(self, tuple(int(w) for w in _BAD_STATE.values()))
         self.moves = FastMoves(self.fast)
         self.true_load = carried_load(self.model, self.data, ARM_PREFIX)  # at rest, unloaded
+
+    def warm_up(self) -> float:
+        """Compile (or load from the disk cache) the compiled steps' kernels, the sweep's and
+        the line moves', for this loop's arguments, in as many processes as cores the first
+        time (``jit.compile_for``); the seconds it took."""
+        kernels = [self.fast.kernel_arguments(), self.moves.kernel_arguments()]
+        return compile_for(kernels, compile_processes())
 
     def _cells_uv(self) -> np.ndarray:
         """The pad cells' centres on the cab's reference plane, where the soil lies."""
@@ -456,9 +464,7 @@ class TrialRun:
         self.compiled_sweep = (  # the kernel steps the cells on their planes or penalty alone
             config.sim.compiled_sweep and self.cell.compiled_contact
         )
-        self.warmup_s = (
-            self.loop.fast.warm_up() + self.loop.moves.warm_up() if self.compiled_sweep else 0.0
-        )
+        self.warmup_s = self.loop.warm_up() if self.compiled_sweep else 0.0
 
     def open(self) -> None:
         """Start the log and take the before images (a resumed job's are its first run's);
