@@ -95,6 +95,8 @@ def _same_trial(compiled: TrialResult, python: TrialResult) -> None:
         ("gap_felt", [*GAP_PATCH, "task.gap_feel=true"]),
         ("penalty", [*SHORT_PATCH, "sim.cell_contact=penalty"]),
         ("cruising_lag", [*STEP_PATCH, "task.edge_lag_accel_m_s2=0.05", "task.edge_lag_s=0.012"]),
+        ("time_optimal_lines", [*REDUCED_FRONT, "task.free_motion=ruckig"]),
+        ("adapted_contact", [*SHORT_PATCH, "task.adaptive_contact=true"]),
     ],
 )
 def test_the_compiled_sweep_gives_the_python_loops_trial_to_the_last_digit(
@@ -114,14 +116,17 @@ def test_the_compiled_sweep_gives_the_python_loops_trial_to_the_last_digit(
 KERNEL_SHARE = {
     "cab_patch": 0.99, "paced_step": 0.45, "reduced_front": 0.99, "snag": 0.99, "own_model": 0.99,
     "joint_friction": 0.99, "gap_felt": 0.15, "penalty": 0.99, "cruising_lag": 0.3,
+    "time_optimal_lines": 0.99, "adapted_contact": 0.99,
 }  # fmt: skip
 
 
 def _kernel_share(result: TrialResult) -> float:
-    """The compiled sweep's control steps over the sweep's (one log row a step)."""
-    phase = pq.read_table(result.out_dir / "trial.parquet", columns=["phase"])["phase"]
-    sweep_steps = int(np.sum(np.asarray(phase) == PHASES.index("sweep")))
-    return result.metrics["timing"]["compiled_steps"] / sweep_steps
+    """The compiled steps (the sweep's and the line moves') over the sweep's, less the steps
+    of the other phases the line moves' kernel may run (one log row a step): a floor on the
+    sweep's share."""
+    phase = np.asarray(pq.read_table(result.out_dir / "trial.parquet", columns=["phase"])["phase"])
+    sweep_steps = int(np.sum(phase == PHASES.index("sweep")))
+    return (result.metrics["timing"]["compiled_steps"] - (phase.size - sweep_steps)) / sweep_steps
 
 
 def test_the_kernel_runs_nearly_every_step_of_a_steady_sweep() -> None:
@@ -136,6 +141,30 @@ def test_the_kernel_runs_nearly_every_step_of_a_steady_sweep() -> None:
         python_sweep_steps += loop.stack.supervisor.phase.name == "SWEEP"
         loop.step(interrupt=False, begun=begun)
     assert loop.fast.steps_run > 0.98 * (loop.fast.steps_run + python_sweep_steps)
+
+
+def test_the_line_kernel_runs_nearly_every_step_of_the_moves_approach_and_contact() -> None:
+    """Of a patch's free move, approach, force ramp and settle and lift-off, the Python path
+    takes only the steps the line moves' kernel hands back (each phase's first and last, the
+    tare, the touch's debounce)."""
+    config = load_config(None, [*QUIET, *SHORT_PATCH])
+    loop = TrialLoop(config, build_cell(*plan_job(config)))
+    python_steps = {"MOVE": 0, "APPROACH": 0, "CONTACT": 0, "RETRACT": 0}
+    sink = _Sink(len(log_columns(loop.cell.arm.qpos_adr.size)))
+    while not loop.stack.finished:  # as TrialRun runs it, counting whose each step is
+        steps, begun = loop.fast.run(sink)
+        if steps == 0 and not begun:
+            steps, begun = loop.moves.run(sink, 500)
+        if steps and not begun:
+            continue
+        phase = loop.stack.supervisor.phase.name
+        python_steps[phase] = python_steps.get(phase, 0) + 1
+        loop.step(interrupt=False, begun=begun)
+    line_steps = loop.moves.steps_run + sum(
+        python_steps[name] for name in python_steps if name != "SWEEP"
+    )
+    assert loop.moves.steps_run > 1000  # the approach alone is over a second at 1 kHz
+    assert loop.moves.steps_run > 0.98 * line_steps
 
 
 class _Sink:

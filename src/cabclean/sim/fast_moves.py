@@ -222,10 +222,7 @@ def _line_steps(
         begun = True  # from here a step handed back is the Python path's to finish
         if not math.isfinite(reading_F.sum()):
             break
-        load = (
-            np.ascontiguousarray(gravity_maps_F[steps]), np.ascontiguousarray(shifts_SF[steps]),
-            np.ascontiguousarray(points_NS[steps]),
-        )  # fmt: skip  # the maps and S of the step's load
+        load = (gravity_maps_F[steps], shifts_SF[steps], points_NS[steps])  # the step's load's
         (q_rad, qdot_rad_s, M, bias_q, wrench_S, force_S, p_0S, R_0S, J_tool, Jdot_qdot_tool,
          twist_tool) = sensed(
             reading_F, calls, arm, dyn, est, load, c[_TOOL_MASS_KG], c[_CONTROL_DT_S], saved
@@ -256,11 +253,10 @@ def _line_steps(
                 R_0S, R_work,
             )  # fmt: skip
         else:
-            target = targets[steps]
-            target_p_0 = np.ascontiguousarray(target[0:3])
-            target_v_0 = np.ascontiguousarray(target[3:6])
-            target_a_0 = np.ascontiguousarray(target[6:9])
-            target_R_0 = np.ascontiguousarray(target[9:18]).reshape((3, 3))
+            target_p_0 = targets[steps, 0:3]  # rows of a C-ordered table: contiguous
+            target_v_0 = targets[steps, 3:6]
+            target_a_0 = targets[steps, 6:9]
+            target_R_0 = targets[steps, 9:18].reshape((3, 3))
         # --- the law (CleaningStack.step, HybridController.torque) ---
         set_point_n = set_points_n[steps]
         tau, saturated, _ = hybrid_law(
