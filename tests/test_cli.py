@@ -266,12 +266,12 @@ def test_a_first_run_says_its_kernels_compile_in_how_many_processes_and_for_how_
     lines = result.stdout.splitlines()
     n = loop_kernels()
     start = lines.index(
-        f"compiling {n} kernels in 3 processes, then the compiled sweep's (once, on a first run)"
+        f"compiling {n} kernels in 3 processes, then the compiled steps' two (once, on a first run)"
     )
     end = next(i for i, line in enumerate(lines) if line.startswith("compiled: "))
     assert start < end < next(i for i, line in enumerate(lines) if line.startswith("kernels ready"))
     assert re.fullmatch(
-        rf"compiled: the {n} kernels in 12.3 s, the compiled sweep's in \d+\.\d s", lines[end]
+        rf"compiled: the {n} kernels in 12.3 s, the compiled steps' in \d+\.\d s", lines[end]
     )
 
 

@@ -1,8 +1,10 @@
-"""The compiled steady sweep (issue 14) against the Python loop it stands in for.
+"""The compiled steady sweep (issue 14) and line moves (issue 34) against the Python loop they
+stand in for.
 
-``sim.compiled_sweep`` runs the steady sweep's control steps in one compiled kernel; every
-other step, and every step it hands back, runs in Python. The two must give the same trial to
-the last digit: the same log, soil and touch map. Each case runs the trial both ways.
+``sim.compiled_sweep`` runs the steady sweep's control steps in one compiled kernel and the
+free moves', approaches', contacts' and lift-offs' in another; every other step, and every step
+they hand back, runs in Python. The two must give the same trial to the last digit: the same
+log, soil and touch map. Each case runs the trial both ways.
 """
 
 from __future__ import annotations
@@ -14,7 +16,7 @@ import pyarrow.parquet as pq
 import pytest
 
 from cabclean.config import load_config
-from cabclean.log import PHASES, log_columns
+from cabclean.log import log_columns
 from cabclean.planning.job import plan_job
 from cabclean.run_files import TrialResult
 from cabclean.runner import run_trial
@@ -109,24 +111,21 @@ def test_the_compiled_sweep_gives_the_python_loops_trial_to_the_last_digit(
     assert _kernel_share(compiled) >= KERNEL_SHARE[name]
 
 
-# The kernel's least share of each case's sweep steps, a little under what it ran on 2026-12-20
-# (all of them but in the paced case, 48 %: its slowed crossings are the Python path's; and with
-# the gap felt, 16 % on 2026-12-21: each pass crosses the gap in Python, the set point eased;
-# the lag felt only where the reference cruises, 32 %: the lower limit slows more in Python).
+# The compiled kernels' least share of each case's steps (the sweep's and the line moves'), a
+# little under what they ran on 2026-12-21: nearly all on a patch; the paced crossings, a gap
+# felt and crossed, the lag felt where the reference cruises, the rail's moving steps, the
+# start-up's identification poses (own_model) and an adapted first contact stay in Python.
 KERNEL_SHARE = {
-    "cab_patch": 0.99, "paced_step": 0.45, "reduced_front": 0.99, "snag": 0.99, "own_model": 0.99,
-    "joint_friction": 0.99, "gap_felt": 0.15, "penalty": 0.99, "cruising_lag": 0.3,
-    "time_optimal_lines": 0.99, "adapted_contact": 0.99,
+    "cab_patch": 0.99, "paced_step": 0.6, "reduced_front": 0.93, "snag": 0.85, "own_model": 0.44,
+    "joint_friction": 0.99, "gap_felt": 0.65, "penalty": 0.99, "cruising_lag": 0.48,
+    "time_optimal_lines": 0.93, "adapted_contact": 0.7,
 }  # fmt: skip
 
 
 def _kernel_share(result: TrialResult) -> float:
-    """The compiled steps (the sweep's and the line moves') over the sweep's, less the steps
-    of the other phases the line moves' kernel may run (one log row a step): a floor on the
-    sweep's share."""
-    phase = np.asarray(pq.read_table(result.out_dir / "trial.parquet", columns=["phase"])["phase"])
-    sweep_steps = int(np.sum(phase == PHASES.index("sweep")))
-    return (result.metrics["timing"]["compiled_steps"] - (phase.size - sweep_steps)) / sweep_steps
+    """The compiled kernels' control steps over the trial's."""
+    timing = result.metrics["timing"]
+    return timing["compiled_steps"] / timing["control_steps"]
 
 
 def test_the_kernel_runs_nearly_every_step_of_a_steady_sweep() -> None:

@@ -759,9 +759,10 @@ class SimConfig(_Section):
     )
     compiled_sweep: bool = Field(
         True,
-        description="run the steady sweep's control steps in one compiled kernel (the same "
-        "figures; with sim.cell_contact: tangent_plane or penalty); false: every step in "
-        "Python, the reference",
+        description="run the steady sweep's control steps in one compiled kernel, and the "
+        "free moves', approaches', contacts' and lift-offs' in another (the same figures; with "
+        "sim.cell_contact: tangent_plane or penalty); false: every step in Python, the "
+        "reference",
     )
     station_processes: int | Literal["auto"] = Field(
         1,

@@ -95,7 +95,7 @@ def run_trial(
                 )
             trial = None if apart else TrialRun(config, cell_config, job, out_dir, start)
             cell = build_cell(cell_config, job) if trial is None else trial.cell
-            sweep_s = 0.0 if trial is None else trial.warmup_s  # the compiled sweep's kernel
+            sweep_s = 0.0 if trial is None else trial.warmup_s  # the compiled steps' kernels
             jit_warmup_s = kernels_s + sweep_s
         if config.prior.scan is not None:
             cab = config.surface.cab_front
@@ -225,7 +225,8 @@ def _warming_up(shown: bool, compiling: bool, processes: int, sweep: bool) -> It
     """A line, then a spinner on a terminal, while the kernels load (``cabclean.jit``) and the
     cell is built; on a cache not yet filled (a first run) a second line says that they
     compile, how many, in how many processes (``jit.compile_processes``), and that the compiled
-    sweep's kernel follows, if it is on (a line in a log file, where a spinner shows nothing)."""
+    steps' two kernels follow, if they are on (a line in a log file, where a spinner shows
+    nothing)."""
     if not shown:
         yield
         return
@@ -233,7 +234,7 @@ def _warming_up(shown: bool, compiling: bool, processes: int, sweep: bool) -> It
 
     print("loading the control step's kernels", flush=True)
     if compiling:
-        then = ", then the compiled sweep's" if sweep else ""
+        then = ", then the compiled steps' two" if sweep else ""
         print(
             f"compiling {loop_kernels()} kernels in {processes} "
             f"process{'es' if processes > 1 else ''}{then} (once, on a first run)", flush=True,
@@ -244,8 +245,8 @@ def _warming_up(shown: bool, compiling: bool, processes: int, sweep: bool) -> It
 
 def _compiled(kernels_s: float, sweep_s: float) -> str:
     """The line after a first run's compile: the seconds of ``warm_up``'s kernels and of the
-    compiled sweep's (none if it is off)."""
-    sweep = f", the compiled sweep's in {sweep_s:.1f} s" if sweep_s > 0.0 else ""
+    compiled steps' (the sweep's and the line moves', ``TrialLoop.warm_up``; none if off)."""
+    sweep = f", the compiled steps' in {sweep_s:.1f} s" if sweep_s > 0.0 else ""
     return f"compiled: the {loop_kernels()} kernels in {kernels_s:.1f} s{sweep}"
 
 
