@@ -113,6 +113,24 @@ class SteadyMove(NamedTuple):
     patch_started_s: float
     joint_range_rad: np.ndarray  # (n, 2)
     loads: StepLoads
+    ride: RailRide  # a transfer's wait on the rail (``NO_RIDE``: none)
+
+
+class RailRide(NamedTuple):
+    """A transfer's wait on the rail (``_Transfer``'s rail stage) for a compiled step: the tool
+    held at the park's end as the base rides from ``from_m`` to ``to_m`` along ``axis_0``, until
+    it has been within ``in_position_m`` of its target for ``settle_s``."""
+
+    from_m: float
+    to_m: float
+    axis_0: np.ndarray  # (3,)
+    in_position_s: float  # how long it has been within ``in_position_m``, to the last step
+    in_position_m: float
+    settle_s: float
+    dt_s: float  # a control step's
+
+
+NO_RIDE = RailRide(0.0, 0.0, np.zeros(3), 0.0, 0.0, math.inf, 0.0)  # a step on no rail
 
 
 class StepLoads(NamedTuple):
@@ -260,17 +278,32 @@ class _Transfer:
 
     def steady_targets(self, times_s: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
         """The targets of the park's or the traverse's line at ``times_s`` up to its end, and
-        their set points (none: 0; ``supervisor.line_targets``), as ``step`` gives them; None
-        on the rail, in a joint move or with the rail's move overlapped (its targets ride with
-        the rail)."""
-        if self.overlapped or self.stage not in ("park", "traverse"):
+        their set points (none: 0; ``supervisor.line_targets``), as ``step`` gives them; on the
+        rail, the park's end held (the ride added in the step, ``steady_ride``); None in a
+        joint move or with the rail's move overlapped (its targets ride with the rail)."""
+        if self.overlapped or self.stage not in ("park", "traverse", "rail"):
             return None
+        if self.stage == "rail":  # the park's end, the ride added in the step (``steady_ride``)
+            zero = np.zeros(3)
+            held = (MotionTarget(self.line.end_0, zero, zero, self.R_hold_0), 0.0)
+            return line_targets(times_s, lambda _: held)
 
         def target_at(t_s: float) -> tuple[MotionTarget, float] | None:
             p_0, v_0, a_0, done = self.line.at(t_s)
             return None if done else (MotionTarget(p_0, v_0, a_0, self.R_hold_0), 0.0)
 
         return line_targets(times_s, target_at)
+
+    def steady_ride(self, dt_s: float) -> RailRide:
+        """The rail stage's ride for a compiled step (``NO_RIDE`` in any other stage)."""
+        if self.stage != "rail":
+            return NO_RIDE
+        axis_0 = self.job.rail_axis_0
+        assert axis_0 is not None and self.rail_to_m is not None, "a rail move on a rail"
+        return RailRide(
+            self.rail_from_m, self.rail_to_m, axis_0, self.in_position_s, RAIL_IN_POSITION_M,
+            RAIL_SETTLE_S, dt_s,
+        )  # fmt: skip
 
     def _rail_settled(self, rail_position_m: float, dt_s: float) -> bool:
         """Whether the rail has been within ``RAIL_IN_POSITION_M`` of its target for
@@ -512,31 +545,38 @@ class CleaningStack:
         if supervisor is None:
             return None
         loads_n = [self.force_n, *supervisor.set_points_n[:-1].tolist()]
+        ride = NO_RIDE if self._transfer is None else self._transfer.steady_ride(self.dt_s)
         return SteadyMove(
             supervisor, estimator, law, self.patch_index, self.patch_started_s,
-            self.joint_range_rad, StepLoads.of(self.estimator, self.controller, loads_n),
+            self.joint_range_rad, StepLoads.of(self.estimator, self.controller, loads_n), ride,
         )  # fmt: skip
 
     def _transfer_line(self, transfer: _Transfer, times_s: np.ndarray) -> SteadyLine | None:
-        """``steady_line``'s part of the transfer: a line of its park or traverse, checked as
-        a free move on the force as read (``_transfer_step``), and logged with no reference."""
+        """``steady_line``'s part of the transfer: a line of its park or traverse, or its wait
+        on the rail, checked as a free move on the force as read (``_transfer_step``), and
+        logged with no reference."""
         table = transfer.steady_targets(times_s)
         if table is None:
             return None
+        phase = Phase.RAIL if transfer.stage == "rail" else Phase.MOVE
         return self.supervisor.line_state(*table)._replace(
-            phase=Phase.MOVE, free_air_S=np.zeros(3), ref_uv_m=_NO_REFERENCE
+            phase=phase, free_air_S=np.zeros(3), ref_uv_m=_NO_REFERENCE
         )
 
     def line_steps_taken(
-        self, line: SteadyMove, steps: int, t_s: float, saturated_s: float, saturated: bool
-    ) -> None:
+        self, line: SteadyMove, steps: int, t_s: float, saturated_s: float, saturated: bool,
+        in_position_s: float,
+    ) -> None:  # fmt: skip
         """``steps`` steady line steps of ``line`` were taken on its arrays elsewhere, the last
         at ``t_s``: its time to the supervisor (``Supervisor.line_steps_taken``, not in a
-        transfer) with how long the torques were then at a limit, and whether its were; its
-        set point, and its load to the estimator and the controller."""
+        transfer) with how long the torques were then at a limit, and whether its were; on the
+        rail, how long it has been in position; its set point, and its load to the estimator
+        and the controller."""
         last = steps - 1
         if self._transfer is None:
             self.supervisor.line_steps_taken(t_s, saturated_s)
+        elif line.ride is not NO_RIDE:
+            self._transfer.in_position_s = in_position_s
         self.controller.steady_steps_taken(saturated)
         self.controller.loaded(line.loads.contact_points[last])
         self.estimator.loaded(line.loads.frames[last])

@@ -53,7 +53,7 @@ from cabclean.sim.fast_sweep import (
     undo_estimate,
 )
 from cabclean.sim.soil import SOIL_EVERY
-from cabclean.stack import SteadyMove, StepLoads, fill_row
+from cabclean.stack import NO_RIDE, SteadyMove, StepLoads, fill_row
 
 if TYPE_CHECKING:
     from cabclean.log import LogWriter
@@ -68,8 +68,11 @@ FIRST_BATCH = 8  # the targets computed for a first try of the kernel, after a s
  _SOIL_EVERY, _POSITION_KD, _DAMPING, _POSTURE_KP, _POSTURE_KD, _SOIL_CELL_M,
  _SOIL_THRESHOLD_PA, _SOIL_REMOVAL, _TIMESTEP_S, _TRUE_F_COLUMN, _CONTACT_RADIUS_M,
  _TRUE_TOP_COLUMN, _TOOL_MASS_KG, _CONTROL_DT_S, _PAD_HALF_WIDTH_M, _TRUE_LINK_COLUMN,
- _PENALTY, _THRESHOLD_N, _FREE_MOVE_LIMIT_N) = range(26)  # fmt: skip
+ _PENALTY, _THRESHOLD_N, _FREE_MOVE_LIMIT_N, _RAIL_ACTUATOR, _RAIL_QPOS, _RIDE_FROM_M,
+ _RIDE_TO_M, _IN_POSITION_M, _SETTLE_S, _RIDE_DT_S) = range(33)  # fmt: skip
+_IN_POSITION_S = 7  # the scalar state's entry after ``fast_sweep``'s: the rail in position since
 _MOVE, _APPROACH, _CONTACT = int(Phase.MOVE), int(Phase.APPROACH), int(Phase.CONTACT)
+_RAIL = int(Phase.RAIL)
 _HALF_WIDTH = 12  # ``supervisor._PAD_HALF_WIDTH_M``: the pad's half side in the safety limits
 
 
@@ -88,7 +91,7 @@ class FastMoves:
         not one of them: see the module), their rows in ``writer``: how many ran, and whether
         the next step is begun, as ``FastSweep.run``."""
         loop = self.loop
-        world = loop.steady_step()
+        world = loop.steady_step(rail_moving=True)
         if world is None:
             return 0, False
         log_every = loop.config.sim.log_every
@@ -97,17 +100,19 @@ class FastMoves:
         count = min(max_steps, room, self._batch)
         if count <= 0:
             return 0, False
-        stack = loop.stack.steady_line(self._times_s(count))
+        times_s = self._times_s(count)
+        stack = loop.stack.steady_line(times_s)
         if stack is None:
             return 0, False
-        args, scalars = self._arguments(rows_out, world, stack)
+        rail_controls = loop.rail_controls(times_s[: len(stack.supervisor.targets)])
+        args, scalars = self._arguments(rows_out, world, stack, rail_controls)
         steps, rows, begun = _line_steps(*args)
         targets = len(stack.supervisor.targets)
         self._batch = min(2 * self._batch, max_steps) if steps == targets else FIRST_BATCH
         if steps > 0:
             loop.stack.line_steps_taken(
                 stack, steps, float(scalars[_LAST_T_S]), float(scalars[_SATURATED_S]),
-                bool(scalars[_WAS_SATURATED]),
+                bool(scalars[_WAS_SATURATED]), float(scalars[_IN_POSITION_S]),
             )  # fmt: skip
             loop.steps = int(scalars[_STEPS])
             loop.physics_steps = int(scalars[_PHYSICS_STEPS])
@@ -135,8 +140,10 @@ class FastMoves:
         loads = loads._replace(
             gravity_map_F=np.zeros((0, 6, 3)), shift_SF=np.zeros((0, 6, 6)), p_NS=np.zeros((0, 3))
         )  # no step: the tables' shapes alone
-        state = SteadyMove(line, est, law, stack.patch_index, 0.0, stack.joint_range_rad, loads)
-        args, _ = self._arguments(np.zeros((1, world.row_width)), world, state)
+        state = SteadyMove(
+            line, est, law, stack.patch_index, 0.0, stack.joint_range_rad, loads, NO_RIDE
+        )
+        args, _ = self._arguments(np.zeros((1, world.row_width)), world, state, np.zeros(0))
         return _line_steps, args
 
     def _times_s(self, count: int) -> np.ndarray:
@@ -150,15 +157,18 @@ class FastMoves:
         return times_s
 
     def _arguments(
-        self, rows_out: np.ndarray, world: LoopState, stack: SteadyMove
-    ) -> tuple[tuple[Any, ...], np.ndarray]:
+        self, rows_out: np.ndarray, world: LoopState, stack: SteadyMove,
+        rail_controls: np.ndarray,
+    ) -> tuple[tuple[Any, ...], np.ndarray]:  # fmt: skip
+        """``rail_controls``: the rail servo's control at each step (none: no rail)."""
         loop, sweep = self.loop, self.sweep
         cell, soil = loop.cell, loop.soil.grids
-        line, est, law = stack.supervisor, stack.estimator, stack.law
+        line, est, law, ride = stack.supervisor, stack.estimator, stack.law, stack.ride
         scalars = np.array([
             line.last_t_s, line.saturated_s, float(law.saturated), loop.steps,
-            loop.physics_steps, math.nan, loop.data.time,
+            loop.physics_steps, math.nan, loop.data.time, ride.in_position_s,
         ])  # fmt: skip
+        rail = cell.rail
         constants = np.array([
             float(line.phase), stack.patch_started_s, loop.config.safety.max_duration_s,
             world.cell_area_m2, cell.pad.cell_side_m, loop.config.sim.log_every,
@@ -168,7 +178,9 @@ class FastMoves:
             cell.pad.contact_radius_m, world.true_top_column, est.mass_kg, est.dt_s,
             line.limits[_HALF_WIDTH], world.true_link_column,
             float(cell.cell_penalty is not None), line.contact_threshold_n,
-            line.free_move_limit_n,
+            line.free_move_limit_n, -1 if rail is None else rail.actuator_id,
+            -1 if rail is None else rail.qpos_adr, ride.from_m, ride.to_m, ride.in_position_m,
+            ride.settle_s, ride.dt_s,
         ])  # fmt: skip
         world_io, arm, dynamics, estimator, hybrid, soil_io, row = sweep.shared_arguments(
             world, est, law, stack.joint_range_rad, rows_out
@@ -177,7 +189,8 @@ class FastMoves:
         targets = (
             np.ascontiguousarray(line.targets), line.set_points_n, loads.gravity_map_F,
             loads.shift_SF, loads.p_NS, line.free_air_S, line.plane.origin_m, line.plane.R_0P,
-            line.limits, line.ref_uv_m, *line.start_sample, line.R_work,
+            line.limits, line.ref_uv_m, *line.start_sample, line.R_work, rail_controls,
+            ride.axis_0,
         )  # fmt: skip
         args = (
             sweep.calls, sweep.model_address, sweep.data_address, scalars, constants, world_io,
@@ -198,8 +211,10 @@ def _line_steps(
     penalty = c[_PENALTY] > 0.0
     (_, kp, ki_dt, kd, integral_limit, integral, posture_q, torque_limit, last_tau) = law
     (targets, set_points_n, gravity_maps_F, shifts_SF, points_NS, free_air_S, plane_origin_0,
-     R_0P, limits, ref_uv_m, start_uv_m, start_uv_dot_m_s, start_uv_ddot_m_s2,
-     R_work) = line  # fmt: skip
+     R_0P, limits, ref_uv_m, start_uv_m, start_uv_dot_m_s, start_uv_ddot_m_s2, R_work,
+     rail_controls, ride_axis_0) = line  # fmt: skip
+    qpos, ctrl = arm[0], arm[2]
+    rail_actuator, rail_qpos = int(c[_RAIL_ACTUATOR]), int(c[_RAIL_QPOS])
     row_origin_0, R_0R, rows_out = row_io
     phase, no_pass = int(c[_PHASE]), int(-1)  # noqa: RUF046, UP018  (values: see below)
     # Flags as values, not literals (see ``fast_sweep._sweep_steps``).
@@ -230,7 +245,7 @@ def _line_steps(
         # --- the supervisor's check of the phase (Supervisor.step) ---
         fx, fy, fz = (force_S[0] - free_air_S[0], force_S[1] - free_air_S[1],
                       force_S[2] - free_air_S[2])  # fmt: skip
-        saturated_s = s[_SATURATED_S]
+        saturated_s, in_position_s = s[_SATURATED_S], s[_IN_POSITION_S]
         hand_back = False
         if near_contact:
             dt_s = t_s - s[_LAST_T_S]
@@ -242,8 +257,13 @@ def _line_steps(
             hand_back = breach != Breach.NONE
             if phase == _APPROACH:  # a touch: its debounce is the Python path's
                 hand_back = hand_back or wrench_S[2] - free_air_S[2] > c[_THRESHOLD_N]
-        elif phase == _MOVE:
+        elif phase in (_MOVE, _RAIL):  # a free move's check; a lift-off has none
             hand_back = math.sqrt(fx * fx + fy * fy + fz * fz) > c[_FREE_MOVE_LIMIT_N]
+        if phase == _RAIL:  # in position long enough: the transfer's next stage is Python's
+            rail_m = qpos[rail_qpos]  # ``_Transfer._rail_settled``
+            near = abs(rail_m - c[_RIDE_TO_M]) < c[_IN_POSITION_M]
+            in_position_s = in_position_s + c[_RIDE_DT_S] if near else 0.0
+            hand_back = hand_back or in_position_s >= c[_SETTLE_S]
         if hand_back:  # the step is the Python path's: undo the estimate
             undo_estimate(est, saved)
             break
@@ -257,6 +277,12 @@ def _line_steps(
             target_v_0 = targets[steps, 3:6]
             target_a_0 = targets[steps, 6:9]
             target_R_0 = targets[steps, 9:18].reshape((3, 3))
+            if phase == _RAIL:  # the park's end rides with the base (``_Transfer.step``)
+                ride_m = qpos[rail_qpos] - c[_RIDE_FROM_M]
+                ridden_0 = np.empty(3)
+                for k in range(3):
+                    ridden_0[k] = target_p_0[k] + ride_m * ride_axis_0[k]
+                target_p_0 = ridden_0
         # --- the law (CleaningStack.step, HybridController.torque) ---
         set_point_n = set_points_n[steps]
         tau, saturated, _ = hybrid_law(
@@ -269,7 +295,10 @@ def _line_steps(
         est[8][:] = wrench_S  # the estimator's last estimate
         s[_LAST_T_S], s[_SATURATED_S] = t_s, saturated_s
         s[_WAS_SATURATED] = 1.0 if saturated else 0.0
-        # --- the world's second half step, the soil, the log row ---
+        s[_IN_POSITION_S] = in_position_s
+        # --- the world's second half step (the rail's servo first), the soil, the log row ---
+        if rail_actuator >= 0:
+            ctrl[rail_actuator] = rail_controls[steps]
         second_half(
             tau, calls, model, data, world, arm, last_tau, soil, s, c[_TIMESTEP_S],
             int(c[_SOIL_EVERY]), c[_CELL_AREA_M2], soil_constants, penalty,

@@ -124,8 +124,13 @@ class SweepLoop(Protocol):
     steps: int  # control steps so far
     physics_steps: int
 
-    def steady_step(self) -> LoopState | None:
-        """The loop's part of its next step if that can be the kernel's, else None."""
+    def steady_step(self, rail_moving: bool = False) -> LoopState | None:
+        """The loop's part of its next step if that can be the kernel's, else None;
+        ``rail_moving``: the rail may move (the line moves' kernel sets its servo)."""
+        ...
+
+    def rail_controls(self, times_s: np.ndarray) -> np.ndarray:
+        """The rail servo's control at each of ``times_s`` (none without a rail)."""
         ...
 
     def sweep_state(self) -> LoopState:

@@ -145,6 +145,11 @@ class RailServo:
 
     def update(self, t_s: float) -> None:
         """Set the servo's control for time ``t_s``."""
+        self.data.ctrl[self.rail.actuator_id] = self.control_at(t_s)
+
+    def control_at(self, t_s: float) -> float:
+        """The servo's control for time ``t_s``: the reference, and its speed and acceleration
+        through the servo's gains (the module's docstring)."""
         s_m, speed_m_s, accel_m_s2 = self.reference(t_s)
         force_n = self._kv_ns_m * speed_m_s + self.rail.moving_mass_kg * accel_m_s2
-        self.data.ctrl[self.rail.actuator_id] = s_m + force_n / self._kp_n_m
+        return s_m + force_n / self._kp_n_m

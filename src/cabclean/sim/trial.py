@@ -151,20 +151,29 @@ class TrialLoop:
         plane = self.cell.surface.plane
         return sites_on_plane_uv(self.data.site_xpos, self._touch_sites, plane.origin_m, plane.R_0P)
 
-    def steady_step(self) -> LoopState | None:
+    def steady_step(self, rail_moving: bool = False) -> LoopState | None:
         """The loop's part of its next step if that can be a compiled steady sweep's
         (``FastSweep``): one physics step a control step on the cells' planes or penalty
-        contact, no sensor fault
-        or delay, the rail at rest; else None."""
+        contact, no sensor fault or delay, the rail at rest; else None. ``rail_moving``: the
+        rail may move (the line moves' kernel sets its servo's control, ``rail_controls``),
+        unless the controller's own model rides with it (``_carry_own_model``)."""
         if not self.cell.compiled_contact or self.physics_per_control != 1:
             return None
         if not self.sensor_faults.clean or self.sensor_delay.steps or self.torque_delay.steps:
             return None
         if self.link is not None:
             return None
-        if self.rail is not None and self.data.time < self.rail.arrival_s():
+        moving = self.rail is not None and self.data.time < self.rail.arrival_s()
+        if moving and (not rail_moving or self.robot.own is not None):
             return None
         return self.sweep_state()
+
+    def rail_controls(self, times_s: np.ndarray) -> np.ndarray:
+        """The rail servo's control at each of ``times_s`` (``RailServo.update``, which the
+        Python step calls before MuJoCo's second half step); none without a rail."""
+        if self.rail is None:
+            return np.zeros(0)
+        return np.array([self.rail.control_at(t_s) for t_s in times_s.tolist()])
 
     def sweep_state(self) -> LoopState:
         """The state of ``steady_step`` whatever the next step, for compiling the kernel that
