@@ -1,24 +1,31 @@
-"""The supervisor's line moves compiled (issue 34, item 2): the free move to a patch's approach
-start, the approach along n and the lift-off, many control steps in one kernel call.
+"""The steps before and after a sweep compiled (issue 34, item 2): the free move to a patch's
+approach start, the approach along n, the contact's force ramp and settle, the lift-off, and a
+transfer's park and traverse lines and its wait while the rail rides, many control steps in one
+kernel call.
 
-Each of those steps is a pure motion step: the world's first half step, the F/T reading, the
-arm's terms, the estimator (Eq. 8-11), S's kinematics, the phase's check, the law of Eq. 7 with
-no force axis towards the phase's target, MuJoCo's second half step, the soil and the log row.
-The steps are ``sim.fast_sweep``'s but for the check and the target, and share its kernels
-(``first_half``, ``sensed``, ``second_half``, ``true_columns``). The targets are the
-supervisor's own, computed in Python for the next steps' times before the kernel runs
-(``Supervisor.steady_line``): any line profile (``task.free_motion``) is followed, and the
-kernel computes no reference of its own.
+Each of those steps is a pure motion step, or in contact a hybrid one towards the raster's
+start: the world's first half step, the F/T reading, the arm's terms, the estimator (Eq. 8-11)
+at the step's load, S's kinematics, the phase's check, the law of Eq. 7 towards the phase's
+target, MuJoCo's second half step (after the rail servo's control, on a rail), the soil and the
+log row. The steps are ``sim.fast_sweep``'s but for the check and the target, and share its
+kernels (``first_half``, ``sensed``, ``second_half``, ``true_columns``). The targets are the
+supervisor's or the transfer's own, computed in Python for the next steps' times before the
+kernel runs (``CleaningStack.steady_line``): any line profile (``task.free_motion``) is
+followed, and the kernel computes no reference of its own but the contact's projection of the
+raster's start from where S is and, on the rail, the park's end ridden with the base.
 
 The checks are the Python step's:
-- a free move hands back a step whose force on the tool, less what the sensor read in free air,
-  is over the free move's limit (``free_motion_contact``: the Python path stops);
-- the approach hands back a step that breaks a limit (``first_breach``) or whose force is over
-  the touch's threshold (the debounce, the contact's start: the Python path's);
+- a free move or a transfer hands back a step whose force on the tool, less what the sensor
+  read in free air (a transfer takes it as read), is over the free move's limit
+  (``free_motion_contact``: the Python path stops);
+- the approach and the contact hand back a step that breaks a limit (``first_breach``), the
+  approach one whose force is over the touch's threshold (the debounce: the Python path's);
+- on the rail, the step at which the rail has been in position for its settle (the transfer's
+  next stage);
 - a lift-off checks nothing, as the Python step does not.
-A line's end, the approach's tare and its giving up are the targets' end: those steps are the
-Python path's too. The log, the soil and the touch map come out the same to the last digit
-(``tests/test_fast_sweep.py`` runs every trial both ways).
+A line's end, the approach's tare and its giving up, and the settle's end are the targets'
+end: those steps are the Python path's too. The log, the soil and the touch map come out the
+same to the last digit (``tests/test_fast_sweep.py`` runs trials both ways).
 """
 
 from __future__ import annotations
@@ -39,12 +46,12 @@ from cabclean.planning.supervisor import (
     projected_target,
 )
 from cabclean.sim.fast_sweep import (
-    _LAST_T_S,
-    _PHYSICS_STEPS,
-    _SATURATED_S,
-    _STEPS,
-    _TIME_S,
-    _WAS_SATURATED,
+    LAST_T_S,
+    PHYSICS_STEPS,
+    SATURATED_S,
+    STEPS,
+    TIME_S,
+    WAS_SATURATED,
     first_half,
     second_half,
     sensed,
@@ -111,11 +118,11 @@ class FastMoves:
         self._batch = min(2 * self._batch, max_steps) if steps == targets else FIRST_BATCH
         if steps > 0:
             loop.stack.line_steps_taken(
-                stack, steps, float(scalars[_LAST_T_S]), float(scalars[_SATURATED_S]),
-                bool(scalars[_WAS_SATURATED]), float(scalars[_IN_POSITION_S]),
+                stack, steps, float(scalars[LAST_T_S]), float(scalars[SATURATED_S]),
+                bool(scalars[WAS_SATURATED]), float(scalars[_IN_POSITION_S]),
             )  # fmt: skip
-            loop.steps = int(scalars[_STEPS])
-            loop.physics_steps = int(scalars[_PHYSICS_STEPS])
+            loop.steps = int(scalars[STEPS])
+            loop.physics_steps = int(scalars[PHYSICS_STEPS])
         writer.commit(rows)
         self.steps_run += steps
         return steps, begun
@@ -230,7 +237,7 @@ def _line_steps(
     soil_constants = (c[_SOIL_CELL_M], c[_CELL_SIDE_M], c[_SOIL_THRESHOLD_PA], c[_SOIL_REMOVAL])
     true_at = (int(c[_TRUE_F_COLUMN]), int(c[_TRUE_TOP_COLUMN]), int(c[_TRUE_LINK_COLUMN]))
     while steps < targets.shape[0]:
-        t_s = s[_TIME_S]
+        t_s = s[TIME_S]
         if stopped(warnings, bad_warnings, t_s, c[_PATCH_T0_S], c[_MAX_DURATION_S]):
             break  # the Python path words the stop
         reading_F = first_half(calls, model, data, world, penalty)
@@ -245,11 +252,11 @@ def _line_steps(
         # --- the supervisor's check of the phase (Supervisor.step) ---
         fx, fy, fz = (force_S[0] - free_air_S[0], force_S[1] - free_air_S[1],
                       force_S[2] - free_air_S[2])  # fmt: skip
-        saturated_s, in_position_s = s[_SATURATED_S], s[_IN_POSITION_S]
+        saturated_s, in_position_s = s[SATURATED_S], s[_IN_POSITION_S]
         hand_back = False
         if near_contact:
-            dt_s = t_s - s[_LAST_T_S]
-            saturated_s = saturated_s + dt_s if s[_WAS_SATURATED] > 0.0 else 0.0
+            dt_s = t_s - s[LAST_T_S]
+            saturated_s = saturated_s + dt_s if s[WAS_SATURATED] > 0.0 else 0.0
             breach, _, _, _ = first_breach(
                 np.array([fx, fy, fz]), 0.0, saturated_s, q_rad, qdot_rad_s, joint_range_rad,
                 sweeping, -1.0, p_0S, R_0S, plane_origin_0, R_0P, limits,
@@ -289,12 +296,12 @@ def _line_steps(
             p_0S, R_0S, J_tool, Jdot_qdot_tool, twist_tool, M, bias_q, q_rad, qdot_rad_s,
             target_p_0, target_v_0, target_a_0, target_R_0, hybrid,
             wrench_S if hybrid else no_wrench, set_point_n, zero2, kp, ki_dt, kd,
-            integral_limit, integral, not s[_WAS_SATURATED] > 0.0, c[_POSITION_KD],
+            integral_limit, integral, not s[WAS_SATURATED] > 0.0, c[_POSITION_KD],
             c[_DAMPING], posture_q, c[_POSTURE_KP], c[_POSTURE_KD], torque_limit, prioritise,
         )  # fmt: skip
         est[8][:] = wrench_S  # the estimator's last estimate
-        s[_LAST_T_S], s[_SATURATED_S] = t_s, saturated_s
-        s[_WAS_SATURATED] = 1.0 if saturated else 0.0
+        s[LAST_T_S], s[SATURATED_S] = t_s, saturated_s
+        s[WAS_SATURATED] = 1.0 if saturated else 0.0
         s[_IN_POSITION_S] = in_position_s
         # --- the world's second half step (the rail's servo first), the soil, the log row ---
         if rail_actuator >= 0:
@@ -305,7 +312,7 @@ def _line_steps(
         )  # fmt: skip
         steps += 1
         begun = False
-        if int(s[_STEPS]) % log_every == 0:
+        if int(s[STEPS]) % log_every == 0:
             fill_row(
                 row, t_s, phase, int(c[_PATCH]), no_pass, set_point_n, wrench_S, force_S, p_0S,
                 R_0S, pad_top_m(p_0S, R_0S, c[_PAD_HALF_WIDTH_M]), ref_uv_m, row_origin_0, R_0R,

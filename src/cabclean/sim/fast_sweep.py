@@ -138,8 +138,9 @@ class SweepLoop(Protocol):
         ...
 
 
-# The entries of the kernel's scalar state (``FastSweep`` writes them back to their objects).
-_LAST_T_S, _SATURATED_S, _WAS_SATURATED, _STEPS, _PHYSICS_STEPS, _PLAN_T_S, _TIME_S = range(7)
+# The entries of the kernel's scalar state (``FastSweep`` writes them back to their objects),
+# also the first of the line moves' kernel's (``sim.fast_moves``).
+LAST_T_S, SATURATED_S, WAS_SATURATED, STEPS, PHYSICS_STEPS, PLAN_T_S, TIME_S = range(7)
 # The entries of its constants.
 (_CLOCK_T0_S, _CLOCK_BEHIND_S, _RAMP_FROM_N, _RAMP_T0_S, _RAMP_S, _TASK_FORCE_N, _LOST_N,
  _THRESHOLD_N, _EDGE_ACTIVE, _EDGE_BEHIND_M, _EDGE_AHEAD_M, _EDGE_ACROSS_M, _EDGE_LAG_S,
@@ -323,11 +324,11 @@ class FastSweep:
             return
         loop = self.loop
         loop.stack.steady_steps_taken(
-            float(scalars[_LAST_T_S]), float(scalars[_SATURATED_S]),
-            bool(scalars[_WAS_SATURATED]), float(scalars[_PLAN_T_S]),
+            float(scalars[LAST_T_S]), float(scalars[SATURATED_S]),
+            bool(scalars[WAS_SATURATED]), float(scalars[PLAN_T_S]),
         )  # fmt: skip
-        loop.steps = int(scalars[_STEPS])
-        loop.physics_steps = int(scalars[_PHYSICS_STEPS])
+        loop.steps = int(scalars[STEPS])
+        loop.physics_steps = int(scalars[PHYSICS_STEPS])
 
 
 @kernel(inline=True)
@@ -459,9 +460,9 @@ def second_half(
     void_call(calls.step2, (model, data))
     if penalty:
         penalty_sensed(sensordata, touch_adr, contact_force_adr, cell_force_0, cell_normal_n)
-    s[_TIME_S] = s[_TIME_S] + timestep_s  # as mj_step2 advances it
-    s[_PHYSICS_STEPS] += 1.0
-    if int(s[_PHYSICS_STEPS]) % soil_every == 0:
+    s[TIME_S] = s[TIME_S] + timestep_s  # as mj_step2 advances it
+    s[PHYSICS_STEPS] += 1.0
+    if int(s[PHYSICS_STEPS]) % soil_every == 0:
         cells_uv = sites_on_plane_uv(all_site_xpos, touch_sites, soil_origin_0, R_0Q)
         slide_m = distances_m(cells_uv, cells_uv_prev)
         cells_uv_prev[:] = cells_uv
@@ -472,7 +473,7 @@ def second_half(
             removed, pressed, cells_uv, pressure_pa, slide_m, uv_at_index0_m, soil_cell_m,
             cell_side_m, threshold_pa, removal,
         )  # fmt: skip
-    s[_STEPS] += 1.0
+    s[STEPS] += 1.0
 
 
 @kernel(inline=True)
@@ -505,7 +506,7 @@ def _sweep_steps(
     """Up to ``max_steps`` steady sweep steps (the module's docstring): the steps run, the log
     rows written, and whether the step handed back is begun (the cells' planes, which depend
     on the positions of the step before, and MuJoCo's first half step, done).
-    ``s`` (``_LAST_T_S`` ...) is updated in place; ``c`` holds constants."""
+    ``s`` (``LAST_T_S`` ...) is updated in place; ``c`` holds constants."""
     warnings, bad_warnings, joint_range_rad = world[13], world[14], arm[6]
     penalty = c[_PENALTY] > 0.0
     (p_NS, kp, ki_dt, kd, integral_limit, integral, posture_q, torque_limit, last_tau) = law
@@ -529,7 +530,7 @@ def _sweep_steps(
     true_at = (int(c[_TRUE_F_COLUMN]), int(c[_TRUE_TOP_COLUMN]), int(c[_TRUE_LINK_COLUMN]))
     load = (est[0], est[1], p_NS)  # the sweep's, held
     while steps < max_steps:
-        t_s = s[_TIME_S]
+        t_s = s[TIME_S]
         if stopped(warnings, bad_warnings, t_s, c[_PATCH_T0_S], c[_MAX_DURATION_S]):
             break  # the Python path words the stop
         # --- the world's first half step and the robot's signals (TrialLoop.step) ---
@@ -543,8 +544,8 @@ def _sweep_steps(
             reading_F, calls, arm, dyn, est, load, c[_TOOL_MASS_KG], c[_CONTROL_DT_S], saved
         )  # fmt: skip
         # --- the supervisor (Supervisor.step, _check_safety, _sweep) ---
-        dt_s = t_s - s[_LAST_T_S]
-        saturated_s = s[_SATURATED_S] + dt_s if s[_WAS_SATURATED] > 0.0 else 0.0
+        dt_s = t_s - s[LAST_T_S]
+        saturated_s = s[SATURATED_S] + dt_s if s[WAS_SATURATED] > 0.0 else 0.0
         breach, _, _, _ = first_breach(
             force_S, 0.0, saturated_s, q_rad, qdot_rad_s,
             joint_range_rad, sweeping, -1.0, p_0S, R_0S, plane_origin_0, R_0P, limits,
@@ -589,14 +590,14 @@ def _sweep_steps(
         tau, saturated, _ = hybrid_law(
             p_0S, R_0S, J_tool, Jdot_qdot_tool, twist_tool, M, bias_q, q_rad, qdot_rad_s,
             target_p_0, target_v_0, target_a_0, target_R_0, hybrid, wrench_S, force_set_n, zero2,
-            kp, ki_dt, kd, integral_limit, integral, not s[_WAS_SATURATED] > 0.0,
+            kp, ki_dt, kd, integral_limit, integral, not s[WAS_SATURATED] > 0.0,
             c[_POSITION_KD], c[_DAMPING], posture_q, c[_POSTURE_KP], c[_POSTURE_KD],
             torque_limit, prioritise,
         )  # fmt: skip
         est[8][:] = wrench_S  # the estimator's last estimate
-        s[_LAST_T_S], s[_SATURATED_S] = t_s, saturated_s
-        s[_WAS_SATURATED] = 1.0 if saturated else 0.0
-        s[_PLAN_T_S] = plan_t_s
+        s[LAST_T_S], s[SATURATED_S] = t_s, saturated_s
+        s[WAS_SATURATED] = 1.0 if saturated else 0.0
+        s[PLAN_T_S] = plan_t_s
         # --- the world's second half step, the soil, the log row ---
         second_half(
             tau, calls, model, data, world, arm, last_tau, soil, s, c[_TIMESTEP_S],
@@ -604,7 +605,7 @@ def _sweep_steps(
         )  # fmt: skip
         steps += 1
         begun = False
-        if int(s[_STEPS]) % log_every == 0:
+        if int(s[STEPS]) % log_every == 0:
             fill_row(
                 row, t_s, phase, int(c[_PATCH]), seg_pass[segment] + int(c[_FIRST_PASS]),
                 c[_FORCE_N], wrench_S, force_S, p_0S, R_0S,
