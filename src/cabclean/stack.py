@@ -523,9 +523,9 @@ class CleaningStack:
     def steady_line(self, times_s: np.ndarray) -> SteadyMove | None:
         """The state of the steps at ``times_s`` if the first is a steady line step of the
         patch's supervisor (``Supervisor.steady_line``: a free move, the approach, the
-        contact's ramp and settle, a lift-off) or of a transfer's park or traverse
-        (``_Transfer.steady_targets``), the law the same since the last step and the estimator
-        primed; else None."""
+        contact's ramp and settle, a lift-off) or of a transfer's park, traverse or wait on the
+        rail (``_Transfer.steady_targets``), the law the same since the last step and the
+        estimator primed; else None."""
         if self._abort_reason is not None or self._identify:
             return None
         if self._walk_posture is not None or self.torque_force is not None:
