@@ -77,7 +77,7 @@ def main() -> None:
     for each in (loop, twin):
         while each.phase != Phase.SWEEP:
             each.step(interrupt=False)
-    print(f"the compiled sweep's kernel's warm-up: {twin.fast.warm_up():.2f} s")
+    print(f"the compiled steps' kernels' warm-up: {twin.warm_up():.2f} s")
     blocks = max(args.steps // BLOCK_STEPS, 1)
     timed = np.empty((blocks, 4))  # per block: compiled, Python, physics, free space (us/step)
     with tempfile.TemporaryDirectory() as folder:

@@ -93,8 +93,7 @@ config = load_config(None, ["task.scope=patch", "output.images=false"])
 loop = TrialLoop(config, build_cell(*plan_job(config)))
 warm_up()
 warmed = [len(dispatcher.signatures) for dispatcher, _ in _LOOP_SIGNATURES]
-loop.fast.warm_up()  # the kernels of the steps compiled: loaded from the cache, or compiled
-loop.moves.warm_up()
+loop.warm_up()  # the compiled steps' two kernels: loaded from the cache, or compiled
 steps = {"sweep": fast_sweep._sweep_steps, "moves": fast_moves._line_steps}[sys.argv[1]]
 afresh = numba.njit(steps.py_func)  # not cached: typed and compiled here
 afresh.compile(steps.signatures[0])

@@ -257,6 +257,7 @@ class SteadyLine(NamedTuple):
     contact_threshold_n: float  # the approach's touch, over free air (debounced in Python)
     plane: ReferencePlane  # the patch's, for ``first_breach``
     limits: np.ndarray  # ``safety_limits``
+    pad_half_width_m: float  # for ``pad_top_m``
     ref_uv_m: np.ndarray  # (2,) the log's reference: the raster's start
     start_sample: tuple[np.ndarray, np.ndarray, np.ndarray]  # the raster's at 0: uv, its rates
     R_work: np.ndarray  # (3, 3) for ``projected_target``
@@ -417,7 +418,8 @@ class Supervisor:
         return SteadyLine(
             self.phase, targets, set_points_n, self._last_t_s or 0.0, self._saturated_s,
             free_air_S, self.safety.force_limit_factor * self.task.force_n,
-            self.task.contact_threshold_n, self.prior.plane, self._limits, self.start_uv_m,
+            self.task.contact_threshold_n, self.prior.plane, self._limits,
+            float(self._limits[_PAD_HALF_WIDTH_M]), self.start_uv_m,
             (start.uv_m, start.uv_dot_m_s, start.uv_ddot_m_s2), self.R_work,
         )  # fmt: skip
 

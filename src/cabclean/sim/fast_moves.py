@@ -31,7 +31,6 @@ same to the last digit (``tests/test_fast_sweep.py`` runs trials both ways).
 from __future__ import annotations
 
 import math
-import time
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -80,7 +79,6 @@ FIRST_BATCH = 8  # the targets computed for a first try of the kernel, after a s
 _IN_POSITION_S = 7  # the scalar state's entry after ``fast_sweep``'s: the rail in position since
 _MOVE, _APPROACH, _CONTACT = int(Phase.MOVE), int(Phase.APPROACH), int(Phase.CONTACT)
 _RAIL = int(Phase.RAIL)
-_HALF_WIDTH = 12  # ``supervisor._PAD_HALF_WIDTH_M``: the pad's half side in the safety limits
 
 
 class FastMoves:
@@ -126,13 +124,6 @@ class FastMoves:
         writer.commit(rows)
         self.steps_run += steps
         return steps, begun
-
-    def warm_up(self) -> float:
-        """Compile (or load from the disk cache) the kernel with no step run; its seconds."""
-        began = time.perf_counter()
-        kernel, args = self.kernel_arguments()
-        kernel(*args)
-        return time.perf_counter() - began
 
     def kernel_arguments(self) -> tuple[Any, tuple[Any, ...]]:
         """The kernel and arguments of a call that runs no step, for compiling it ahead of a
@@ -183,7 +174,7 @@ class FastMoves:
             law.posture_kp, law.posture_kd, soil.cell_m, soil.pressure_threshold_pa,
             soil.removal_per_pa_m, loop.model.opt.timestep, world.true_force_column,
             cell.pad.contact_radius_m, world.true_top_column, est.mass_kg, est.dt_s,
-            line.limits[_HALF_WIDTH], world.true_link_column,
+            line.pad_half_width_m, world.true_link_column,
             float(cell.cell_penalty is not None), line.contact_threshold_n,
             line.free_move_limit_n, -1 if rail is None else rail.actuator_id,
             -1 if rail is None else rail.qpos_adr, ride.from_m, ride.to_m, ride.in_position_m,

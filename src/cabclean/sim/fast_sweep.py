@@ -37,7 +37,6 @@ from __future__ import annotations
 
 import ctypes
 import math
-import time
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, NamedTuple, Protocol
 
@@ -202,13 +201,6 @@ class FastSweep:
         writer.commit(rows)
         self.steps_run += steps
         return steps, begun
-
-    def warm_up(self) -> float:
-        """Compile (or load from the disk cache) the kernel with no step run; its seconds."""
-        began = time.perf_counter()
-        kernel, args = self.kernel_arguments()
-        kernel(*args)
-        return time.perf_counter() - began
 
     def kernel_arguments(self) -> tuple[Any, tuple[Any, ...]]:
         """The kernel and arguments of a call that runs no step, for compiling it ahead of a
