@@ -13,6 +13,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numba
 import numpy as np
 import pytest
 
@@ -134,6 +135,7 @@ def test_warm_up_compiles_a_kernel_for_the_types_it_names(monkeypatch: pytest.Mo
 
 APPLIED_AT_S = """
 import json
+import numba
 import numpy as np
 from cabclean.control.sensing import _applied_at_S
 from cabclean.planning.job import plan_job
@@ -200,6 +202,7 @@ def test_a_warm_up_in_two_processes_leaves_every_kernel_loadable(tmp_path: Path)
 COMPILE_FOR_COUNTS = """
 import json
 import sys
+import numba
 import numpy as np
 from cabclean.jit import compile_for
 from cabclean.planning.supervisor import pad_top_m, projected_target
@@ -282,3 +285,12 @@ def test_a_warm_up_whose_cache_folder_was_removed_meanwhile_marks_it_again(
 def test_a_filled_cache_starts_no_worker(unfilled_cache: Path) -> None:
     (unfilled_cache / jit.FILLED_MARK).touch()
     warm_up(2)  # would start one on an unfilled cache
+
+
+def test_a_kernels_slice_assignment_from_another_shape_raises_the_plain_error() -> None:
+    @numba.njit
+    def assign(out: np.ndarray, source: np.ndarray) -> None:
+        out[:2] = source
+
+    with pytest.raises(ValueError, match=r"^cannot assign slice from input of different size$"):
+        assign(np.zeros(3), np.ones(3))

@@ -24,6 +24,12 @@ sources. A kernel missing after that (a worker that failed) is compiled by the m
 The compiled steps' kernels (``sim.fast_sweep``, ``sim.fast_moves``) take arguments a loop
 builds at run time: ``compile_for`` compiles those for the types of a loop's arguments, the
 same way, the first time a cache folder meets them.
+
+A slice assignment in a kernel (``out[:3] = p``) checks the shapes at run time, and Numba
+compiles its error's message (``f"cannot assign slice of shape ({...})..."``, with a join of
+each size's ``str``) for every kernel and process afresh: 3-5 s a process, about a tenth of a
+first run's compile. The kernels raise the same ``ValueError`` with a plain message instead
+(``plain_shape_mismatch``).
 """
 
 from __future__ import annotations
@@ -46,7 +52,8 @@ from llvmlite import ir
 from numba import types
 from numba.core import cgutils
 from numba.core import config as numba_config
-from numba.extending import intrinsic
+from numba.extending import intrinsic, overload
+from numba.np import arrayobj
 
 PACKAGE = Path(__file__).resolve().parent
 KERNEL_MODULE_MARK = b"from cabclean.jit import"  # the import of every module with kernels
@@ -58,6 +65,24 @@ F = TypeVar("F", bound=Callable[..., Any])
 VEC = "float64[::1]"  # a contiguous vector, as the loop's arrays are
 MAT = "float64[:, ::1]"  # a C-ordered matrix
 _LOOP_SIGNATURES: list[tuple[Any, str]] = []  # (dispatcher, argument types) for warm_up
+
+
+def plain_shape_mismatch(source_shape: Any, slice_shape: Any) -> None:
+    """Raise, in a kernel, that a slice assignment's source has another shape than its slice
+    (Numba's ``raise_with_shape_context``, whose message names the shapes: see the module)."""
+    raise NotImplementedError  # Python never calls it: Numba compiles the overload below
+
+
+@overload(plain_shape_mismatch, target="CPU")
+def _plain_shape_mismatch(source_shape: Any, slice_shape: Any) -> Callable[..., None]:
+    def raise_mismatch(source_shape: Any, slice_shape: Any) -> None:
+        raise ValueError("cannot assign slice from input of different size")
+
+    return raise_mismatch
+
+
+if hasattr(arrayobj, "raise_with_shape_context"):  # the name Numba's slice assignment calls
+    setattr(arrayobj, "raise_with_shape_context", plain_shape_mismatch)  # noqa: B010
 
 
 def kernel_sources_digest() -> str:
