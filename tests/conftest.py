@@ -20,7 +20,7 @@ def pytest_configure(config: pytest.Config) -> None:
     """With workers (pytest-xdist, ``-n``), compile the kernels once before they start.
 
     On an empty cache (a fresh clone, as in CI) every process that runs a trial would compile
-    them itself, for about 100 s of a core each: both workers, and a sweep's worker processes
+    them itself, for about 80 s of a core each: both workers, and a sweep's worker processes
     started before the cache is filled. The controller fills it first; the workers and their
     subprocesses then load it. A run without workers compiles in its first trial, as before.
     """
@@ -32,13 +32,14 @@ def pytest_configure(config: pytest.Config) -> None:
 
 
 def compile_kernels() -> None:
-    """Every kernel of the control step and the compiled sweep's, compiled or loaded."""
+    """Every kernel of the control step and the compiled steps', compiled or loaded, in as
+    many processes as cores, as a first run does."""
     from cabclean.config import load_config
-    from cabclean.jit import warm_up
+    from cabclean.jit import compile_processes, held_workers, warm_up
     from cabclean.planning.job import plan_job
     from cabclean.sim.trial import TrialRun
 
-    warm_up()
     config = load_config(None, ["task.scope=patch", "output.images=false"])
-    with tempfile.TemporaryDirectory() as folder:  # a trial built writes nothing
+    with held_workers(), tempfile.TemporaryDirectory() as folder:  # a trial built writes nothing
+        warm_up(compile_processes())
         TrialRun(config, *plan_job(config), Path(folder))

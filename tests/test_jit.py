@@ -240,6 +240,44 @@ def test_kernels_compiled_for_a_loops_types_in_two_processes_load_in_the_next(
     assert counts(1) == {"compiled": 0, "loaded": 2}
 
 
+HELD_WORKERS = """
+import json
+import sys
+from pathlib import Path
+import numpy as np
+from cabclean import jit
+from cabclean.planning.supervisor import pad_top_m, projected_target
+
+started = []
+popen = jit.subprocess.Popen
+def counted(*args, **kwargs):
+    started.append(popen(*args, **kwargs))
+    return started[-1]
+jit.subprocess.Popen = counted
+jit._CACHE_FOLDER = Path(sys.argv[1])  # no marks there: the kernels load, in two processes
+eye, v3, v2 = np.eye(3), np.zeros(3), np.zeros(2)
+with jit.held_workers():
+    jit.warm_up(2)
+    jit.compile_for([(pad_top_m, (v3, eye, 0.1)),
+                     (projected_target, (v3, eye, v2, v2, v2, v3, eye, eye))], 2)
+    running = [worker.poll() is None for worker in started]
+print(json.dumps({"running": running, "ended": [w.poll() for w in started]}))
+"""
+
+
+def test_held_workers_serve_a_warm_up_and_the_next_compile_and_end_with_the_block(
+    tmp_path: Path,
+) -> None:
+    """On a cache not marked filled, the warm-up's worker also takes its share of the loop's
+    compile (``held_workers``): one worker started in all, still running until the block ends,
+    and ended (exit status 0) after it."""
+    done = subprocess.run(
+        [sys.executable, "-c", HELD_WORKERS, str(tmp_path)], capture_output=True, text=True,
+        check=True,
+    )  # fmt: skip
+    assert json.loads(done.stdout.splitlines()[-1]) == {"running": [True], "ended": [0]}
+
+
 def test_kernels_compile_for_marks_start_no_worker(unfilled_cache: Path) -> None:
     """Marked once compiled for their types, the kernels load here alone after."""
     eye, v3 = np.eye(3), np.zeros(3)

@@ -20,15 +20,18 @@ claimed, compiles it and writes it to the cache, so that the main process then l
 share. Numba keeps one index file a kernel and writes each file whole (a temporary file, then a
 rename): processes writing different kernels do not disturb each other, and a kernel two of
 them compiled (one as another's callee) is the same machine code either way, from the same
-sources. A kernel missing after that (a worker that failed) is compiled by the main process.
+sources. A kernel missing after that (a worker that failed) is compiled by the main process. Within
+``held_workers`` (a first run's warm-up and its loop's compile) the workers stay for the next
+compile, so that each starts, imports the package and compiles Numba's own helpers once; a
+worker ends with its input, so none outlives the process that started it.
 The compiled steps' kernels (``sim.fast_sweep``, ``sim.fast_moves``) take arguments a loop
 builds at run time: ``compile_for`` compiles those for the types of a loop's arguments, the
 same way, the first time a cache folder meets them.
 
 A slice assignment in a kernel (``out[:3] = p``) checks the shapes at run time, and Numba
 compiles its error's message (``f"cannot assign slice of shape ({...})..."``, with a join of
-each size's ``str``) for every kernel and process afresh: 3-5 s a process, about a tenth of a
-first run's compile. The kernels raise the same ``ValueError`` with a plain message instead
+each size's ``str``) for every kernel and process afresh: about 20 s of the 110 s of CPU a
+fresh clone's first run took. The kernels raise the same ``ValueError`` with a plain message instead
 (``plain_shape_mismatch``).
 """
 
@@ -43,7 +46,8 @@ import subprocess
 import sys
 import tempfile
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any, TypeVar, cast
 
@@ -225,52 +229,105 @@ def cores() -> int:
     return os.cpu_count() or 1
 
 
-WORKER = "import sys; from cabclean.jit import compile_claimed; compile_claimed(*sys.argv[1:])"
+WORKER = "from cabclean.jit import serve_claims; serve_claims()"
 TASKS_FILE = "tasks.pickle"  # in the claims folder: the kernels to compile, in order
+DONE = "done"  # a worker's line once it has compiled its share of a claims folder
+_HELD_WORKERS: list[subprocess.Popen[str]] | None = None  # within held_workers: the workers
+
+
+@contextmanager
+def held_workers() -> Iterator[None]:
+    """Keep the workers a compile in several processes starts, for the next ones in the block
+    (a first run's ``warm_up``, then its loop's ``compile_for``), and stop them at its end: a
+    worker's start (its imports, Numba's own first compiles, 3-4 s) is then paid once."""
+    global _HELD_WORKERS
+    held: list[subprocess.Popen[str]] = []
+    outer, _HELD_WORKERS = _HELD_WORKERS, held
+    try:
+        yield
+    finally:
+        _stop(held, kill=False)
+        _HELD_WORKERS = outer
+
+
+def _workers(count: int) -> list[subprocess.Popen[str]]:
+    """``count`` workers: the held ones still running, and new ones started; each compiles
+    its share of every claims folder written to its input (``serve_claims``)."""
+    held = [] if _HELD_WORKERS is None else _HELD_WORKERS
+    held[:] = [worker for worker in held if worker.poll() is None]
+    path = os.pathsep.join([str(PACKAGE.parent), *filter(None, [os.environ.get("PYTHONPATH")])])
+    env = {**os.environ, "PYTHONPATH": path}  # the workers import this very package
+    while len(held) < count:
+        held.append(
+            subprocess.Popen(
+                [sys.executable, "-c", WORKER], env=env, text=True,
+                stdin=subprocess.PIPE, stdout=subprocess.PIPE,
+                start_new_session=True,  # a terminal's Ctrl-C is this process's to answer
+            )
+        )  # fmt: skip
+    return held[:count]
+
+
+def _stop(workers: Sequence[subprocess.Popen[str]], kill: bool) -> None:
+    """End ``workers``: each at the end of its input, or at once if ``kill``."""
+    for worker in workers:
+        if kill:
+            worker.kill()
+        elif worker.stdin is not None:
+            worker.stdin.close()
+    for worker in workers:
+        worker.wait()
+        for pipe in (worker.stdin, worker.stdout):
+            if pipe is not None:
+                pipe.close()
 
 
 def _compile_in_processes(
     kernels: Sequence[tuple[Any, Any]], processes: int, callees_first: bool = False
 ) -> None:
     """Compile ``kernels`` (dispatchers and signatures: a string of ``args`` or a tuple of
-    types) into the cache here and in ``processes - 1`` workers, each claiming the next kernel
-    left; the workers are killed if this process is interrupted. ``callees_first``: each
-    worker first loads ``warm_up``'s kernels from the cache (a kernel that calls them compiles
-    in half the time in a process that has them: 27 s against 53 s for the line moves')."""
+    types) into the cache here and in ``processes - 1`` workers (``held_workers``' if there
+    are), each claiming the next kernel left; the workers are killed if this process is
+    interrupted. ``callees_first``: each worker first loads ``warm_up``'s kernels from the
+    cache (a kernel that calls them compiles in half the time in a process that has them: 27 s
+    against 53 s for the line moves')."""
     tasks = [
         (dispatcher.py_func.__module__, dispatcher.py_func.__qualname__, signature)
         for dispatcher, signature in kernels
     ]  # fmt: skip
-    path = os.pathsep.join([str(PACKAGE.parent), *filter(None, [os.environ.get("PYTHONPATH")])])
-    env = {**os.environ, "PYTHONPATH": path}  # the workers import this very package
     with tempfile.TemporaryDirectory(prefix="cabclean-claims-") as claims:
         (Path(claims) / TASKS_FILE).write_bytes(pickle.dumps((callees_first, tasks)))
-        workers: list[subprocess.Popen[bytes]] = []
+        workers = _workers(min(processes, len(tasks)) - 1)
         try:
-            for _ in range(min(processes, len(tasks)) - 1):
-                workers.append(
-                    subprocess.Popen(
-                        [sys.executable, "-c", WORKER, claims], env=env,
-                        stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
-                        start_new_session=True,  # a terminal's Ctrl-C is this process's to answer
-                    )
-                )  # fmt: skip
+            for worker in workers:
+                cast(Any, worker.stdin).write(claims + "\n")
+                cast(Any, worker.stdin).flush()
             _compile_claimed(Path(claims), [dispatcher for dispatcher, _ in kernels],
                              [signature for _, signature in kernels])  # fmt: skip
             for worker in workers:
-                worker.wait()
-        finally:
-            for worker in workers:
-                if worker.poll() is None:
-                    worker.kill()
-                    worker.wait()
+                cast(Any, worker.stdout).readline()  # its DONE, or nothing if it failed
+        except BaseException:
+            _stop(workers, kill=True)
+            raise
+        if _HELD_WORKERS is None:
+            _stop(workers, kill=False)
+
+
+def serve_claims() -> None:
+    """A worker's loop: for each claims folder named on its input, one a line, compile its
+    share (``compile_claimed``) and answer ``DONE``; it ends with its input. Anything else
+    printed goes to the standard error, not into the answers."""
+    answers, sys.stdout = sys.stdout, sys.stderr
+    for line in sys.stdin:
+        compile_claimed(line.strip())
+        print(DONE, file=answers, flush=True)
 
 
 def compile_claimed(claims: str) -> None:
     """A worker's part of ``_compile_in_processes``: the claims folder's ``TASKS_FILE`` says
     whether to load the callees first and lists the kernels' modules, names and signatures, in
-    the main process's order (none if the folder is gone: the warm-up that started this worker
-    has ended)."""
+    the main process's order (none if the folder is gone: the compile that wrote it has
+    ended)."""
     try:
         callees_first, listed = pickle.loads((Path(claims) / TASKS_FILE).read_bytes())
     except FileNotFoundError:
@@ -284,9 +341,8 @@ def compile_claimed(claims: str) -> None:
 
 def _compile_claimed(claims: Path, dispatchers: Sequence[Any], signatures: Sequence[Any]) -> None:
     """Compile each kernel whose claim (a file named by its place in the list, made if none
-    is) this process wins. A worker whose claims folder is gone stops: the warm-up that
-    started it has ended (a signal can land in the main process between a worker's start and
-    its record, so that the main one cannot kill it)."""
+    is) this process wins. A worker whose claims folder is gone stops: the compile that wrote
+    it has ended."""
     for index, (dispatcher, signature) in enumerate(zip(dispatchers, signatures, strict=True)):
         try:
             os.close(os.open(claims / str(index), os.O_CREAT | os.O_EXCL | os.O_WRONLY))

@@ -19,7 +19,7 @@ from typing import Any
 import numpy as np
 
 from cabclean.config import ConfigError, RegionConfig, TrialConfig, dump_config
-from cabclean.jit import cache_filled, compile_processes, loop_kernels, warm_up
+from cabclean.jit import cache_filled, compile_processes, held_workers, loop_kernels, warm_up
 from cabclean.metrics.recovery import add_recoveries
 from cabclean.metrics.scan import SCAN_TRUTH_CELL_M
 from cabclean.metrics.score import metrics_before_the_loop, score_run_dir, write_metrics
@@ -80,7 +80,7 @@ def run_trial(
         (out_dir / CONFIG_FILE).write_text(dump_config(config))
         compiling = not cache_filled()  # a first run in this cache: the kernels compile
         processes = compile_processes()
-        with _warming_up(progress, compiling, processes, config.sim.compiled_sweep):
+        with _warming_up(progress, compiling, processes, config.sim.compiled_sweep), held_workers():
             kernels_s = warm_up(processes)  # before the cell: a touch map's planning uses them
             cell_config, job = plan_job(config)
             if job.base_placed is not None:  # the folder's configuration: the base as placed
