@@ -193,14 +193,20 @@ def _limit_aware_step(
     push = NULL_GAIN * LIMIT_BAND_RAD * penetration * away
     low = np.minimum(BOUNDARY_FRACTION * (range_rad[:, 0] + LIMIT_INSET_RAD - q_rad), 0.0)
     high = np.maximum(BOUNDARY_FRACTION * (range_rad[:, 1] - LIMIT_INSET_RAD - q_rad), 0.0)
-    toward = _weighted_step(J, np.ones(len(q_rad)), error) * away < 0
+    plain_step = _weighted_step(J, np.ones(len(q_rad)), error)
+    toward = plain_step * away < 0
     w_inv = np.where(toward, 1.0 / (1.0 + LIMIT_WEIGHT * penetration**2), 1.0)
+    weighted = bool(np.any(w_inv != 1.0))
     held = np.zeros(len(q_rad), dtype=bool)
     held_step = np.zeros(len(q_rad))
     for _ in range(len(q_rad) + 1):  # at worst every joint is held, at its bound
         J_free = J * np.where(held, 0.0, 1.0)
-        step = held_step + _weighted_step(J_free, w_inv, error - J @ held_step)
-        step += _null_space_projector(J_free) @ np.where(held, 0.0, push)
+        if weighted or held.any():
+            step = held_step + _weighted_step(J_free, w_inv, error - J @ held_step)
+        else:  # the same sums as the plain step's: no joint weighted or held
+            step = plain_step
+        if push.any():  # a joint in its limit band (else the null-space push adds zeros)
+            step = step + _null_space_projector(J_free) @ np.where(held, 0.0, push)
         passing = (step < low) | (step > high)
         if not passing.any():
             break
