@@ -171,7 +171,11 @@ import json
 import sys
 import cabclean.sim.trial, cabclean.stack
 from cabclean.jit import _LOOP_SIGNATURES, warm_up
-del _LOOP_SIGNATURES[int(sys.argv[2]):]  # the first few kernels: a warm-up of all takes a minute
+kept = sys.argv[2].split(",")  # a few kernels, in this order: a warm-up of all takes a minute
+_LOOP_SIGNATURES[:] = sorted(
+    (kernel for kernel in _LOOP_SIGNATURES if kernel[0].py_func.__qualname__ in kept),
+    key=lambda kernel: kept.index(kernel[0].py_func.__qualname__),
+)
 warm_up(int(sys.argv[1]))
 print(json.dumps({
     "compiled": sum(len(dispatcher.stats.cache_misses) for dispatcher, _ in _LOOP_SIGNATURES),
@@ -181,14 +185,18 @@ print(json.dumps({
 """
 
 
+# The law first, for this process (12 s: the worker starts meanwhile), then three small ones.
+FEW_KERNELS = "hybrid_law,pad_top_m,contact_top_m,links_force_n"
+
+
 def test_a_warm_up_in_two_processes_leaves_every_kernel_loadable(tmp_path: Path) -> None:
     """On an empty cache each process compiles a share (this one loads the worker's); a fresh
-    process then loads every kernel and compiles none (of the loop's first four kernels)."""
+    process then loads every kernel and compiles none (of ``FEW_KERNELS``)."""
     env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path)}
 
     def counts(processes: int) -> dict[str, int]:
         done = subprocess.run(
-            [sys.executable, "-c", WARM_UP_COUNTS, str(processes), "4"], env=env,
+            [sys.executable, "-c", WARM_UP_COUNTS, str(processes), FEW_KERNELS], env=env,
             capture_output=True, text=True, check=True,
         )  # fmt: skip
         return json.loads(done.stdout.splitlines()[-1])

@@ -289,8 +289,8 @@ def _compile_in_processes(
     types) into the cache here and in ``processes - 1`` workers (``held_workers``' if there
     are), each claiming the next kernel left; the workers are killed if this process is
     interrupted. ``callees_first``: each worker first loads ``warm_up``'s kernels from the
-    cache (a kernel that calls them compiles in half the time in a process that has them: 27 s
-    against 53 s for the line moves')."""
+    cache, once ``warm_up`` has filled it (a kernel that calls them compiles in half the time
+    in a process that has them: 27 s against 53 s for the line moves')."""
     tasks = [
         (dispatcher.py_func.__module__, dispatcher.py_func.__qualname__, signature)
         for dispatcher, signature in kernels
@@ -325,15 +325,15 @@ def serve_claims() -> None:
 
 def compile_claimed(claims: str) -> None:
     """A worker's part of ``_compile_in_processes``: the claims folder's ``TASKS_FILE`` says
-    whether to load the callees first and lists the kernels' modules, names and signatures, in
-    the main process's order (none if the folder is gone: the compile that wrote it has
-    ended)."""
+    whether to load the callees first (done if ``warm_up`` has filled the cache: else it would
+    compile them, its work) and lists the kernels' modules, names and signatures, in the main
+    process's order (none if the folder is gone: the compile that wrote it has ended)."""
     try:
         callees_first, listed = pickle.loads((Path(claims) / TASKS_FILE).read_bytes())
     except FileNotFoundError:
         return
     dispatchers = [getattr(importlib.import_module(module), name) for module, name, _ in listed]
-    if callees_first:
+    if callees_first and cache_filled():
         for dispatcher, signature in _LOOP_SIGNATURES:
             dispatcher.compile(signature)
     _compile_claimed(Path(claims), dispatchers, [signature for _, _, signature in listed])
