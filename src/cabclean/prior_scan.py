@@ -36,7 +36,6 @@ from pathlib import Path
 
 import numpy as np
 import numpy.typing as npt
-import trimesh
 from scipy import ndimage
 from scipy.interpolate import RectBivariateSpline, griddata
 from scipy.spatial.transform import Rotation
@@ -111,6 +110,8 @@ def _read_points(path: Path, suffix: str) -> np.ndarray:
         return np.asarray(raw, dtype=float)
     if suffix in (".xyz", ".txt"):
         return np.atleast_2d(np.loadtxt(path, usecols=(0, 1, 2), comments="#"))
+    import trimesh  # here, not above: 0.8 s of every run's start, and only a mesh needs it
+
     loaded = trimesh.load(path, force="mesh" if suffix != ".ply" else None)
     if isinstance(loaded, trimesh.PointCloud):
         return np.asarray(loaded.vertices, dtype=float)

@@ -24,7 +24,6 @@ from typing import NamedTuple, Protocol
 import mujoco
 import numpy as np
 import numpy.typing as npt
-import trimesh
 from scipy.optimize import minimize
 
 from cabclean.config import CabFrontConfig, RegionConfig, SurfaceConfig
@@ -423,6 +422,8 @@ def _load_depth_map(cfg: SurfaceConfig) -> FloatArray:
 
 def _load_mesh_triangles_P(cfg: SurfaceConfig, plane: ReferencePlane) -> FloatArray:
     """The mesh's triangles in plane coordinates (u, v, depth), shape (n, 3, 3)."""
+    import trimesh  # here, not above: 0.8 s of every run's start, and only a mesh needs it
+
     path = _existing_file(cfg, MESH_SUFFIXES)
     try:
         mesh = trimesh.load(path, force="mesh")
