@@ -7,7 +7,6 @@ import math
 from typing import NamedTuple
 
 import numpy as np
-from scipy.signal import butter
 
 from cabclean.control.frames import (
     applied_wrench_from_reading,
@@ -31,6 +30,8 @@ class LowPass:
     """
 
     def __init__(self, cutoff_hz: float, dt_s: float, size: int) -> None:
+        from scipy.signal import butter  # here, not above: 0.6 s to import, for a trial alone
+
         (b0, b1, b2), (_, a1, a2) = butter(2, cutoff_hz, fs=1.0 / dt_s)
         self._b1_a1, self._b2_a2 = float(b1 - a1), float(b2 - a2)
         self.step_matrix = np.array(
