@@ -23,7 +23,8 @@ them compiled (one as another's callee) is the same machine code either way, fro
 sources. A kernel missing after that (a worker that failed) is compiled by the main process. Within
 ``held_workers`` (a first run's warm-up and its loop's compile) the workers stay for the next
 compile, so that each starts, imports the package and compiles Numba's own helpers once; a
-worker ends with its input, so none outlives the process that started it.
+worker ends with its input, so that one whose process was killed ends once it has compiled
+what is left of its claims.
 The compiled steps' kernels (``sim.fast_sweep``, ``sim.fast_moves``) take arguments a loop
 builds at run time: ``compile_for`` compiles those for the types of a loop's arguments, the
 same way, the first time a cache folder meets them.
