@@ -20,10 +20,10 @@ claimed, compiles it and writes it to the cache, so that the main process then l
 share. Numba keeps one index file a kernel and writes each file whole (a temporary file, then a
 rename): processes writing different kernels do not disturb each other, and a kernel two of
 them compiled (one as another's callee) is the same machine code either way, from the same
-sources. A kernel missing after that (a worker that failed) is compiled by the main process. Within
-``held_workers`` (a first run's warm-up and its loop's compile) the workers stay for the next
-compile, so that each starts, imports the package and compiles Numba's own helpers once; a
-worker ends with its input, so that one whose process was killed ends once it has compiled
+sources. A kernel missing after that (a worker that failed) is compiled by the main process.
+Within ``held_workers`` (a first run's warm-up and its loop's compile) the workers stay for the
+next compile, so that each starts, imports the package and compiles Numba's own helpers once;
+a worker ends with its input, so that one whose process was killed ends once it has compiled
 what is left of its claims.
 The compiled steps' kernels (``sim.fast_sweep``, ``sim.fast_moves``) take arguments a loop
 builds at run time: ``compile_for`` compiles those for the types of a loop's arguments, the
@@ -32,8 +32,8 @@ same way, the first time a cache folder meets them.
 A slice assignment in a kernel (``out[:3] = p``) checks the shapes at run time, and Numba
 compiles its error's message (``f"cannot assign slice of shape ({...})..."``, with a join of
 each size's ``str``) for every kernel and process afresh: about 20 s of the 110 s of CPU a
-fresh clone's first run took. The kernels raise the same ``ValueError`` with a plain message instead
-(``plain_shape_mismatch``).
+fresh clone's first run took. The kernels raise the same ``ValueError`` with a plain message
+instead (``plain_shape_mismatch``).
 """
 
 from __future__ import annotations

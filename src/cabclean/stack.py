@@ -127,10 +127,9 @@ class RailRide(NamedTuple):
     in_position_s: float  # how long it has been within ``in_position_m``, to the last step
     in_position_m: float
     settle_s: float
-    dt_s: float  # a control step's
 
 
-NO_RIDE = RailRide(0.0, 0.0, np.zeros(3), 0.0, 0.0, math.inf, 0.0)  # a step on no rail
+NO_RIDE = RailRide(0.0, 0.0, np.zeros(3), 0.0, 0.0, math.inf)  # a step on no rail
 
 
 class StepLoads(NamedTuple):
@@ -294,7 +293,7 @@ class _Transfer:
 
         return line_targets(times_s, target_at)
 
-    def steady_ride(self, dt_s: float) -> RailRide:
+    def steady_ride(self) -> RailRide:
         """The rail stage's ride for a compiled step (``NO_RIDE`` in any other stage)."""
         if self.stage != "rail":
             return NO_RIDE
@@ -302,7 +301,7 @@ class _Transfer:
         assert axis_0 is not None and self.rail_to_m is not None, "a rail move on a rail"
         return RailRide(
             self.rail_from_m, self.rail_to_m, axis_0, self.in_position_s, RAIL_IN_POSITION_M,
-            RAIL_SETTLE_S, dt_s,
+            RAIL_SETTLE_S,
         )  # fmt: skip
 
     def _rail_settled(self, rail_position_m: float, dt_s: float) -> bool:
@@ -545,7 +544,7 @@ class CleaningStack:
         if supervisor is None:
             return None
         loads_n = [self.force_n, *supervisor.set_points_n[:-1].tolist()]
-        ride = NO_RIDE if self._transfer is None else self._transfer.steady_ride(self.dt_s)
+        ride = NO_RIDE if self._transfer is None else self._transfer.steady_ride()
         return SteadyMove(
             supervisor, estimator, law, self.patch_index, self.patch_started_s,
             self.joint_range_rad, StepLoads.of(self.estimator, self.controller, loads_n), ride,

@@ -75,7 +75,7 @@ FIRST_BATCH = 8  # the targets computed for a first try of the kernel, after a s
  _SOIL_THRESHOLD_PA, _SOIL_REMOVAL, _TIMESTEP_S, _TRUE_F_COLUMN, _CONTACT_RADIUS_M,
  _TRUE_TOP_COLUMN, _TOOL_MASS_KG, _CONTROL_DT_S, _PAD_HALF_WIDTH_M, _TRUE_LINK_COLUMN,
  _PENALTY, _THRESHOLD_N, _FREE_MOVE_LIMIT_N, _RAIL_ACTUATOR, _RAIL_QPOS, _RIDE_FROM_M,
- _RIDE_TO_M, _IN_POSITION_M, _SETTLE_S, _RIDE_DT_S) = range(33)  # fmt: skip
+ _RIDE_TO_M, _IN_POSITION_M, _SETTLE_S) = range(32)  # fmt: skip
 _IN_POSITION_S = 7  # the scalar state's entry after ``fast_sweep``'s: the rail in position since
 _MOVE, _APPROACH, _CONTACT = int(Phase.MOVE), int(Phase.APPROACH), int(Phase.CONTACT)
 _RAIL = int(Phase.RAIL)
@@ -178,7 +178,7 @@ class FastMoves:
             float(cell.cell_penalty is not None), line.contact_threshold_n,
             line.free_move_limit_n, -1 if rail is None else rail.actuator_id,
             -1 if rail is None else rail.qpos_adr, ride.from_m, ride.to_m, ride.in_position_m,
-            ride.settle_s, ride.dt_s,
+            ride.settle_s,
         ])  # fmt: skip
         world_io, arm, dynamics, estimator, hybrid, soil_io, row = sweep.shared_arguments(
             world, est, law, stack.joint_range_rad, rows_out
@@ -260,7 +260,7 @@ def _line_steps(
         if phase == _RAIL:  # in position long enough: the transfer's next stage is Python's
             rail_m = qpos[rail_qpos]  # ``_Transfer._rail_settled``
             near = abs(rail_m - c[_RIDE_TO_M]) < c[_IN_POSITION_M]
-            in_position_s = in_position_s + c[_RIDE_DT_S] if near else 0.0
+            in_position_s = in_position_s + c[_CONTROL_DT_S] if near else 0.0
             hand_back = hand_back or in_position_s >= c[_SETTLE_S]
         if hand_back:  # the step is the Python path's: undo the estimate
             undo_estimate(est, saved)
