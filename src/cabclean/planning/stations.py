@@ -651,9 +651,14 @@ def coverage_cells(
         uv = patch.plane.to_plane(points_0)[:, :2]
         path_uv_m = patch.raster.path_uv_m()
         starts, ends = path_uv_m[:-1], path_uv_m[1:]
-        low, high = np.minimum(starts, ends) - half_m, np.maximum(starts, ends) + half_m
+        low = np.minimum(starts, ends) - half_m - _TOLERANCE_M
+        high = np.maximum(starts, ends) + half_m + _TOLERANCE_M
+        near = np.flatnonzero(np.all((uv >= low.min(axis=0)) & (uv <= high.max(axis=0)), axis=1))
+        near_uv = uv[near]  # the cells inside the patch's swept box: only they can be covered
+        swept = np.zeros(len(near), dtype=bool)
         for lo, hi in zip(low, high, strict=True):
-            covered |= np.all((uv >= lo - _TOLERANCE_M) & (uv <= hi + _TOLERANCE_M), axis=1)
+            swept |= np.all((near_uv >= lo) & (near_uv <= hi), axis=1)
+        covered[near[swept]] = True
     return CoverageCells(u, v, covered.reshape(u_grid.shape), cell_m)
 
 
