@@ -23,6 +23,7 @@ import numpy as np
 
 from cabclean.arm.holding import TORQUE_MARGIN_FRACTION, ContactWrench, holding_torque_margin
 from cabclean.arm.mjcf import ARM_PREFIX, ArmIndex
+from cabclean.jit import MAT, VEC, args, kernel
 from cabclean.planning.supervisor import SEARCH_DEPTH_M
 from cabclean.prior import ReferencePlane
 
@@ -161,20 +162,21 @@ def _task_error(
     site = index.flange_site
     R_0N = data.site_xmat[site].reshape(3, 3)
     p_0S = data.site_xpos[site] + R_0N @ pose.p_NS_m
-    jacp, jacr = np.zeros((3, model.nv)), np.zeros((3, model.nv))
-    mujoco.mj_jac(model, data, jacp, jacr, p_0S, model.site_bodyid[site])
+    jac = np.zeros((6, model.nv))  # translation rows, then rotation rows
+    mujoco.mj_jac(model, data, jac[:3], jac[3:], p_0S, model.site_bodyid[site])
     error = np.zeros(6)
     error[:3] = target_p_0 - p_0S
     quat_err = np.zeros(4)
     mujoco.mju_mat2Quat(quat_err, (pose.R_0N @ R_0N.T).ravel())
     mujoco.mju_quat2Vel(error[3:], quat_err, 1.0)
-    return error, np.vstack([jacp, jacr])[:, index.dof_adr]
+    return error, np.ascontiguousarray(jac[:, index.dof_adr])
 
 
 def _small(error: np.ndarray) -> bool:
     return bool(np.linalg.norm(error[:3]) < 1e-7 and np.linalg.norm(error[3:]) < 1e-7)
 
 
+@kernel(args(MAT, VEC, VEC, MAT))
 def _limit_aware_step(
     J: np.ndarray, error: np.ndarray, q_rad: np.ndarray, range_rad: np.ndarray
 ) -> np.ndarray:
@@ -185,25 +187,28 @@ def _limit_aware_step(
     Only a joint that the plain step would move towards its nearer limit is weighted (Chan and
     Dubey's weighted least norm). A bounded least squares by active set: a joint whose step
     would pass its bound is held at the bound and the other joints solve what remains of the
-    task, until no step passes one.
+    task, until no step passes one. Compiled: the start-pose search takes thousands of steps.
     """
-    margin = joint_margins_rad(q_rad, range_rad)
-    penetration = np.clip(LIMIT_BAND_RAD - margin, 0.0, LIMIT_BAND_RAD) / LIMIT_BAND_RAD
+    margin = np.minimum(q_rad - range_rad[:, 0], range_rad[:, 1] - q_rad)
+    into_band = np.minimum(np.maximum(LIMIT_BAND_RAD - margin, 0.0), LIMIT_BAND_RAD)
+    penetration = into_band / LIMIT_BAND_RAD
     away = np.where(q_rad - range_rad[:, 0] < range_rad[:, 1] - q_rad, 1.0, -1.0)
     push = NULL_GAIN * LIMIT_BAND_RAD * penetration * away
     low = np.minimum(BOUNDARY_FRACTION * (range_rad[:, 0] + LIMIT_INSET_RAD - q_rad), 0.0)
     high = np.maximum(BOUNDARY_FRACTION * (range_rad[:, 1] - LIMIT_INSET_RAD - q_rad), 0.0)
-    plain_step = _weighted_step(J, np.ones(len(q_rad)), error)
+    joints = len(q_rad)
+    plain_step = _weighted_step(J, np.ones(joints), error)
     toward = plain_step * away < 0
     w_inv = np.where(toward, 1.0 / (1.0 + LIMIT_WEIGHT * penetration**2), 1.0)
-    weighted = bool(np.any(w_inv != 1.0))
-    held = np.zeros(len(q_rad), dtype=bool)
-    held_step = np.zeros(len(q_rad))
-    for _ in range(len(q_rad) + 1):  # at worst every joint is held, at its bound
+    weighted = np.any(w_inv != 1.0)
+    held = np.zeros(joints, dtype=np.bool_)
+    held_step = np.zeros(joints)
+    step = plain_step
+    for _ in range(joints + 1):  # at worst every joint is held, at its bound
         J_free = J * np.where(held, 0.0, 1.0)
         if weighted or held.any():
             step = held_step + _weighted_step(J_free, w_inv, error - J @ held_step)
-        else:  # the same sums as the plain step's: no joint weighted or held
+        else:  # no joint weighted or held: the plain step
             step = plain_step
         if push.any():  # a joint in its limit band (else the null-space push adds zeros)
             step = step + _null_space_projector(J_free) @ np.where(held, 0.0, push)
@@ -211,21 +216,23 @@ def _limit_aware_step(
         if not passing.any():
             break
         held |= passing
-        held_step = np.where(held, np.clip(step, low, high), 0.0)
+        held_step = np.where(held, np.minimum(np.maximum(step, low), high), 0.0)
     largest = np.max(np.abs(step))
     return step * (MAX_STEP_RAD / largest) if largest > MAX_STEP_RAD else step
 
 
+@kernel(inline=True)
 def _weighted_step(J: np.ndarray, w_inv: np.ndarray, error: np.ndarray) -> np.ndarray:
     """The damped step of least weighted norm: ``W^-1 J^T (J W^-1 J^T + d I)^-1 e``."""
     return w_inv * (J.T @ np.linalg.solve((J * w_inv) @ J.T + DAMPING * np.eye(len(error)), error))
 
 
+@kernel(inline=True)
 def _null_space_projector(J: np.ndarray) -> np.ndarray:
     """The orthogonal projector onto J's null space (from the SVD, not the damped inverse, whose
     ``I - J_pinv J`` would leak the push into the task and stall it short of its target)."""
     _, singular, V_T = np.linalg.svd(J)
-    rows = V_T[: int(np.sum(singular > NULL_SPACE_RANK_TOL * singular[0]))]
+    rows = np.ascontiguousarray(V_T[: int(np.sum(singular > NULL_SPACE_RANK_TOL * singular[0]))])
     return np.eye(J.shape[1]) - rows.T @ rows
 
 
