@@ -81,7 +81,6 @@ def test_a_trial_through_every_phase_compiles_nothing_beyond_the_warm_up(
 
 KERNEL_AFTER_WARM_UP = """
 import json
-import sys
 import numba
 from cabclean.config import load_config
 from cabclean.jit import _LOOP_SIGNATURES, warm_up
@@ -95,30 +94,26 @@ loop = TrialLoop(config, build_cell(*plan_job(config)))
 warm_up()
 warmed = [len(dispatcher.signatures) for dispatcher, _ in _LOOP_SIGNATURES]
 loop.warm_up()  # the compiled steps' two kernels: loaded from the cache, or compiled
-steps = {"sweep": fast_sweep._sweep_steps, "moves": fast_moves._line_steps}[sys.argv[1]]
-afresh = numba.njit(steps.py_func)  # not cached: typed and compiled here
-afresh.compile(steps.signatures[0])
+for steps in (fast_sweep._sweep_steps, fast_moves._line_steps):
+    afresh = numba.njit(steps.py_func)  # not cached: typed and compiled here
+    afresh.compile(steps.signatures[0])
 after = [len(dispatcher.signatures) for dispatcher, _ in _LOOP_SIGNATURES]
 names = [dispatcher.py_func.__qualname__ for dispatcher, _ in _LOOP_SIGNATURES]
 print(json.dumps({"warmed": warmed, "after": after, "names": names}))
 """
 
 
-@pytest.mark.parametrize("steps", ["sweep", "moves"])
-def test_the_compiled_steps_kernels_call_their_callees_as_warm_up_compiled_them(
-    steps: str,
-) -> None:
+def test_the_compiled_steps_kernels_call_their_callees_as_warm_up_compiled_them() -> None:
     """Compiled afresh, the sweep's kernel and the line moves' add no specialisation to the
     kernels they call (a literal ``True`` would be one): those are compiled before them, in
     the warm-up's processes."""
     done = subprocess.run(
-        [sys.executable, "-c", KERNEL_AFTER_WARM_UP, steps], capture_output=True, text=True,
-        check=True,
-    )  # fmt: skip
+        [sys.executable, "-c", KERNEL_AFTER_WARM_UP], capture_output=True, text=True, check=True
+    )
     result = json.loads(done.stdout.splitlines()[-1])
     counts = zip(result["names"], result["warmed"], result["after"], strict=True)
     grown = [name for name, warmed, after in counts if after != warmed]
-    assert grown == [], f"compiled for the {steps} kernel, not by warm_up: {grown}"
+    assert grown == [], f"compiled for a compiled step's kernel, not by warm_up: {grown}"
 
 
 def test_warm_up_compiles_a_kernel_for_the_types_it_names(monkeypatch: pytest.MonkeyPatch) -> None:
