@@ -10,6 +10,7 @@ import mujoco
 import numpy as np
 import pytest
 
+from cabclean.arm import placement
 from cabclean.arm.placement import (
     MIN_JOINT_MARGIN_RAD,
     RASTER_STEP_M,
@@ -151,3 +152,36 @@ def test_an_unlimited_hinge_has_no_margin_to_keep(tmp_path: Path) -> None:
     config: TrialConfig = load_trial_config(ARM7, ["output.report=false", f"robot.mjcf={arm}"])
     cell = build_cell(*plan_job(config))
     assert walk(cell).margins_by_joint()["joint7"] == np.inf
+
+
+# The IK's compiled step (``_limit_aware_step``) against its closed forms, on a random 6 x 7 J.
+RNG_J = np.random.default_rng(7).normal(size=(6, 7))
+RNG_ERROR = np.random.default_rng(8).normal(scale=1e-3, size=6)
+WIDE_RANGE_RAD = np.tile([-3.0, 3.0], (7, 1))
+
+
+def test_the_ik_step_away_from_every_limit_is_the_damped_least_squares_step() -> None:
+    q_rad = np.zeros(7)  # 3 rad from each limit: outside every limit band, nothing held
+    step = placement._limit_aware_step(RNG_J, RNG_ERROR, q_rad, WIDE_RANGE_RAD)
+    damped = np.linalg.inv(RNG_J @ RNG_J.T + placement.DAMPING * np.eye(6))
+    np.testing.assert_allclose(step, RNG_J.T @ damped @ RNG_ERROR, rtol=1e-9, atol=1e-15)
+
+
+def test_no_ik_step_carries_a_joint_past_half_its_way_to_a_limit() -> None:
+    """Random postures with joints near their limits and tasks far off: each joint's step stays
+    within ``BOUNDARY_FRACTION`` of its way to either limit (less the inset), also where the
+    plain step would pass it (most of these)."""
+    rng = np.random.default_rng(9)
+    passed_by_plain = 0
+    for _ in range(200):
+        J = rng.normal(size=(6, 7))
+        error = rng.normal(scale=1.0, size=6)
+        q_rad = rng.uniform(-2.99, 2.99, size=7)
+        step = placement._limit_aware_step(J, error, q_rad, WIDE_RANGE_RAD)
+        inside_rad = 3.0 - placement.LIMIT_INSET_RAD
+        low = placement.BOUNDARY_FRACTION * np.minimum(-inside_rad - q_rad, 0.0)
+        high = placement.BOUNDARY_FRACTION * np.maximum(inside_rad - q_rad, 0.0)
+        assert np.all((step >= low - 1e-12) & (step <= high + 1e-12))
+        plain = placement._weighted_step(J, np.ones(7), error)
+        passed_by_plain += bool(np.any((plain < low) | (plain > high)))
+    assert passed_by_plain > 100  # the bound acted
