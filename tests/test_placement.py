@@ -185,3 +185,17 @@ def test_no_ik_step_carries_a_joint_past_half_its_way_to_a_limit() -> None:
         plain = placement._weighted_step(J, np.ones(7), error)
         passed_by_plain += bool(np.any((plain < low) | (plain > high)))
     assert passed_by_plain > 100  # the bound acted
+
+
+@pytest.mark.parametrize("held", [(), (0,), (2, 5)], ids=["none-held", "one-held", "two-held"])
+def test_the_null_space_projector_is_numpys_svds(held: tuple[int, ...]) -> None:
+    """The Jacobi eigenvectors of J^T J span what NumPy's SVD's right singular vectors do, also
+    with held joints' columns zeroed (rank 6, then 6 and 5 of 7 joints)."""
+    J = RNG_J.copy()
+    J[:, list(held)] = 0.0
+    _, singular, V_T = np.linalg.svd(J)
+    rows = V_T[: int(np.sum(singular > placement.NULL_SPACE_RANK_TOL * singular[0]))]
+    expected = np.eye(7) - rows.T @ rows
+    projector = placement._null_space_projector(J)
+    np.testing.assert_allclose(projector, expected, atol=1e-12)
+    assert round(float(np.trace(projector))) == 7 - len(rows)  # the null space's dimension

@@ -33,6 +33,8 @@ LIMIT_WEIGHT = 50.0  # a joint's weight rises from 1 to 1 + this as it reaches i
 NULL_GAIN = 1.0  # null-space step (rad) per radian into the band (stable below 2)
 LIMIT_INSET_RAD = 1e-3  # the search keeps every joint this far inside its range
 NULL_SPACE_RANK_TOL = 1e-6  # singular values below this fraction of the largest count as zero
+JACOBI_SWEEPS = 30  # at most this many sweeps of rotations diagonalise J^T J (a few do) ...
+JACOBI_TOL = 1e-15  # ... until its off-diagonal part is this fraction of it (Frobenius norm)
 SETTLED_STEP_RAD = 1e-4  # on target, a step this small ends the search
 MAX_STEP_RAD = 0.2  # largest joint change of one IK step
 DAMPING = 1e-4  # squared damping of the least squares
@@ -187,53 +189,139 @@ def _limit_aware_step(
     Only a joint that the plain step would move towards its nearer limit is weighted (Chan and
     Dubey's weighted least norm). A bounded least squares by active set: a joint whose step
     would pass its bound is held at the bound and the other joints solve what remains of the
-    task, until no step passes one. Compiled: the start-pose search takes thousands of steps.
+    task, until no step passes one. Compiled, in loops (the start-pose search takes thousands
+    of steps; NumPy's functions inside a kernel would cost seconds more of its compile).
     """
-    margin = np.minimum(q_rad - range_rad[:, 0], range_rad[:, 1] - q_rad)
-    into_band = np.minimum(np.maximum(LIMIT_BAND_RAD - margin, 0.0), LIMIT_BAND_RAD)
-    penetration = into_band / LIMIT_BAND_RAD
-    away = np.where(q_rad - range_rad[:, 0] < range_rad[:, 1] - q_rad, 1.0, -1.0)
-    push = NULL_GAIN * LIMIT_BAND_RAD * penetration * away
-    low = np.minimum(BOUNDARY_FRACTION * (range_rad[:, 0] + LIMIT_INSET_RAD - q_rad), 0.0)
-    high = np.maximum(BOUNDARY_FRACTION * (range_rad[:, 1] - LIMIT_INSET_RAD - q_rad), 0.0)
-    joints = len(q_rad)
+    rows, joints = J.shape
+    penetration, away, push = np.empty(joints), np.empty(joints), np.empty(joints)
+    low, high = np.empty(joints), np.empty(joints)
+    for j in range(joints):
+        to_low_rad, to_high_rad = q_rad[j] - range_rad[j, 0], range_rad[j, 1] - q_rad[j]
+        into_band_rad = min(max(LIMIT_BAND_RAD - min(to_low_rad, to_high_rad), 0.0), LIMIT_BAND_RAD)
+        penetration[j] = into_band_rad / LIMIT_BAND_RAD
+        away[j] = 1.0 if to_low_rad < to_high_rad else -1.0
+        push[j] = NULL_GAIN * LIMIT_BAND_RAD * penetration[j] * away[j]
+        low[j] = min(BOUNDARY_FRACTION * (LIMIT_INSET_RAD - to_low_rad), 0.0)
+        high[j] = max(BOUNDARY_FRACTION * (to_high_rad - LIMIT_INSET_RAD), 0.0)
+    pushing = np.any(push != 0.0)  # a joint in its limit band (else the push adds zeros)
     plain_step = _weighted_step(J, np.ones(joints), error)
-    toward = plain_step * away < 0
-    w_inv = np.where(toward, 1.0 / (1.0 + LIMIT_WEIGHT * penetration**2), 1.0)
+    w_inv = np.ones(joints)
+    for j in range(joints):
+        if plain_step[j] * away[j] < 0:  # towards its nearer limit
+            w_inv[j] = 1.0 / (1.0 + LIMIT_WEIGHT * penetration[j] ** 2)
     weighted = np.any(w_inv != 1.0)
     held = np.zeros(joints, dtype=np.bool_)
     held_step = np.zeros(joints)
+    J_free = J.copy()
     step = plain_step
     for _ in range(joints + 1):  # at worst every joint is held, at its bound
-        J_free = J * np.where(held, 0.0, 1.0)
         if weighted or held.any():
-            step = held_step + _weighted_step(J_free, w_inv, error - J @ held_step)
+            rest = error.copy()  # what the free joints are left to solve
+            for i in range(rows):
+                for j in range(joints):
+                    rest[i] -= J[i, j] * held_step[j]
+            step = _weighted_step(J_free, w_inv, rest)
+            for j in range(joints):
+                step[j] += held_step[j]
         else:  # no joint weighted or held: the plain step
-            step = plain_step
-        if push.any():  # a joint in its limit band (else the null-space push adds zeros)
-            step = step + _null_space_projector(J_free) @ np.where(held, 0.0, push)
+            step = plain_step.copy()
+        if pushing:
+            projector = _null_space_projector(J_free)
+            for i in range(joints):
+                for j in range(joints):
+                    if not held[j]:
+                        step[i] += projector[i, j] * push[j]
         passing = (step < low) | (step > high)
         if not passing.any():
             break
-        held |= passing
-        held_step = np.where(held, np.minimum(np.maximum(step, low), high), 0.0)
+        for j in range(joints):
+            if passing[j]:
+                held[j] = True
+                J_free[:, j] = 0.0
+            held_step[j] = min(max(step[j], low[j]), high[j]) if held[j] else 0.0
     largest = np.max(np.abs(step))
     return step * (MAX_STEP_RAD / largest) if largest > MAX_STEP_RAD else step
 
 
-@kernel(inline=True)
+@kernel()
 def _weighted_step(J: np.ndarray, w_inv: np.ndarray, error: np.ndarray) -> np.ndarray:
-    """The damped step of least weighted norm: ``W^-1 J^T (J W^-1 J^T + d I)^-1 e``."""
-    return w_inv * (J.T @ np.linalg.solve((J * w_inv) @ J.T + DAMPING * np.eye(len(error)), error))
+    """The damped step of least weighted norm, ``W^-1 J^T (J W^-1 J^T + d I)^-1 e``: the
+    damped matrix is symmetric positive definite, solved by its Cholesky factor ``L L^T``."""
+    rows, joints = J.shape
+    L = np.zeros((rows, rows))
+    for i in range(rows):
+        for k in range(i + 1):
+            entry = DAMPING if i == k else 0.0
+            for j in range(joints):
+                entry += J[i, j] * w_inv[j] * J[k, j]
+            for j in range(k):
+                entry -= L[i, j] * L[k, j]
+            L[i, k] = math.sqrt(entry) if i == k else entry / L[k, k]
+    y = error.copy()
+    for i in range(rows):  # L z = e, then L^T y = z
+        for j in range(i):
+            y[i] -= L[i, j] * y[j]
+        y[i] /= L[i, i]
+    for i in range(rows - 1, -1, -1):
+        for j in range(i + 1, rows):
+            y[i] -= L[j, i] * y[j]
+        y[i] /= L[i, i]
+    step = np.zeros(joints)
+    for j in range(joints):
+        for i in range(rows):
+            step[j] += J[i, j] * y[i]
+        step[j] *= w_inv[j]
+    return step
 
 
-@kernel(inline=True)
+@kernel()
 def _null_space_projector(J: np.ndarray) -> np.ndarray:
-    """The orthogonal projector onto J's null space (from the SVD, not the damped inverse, whose
-    ``I - J_pinv J`` would leak the push into the task and stall it short of its target)."""
-    _, singular, V_T = np.linalg.svd(J)
-    rows = np.ascontiguousarray(V_T[: int(np.sum(singular > NULL_SPACE_RANK_TOL * singular[0]))])
-    return np.eye(J.shape[1]) - rows.T @ rows
+    """The orthogonal projector onto J's null space, ``I - V_r V_r^T`` with ``V_r`` the right
+    singular vectors of singular value above ``NULL_SPACE_RANK_TOL`` of the largest (not the
+    damped inverse's ``I - J_pinv J``, which would leak the push into the task and stall it
+    short of its target). They are the eigenvectors of ``J^T J``, by cyclic Jacobi rotations."""
+    rows, joints = J.shape
+    S, V = np.zeros((joints, joints)), np.zeros((joints, joints))  # J^T J, its eigenvectors
+    for a in range(joints):
+        V[a, a] = 1.0
+        for b in range(joints):
+            for i in range(rows):
+                S[a, b] += J[i, a] * J[i, b]
+    for _ in range(JACOBI_SWEEPS):
+        off, total = 0.0, 0.0
+        for a in range(joints):
+            for b in range(joints):
+                total += S[a, b] ** 2
+                off += S[a, b] ** 2 if a != b else 0.0
+        if off <= JACOBI_TOL**2 * total:
+            break
+        for p in range(joints):
+            for q in range(p + 1, joints):
+                if S[p, q] == 0.0:
+                    continue
+                # The rotation in the (p, q) plane that zeroes S[p, q] (the smaller angle).
+                theta = (S[q, q] - S[p, p]) / (2.0 * S[p, q])
+                t = math.copysign(1.0, theta) / (abs(theta) + math.sqrt(theta * theta + 1.0))
+                c = 1.0 / math.sqrt(t * t + 1.0)
+                s = t * c
+                for k in range(joints):
+                    S[k, p], S[k, q] = c * S[k, p] - s * S[k, q], s * S[k, p] + c * S[k, q]
+                for k in range(joints):
+                    S[p, k], S[q, k] = c * S[p, k] - s * S[q, k], s * S[p, k] + c * S[q, k]
+                for k in range(joints):
+                    V[k, p], V[k, q] = c * V[k, p] - s * V[k, q], s * V[k, p] + c * V[k, q]
+    largest = 0.0
+    for a in range(joints):
+        largest = max(largest, S[a, a])
+    projector = np.zeros((joints, joints))
+    for a in range(joints):
+        projector[a, a] = 1.0
+    for a in range(joints):
+        if S[a, a] > NULL_SPACE_RANK_TOL**2 * largest:  # a singular value above the tolerance
+            for i in range(joints):
+                for j in range(joints):
+                    projector[i, j] -= V[i, a] * V[j, a]
+    return projector
 
 
 def start_seeds_rad(model: mujoco.MjModel, index: ArmIndex, home_q_rad: np.ndarray) -> np.ndarray:
