@@ -10,8 +10,9 @@ import pytest
 from cabclean.arm.mjcf import load_arm_spec
 from cabclean.config import ConfigError, FaultConfig, ToolConfig, load_config
 from cabclean.control.friction import FrictionCompensation
-from cabclean.control.hybrid import HybridController, MotionTarget
+from cabclean.control.hybrid import HybridController, MotionTarget, _reference_joint_rates
 from cabclean.control.momentum import MomentumObserver
+from cabclean.control.opspace import PointKinematics
 from cabclean.control.tool import ToolModel
 from cabclean.robot import ArmDynamics, RobotState
 from cabclean.sim.scene import add_joint_friction
@@ -191,3 +192,17 @@ def test_the_force_loop_asks_for_its_drive_over_its_damping() -> None:
     keys = ["control.friction_force_axis=loop", "control.force_kp=0.3", "control.force_kd=20"]
     rates, J_tool = _feedforward_rates(keys, [10.0, 10.0], 8.0)
     assert J_tool @ rates == pytest.approx([0, 0, 0.3 * 2.0 / 20.0, 0, 0, 0], abs=1e-12)
+
+
+def test_the_reference_rates_where_the_jacobian_lost_rank_are_numpys_least_squares() -> None:
+    """A tool Jacobian with a joint that moves nothing and two rows of one direction: the
+    Cholesky solve of ``least_norm_solution`` has no answer, and NumPy's SVD gives the
+    least-norm rates of the motion that can be made."""
+    J_tool = np.eye(6)
+    J_tool[:, 5] = 0.0
+    J_tool[5, :] = 0.0
+    kin = PointKinematics(np.zeros(3), np.eye(3), J_tool, np.zeros(6), np.zeros(6))
+    v_0 = np.array([0.1, -0.2, 0.05])
+    target = MotionTarget(np.zeros(3), v_0, np.zeros(3), np.eye(3))
+    rates = _reference_joint_rates(kin, target, hybrid=False)
+    np.testing.assert_allclose(rates, [0.1, -0.2, 0.05, 0.0, 0.0, 0.0], atol=1e-12)

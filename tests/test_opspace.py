@@ -17,7 +17,12 @@ from scipy.spatial.transform import Rotation
 
 from cabclean.arm.mjcf import ArmIndex
 from cabclean.config import ControlConfig
-from cabclean.control.opspace import offset_point, operational_bias, task_dynamics
+from cabclean.control.opspace import (
+    least_norm_solution,
+    offset_point,
+    operational_bias,
+    task_dynamics,
+)
 from cabclean.robot import ArmDynamics
 from cabclean.sim.arm import MujocoArm
 
@@ -249,3 +254,23 @@ def test_operational_space_dynamics_reproduce_joint_dynamics(ur10e: Arm, seed: i
     xddot = dyn.J_0N @ qddot + dyn.Jdot_qdot_0N
     tau = dyn.J_0N.T @ (task.Lambda @ xddot + mu_p)
     np.testing.assert_allclose(tau, dyn.M @ qddot + ur10e.data.qfrc_bias, atol=1e-6)
+
+
+@pytest.mark.parametrize("joints", [6, 7])
+def test_least_norm_solution_solves_and_lies_in_the_row_space(joints: int) -> None:
+    """J x = v, and x has no part in J's null space: it is the least-norm solution, the one
+    NumPy's SVD least squares gives."""
+    rng = np.random.default_rng(joints)
+    J, v = rng.normal(size=(6, joints)), rng.normal(size=6)
+    x = least_norm_solution(J, v)
+    np.testing.assert_allclose(J @ x, v, atol=1e-10)
+    null_space = np.linalg.svd(J)[2][6:]  # the rows of V^T beyond J's rank
+    np.testing.assert_allclose(null_space @ x, 0.0, atol=1e-10)
+    np.testing.assert_allclose(x, np.linalg.lstsq(J, v, rcond=None)[0], atol=1e-10)
+
+
+def test_least_norm_solution_refuses_a_jacobian_that_lost_rank() -> None:
+    J = np.zeros((6, 6))
+    J[:5, :5] = np.eye(5)  # the sixth row all zero: J J^T is singular
+    with pytest.raises(np.linalg.LinAlgError, match="not positive definite"):
+        least_norm_solution(J, np.ones(6))

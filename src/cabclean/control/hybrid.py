@@ -21,7 +21,12 @@ import numpy as np
 
 from cabclean.config import ControlConfig, per_joint
 from cabclean.control.friction import FrictionCompensation
-from cabclean.control.opspace import PointKinematics, offset_point, task_dynamics
+from cabclean.control.opspace import (
+    PointKinematics,
+    least_norm_solution,
+    offset_point,
+    task_dynamics,
+)
 from cabclean.control.tool import ToolModel
 from cabclean.jit import MAT, VEC, args, kernel
 from cabclean.linalg import mat_mat, mat_vec
@@ -434,12 +439,16 @@ def _reference_joint_rates(
 ) -> np.ndarray:
     """The joint rates that move S at the target's velocity on its motion axes (all three
     linear ones in free motion, tool x and y in contact, and ``force_axis_m_s`` along tool z),
-    turning it not: the least-norm solution of ``J_tool qdot = v``."""
+    turning it not: the least-norm solution of ``J_tool qdot = v`` (``least_norm_solution``;
+    NumPy's SVD least squares where J has lost rank)."""
     twist_tool = np.zeros(6)
     twist_tool[:3] = kin.R_0.T @ target.v_0
     if hybrid:
         twist_tool[FORCE_AXIS] = force_axis_m_s
-    return np.linalg.lstsq(kin.J_tool, twist_tool, rcond=None)[0]
+    try:
+        return least_norm_solution(kin.J_tool, twist_tool)
+    except np.linalg.LinAlgError:
+        return np.linalg.lstsq(kin.J_tool, twist_tool, rcond=None)[0]
 
 
 _NO_WRENCH = np.zeros(6)  # the pure motion law reads no wrench

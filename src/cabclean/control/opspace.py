@@ -131,6 +131,15 @@ def cholesky_solve(A: np.ndarray, B: np.ndarray, not_definite: str) -> np.ndarra
     return X
 
 
+@kernel(args(MAT, VEC))
+def least_norm_solution(J: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """The least-norm ``x`` of ``J x = v`` for a ``J`` (m, n) of full row rank,
+    ``J^T (J J^T)^-1 v``, by a Cholesky solve; LinAlgError where ``J J^T`` is not positive
+    definite (a J that has lost rank)."""
+    y = cholesky_solve(mat_mat(J, J.T), v.reshape((v.size, 1)), "J J^T is not positive definite")
+    return mat_vec(J.T, y[:, 0])
+
+
 def operational_bias(
     Jbar: np.ndarray, Lambda: np.ndarray, bias_q: np.ndarray, Jdot_qdot: np.ndarray
 ) -> np.ndarray:
