@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
@@ -42,9 +43,10 @@ class SensorSpec:
     rate_hz: float  # samples a second, held between (0: one every control step)
     at_flange: bool  # reads at the flange N (the tool's whole weight on it), not at F
 
-    @property
+    @cached_property
     def ideal(self) -> bool:
-        """Whether the sensor reads the world's wrench exactly, every step."""
+        """Whether the sensor reads the world's wrench exactly, every step (asked every
+        step: found once)."""
         no_error = not (
             self.noise_std.any() or self.bias_bound.any() or self.drift_per_s.any()
             or self.resolution.any()
@@ -89,6 +91,7 @@ class FtSensor:
         self._sample_index = -1
         self._held = np.zeros(6)
         self._held_t_s = math.nan
+        self._quantised = bool(spec.resolution.any())
 
     def __call__(self, t_s: float, true_F: np.ndarray) -> tuple[np.ndarray, float]:
         """The reading at ``t_s`` of the true wrench ``true_F`` and the time it was sampled
@@ -102,7 +105,7 @@ class FtSensor:
         reading = true_F + self.bias + spec.drift_per_s * t_s
         reading = reading + self._rng.normal(0.0, 1.0, 6) * spec.noise_std
         quantum = spec.resolution
-        if quantum.any():
+        if self._quantised:
             step = np.where(quantum > 0, quantum, 1.0)
             reading = np.where(quantum > 0, np.round(reading / step) * step, reading)
         self._held, self._held_t_s = reading, t_s
