@@ -73,7 +73,8 @@ def _both_ways(
 
 
 def _same_trial(compiled: TrialResult, python: TrialResult) -> None:
-    """The same log column by column, soil and touch map, to the last digit."""
+    """The same log column by column, soil and touch map, to the last digit, and the same
+    metrics but the timing (a figure the supervisor counts, as ``pace.slowed_s``, among them)."""
     a = pq.read_table(compiled.out_dir / "trial.parquet").to_pydict()
     b = pq.read_table(python.out_dir / "trial.parquet").to_pydict()
     assert a.keys() == b.keys() and len(a["t_s"]) == len(b["t_s"])
@@ -83,6 +84,8 @@ def _same_trial(compiled: TrialResult, python: TrialResult) -> None:
         with np.load(compiled.out_dir / name) as x, np.load(python.out_dir / name) as y:
             assert [k for k in x.files if not np.array_equal(x[k], y[k], equal_nan=True)] == []
     assert compiled.status == python.status and compiled.abort_reason == python.abort_reason
+    untimed = [{k: v for k, v in r.metrics.items() if k != "timing"} for r in (compiled, python)]
+    assert untimed[0] == untimed[1]
 
 
 @pytest.mark.parametrize(
@@ -112,12 +115,12 @@ def test_the_compiled_sweep_gives_the_python_loops_trial_to_the_last_digit(
 
 
 # The compiled kernels' least share of each case's steps (the sweep's and the line moves'), a
-# little under what they ran on 2026-12-21: nearly all on a patch; the paced crossings, a gap
-# felt and crossed, the lag felt where the reference cruises, the rail's moving steps, the
-# start-up's identification poses (own_model) and an adapted first contact stay in Python.
+# little under what they ran on 2026-12-21: nearly all on a patch, the paced crossings too
+# (0.999 of the step's and the cruising lag's); a gap felt and crossed, the rail's moving steps,
+# the start-up's identification poses (own_model) and an adapted first contact stay in Python.
 KERNEL_SHARE = {
-    "cab_patch": 0.99, "paced_step": 0.6, "reduced_front": 0.93, "snag": 0.85, "own_model": 0.44,
-    "joint_friction": 0.99, "gap_felt": 0.65, "penalty": 0.99, "cruising_lag": 0.48,
+    "cab_patch": 0.99, "paced_step": 0.99, "reduced_front": 0.93, "snag": 0.85, "own_model": 0.44,
+    "joint_friction": 0.99, "gap_felt": 0.65, "penalty": 0.99, "cruising_lag": 0.99,
     "time_optimal_lines": 0.93, "adapted_contact": 0.7,
 }  # fmt: skip
 

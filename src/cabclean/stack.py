@@ -602,12 +602,14 @@ class CleaningStack:
         )  # fmt: skip
 
     def steady_steps_taken(
-        self, t_s: float, saturated_s: float, saturated: bool, plan_t_s: float
-    ) -> None:
+        self, t_s: float, saturated_s: float, saturated: bool, target_rate: float,
+        slowed_s: float,
+    ) -> None:  # fmt: skip
         """Steady sweep steps were taken on ``steady_step``'s arrays elsewhere (a compiled
         sweep), the last at ``t_s``: the torques then at their limits for ``saturated_s`` (and
-        in its law if ``saturated``), the raster at ``plan_t_s``."""
-        self.supervisor.steady_steps_taken(t_s, saturated_s, plan_t_s)
+        in its law if ``saturated``), the raster's clock heading for ``target_rate``,
+        ``slowed_s`` spent slowed."""
+        self.supervisor.steady_steps_taken(t_s, saturated_s, target_rate, slowed_s)
         self.controller.steady_steps_taken(saturated)
         self.estimator.steady_steps_taken()
 

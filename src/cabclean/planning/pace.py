@@ -30,7 +30,6 @@ than drops into it (4.7 deg).
 from __future__ import annotations
 
 import math
-from typing import NamedTuple
 
 import numpy as np
 
@@ -62,64 +61,116 @@ def felt_lag_s(
     return offset_m / max(speed_m_s, least_speed_m_s)
 
 
-class _Ramp(NamedTuple):
-    """A cubic from ``rate_0`` (changing at ``rate_dot_0``) to ``rate_1`` at rest."""
-
-    t0_s: float
-    duration_s: float
-    rate_0: float
-    rate_dot_0: float
-    rate_1: float
-
-    def at(self, t_s: float) -> tuple[float, float, bool]:
-        """Rate, its derivative, and whether the ramp has ended."""
-        x = (t_s - self.t0_s) / self.duration_s
-        if x >= 1.0:
-            return self.rate_1, 0.0, True
-        rise = self.rate_1 - self.rate_0
-        tangent = self.rate_dot_0 * self.duration_s
-        rate = self.rate_0 + rise * (3 * x**2 - 2 * x**3) + tangent * (x - 2 * x**2 + x**3)
-        rate_dot = rise * (6 * x - 6 * x**2) / self.duration_s + self.rate_dot_0 * (
-            1 - 4 * x + 3 * x**2
-        )
-        return rate, rate_dot, False
-
-    def peaks(self) -> tuple[float, float]:
-        """The largest |rate_dot| and |rate_ddot| over the ramp (1/s, 1/s^2)."""
-        duration_s = self.duration_s
-        rise, tangent = self.rate_1 - self.rate_0, self.rate_dot_0 * duration_s
-        ddot_0 = (6 * rise - 4 * tangent) / duration_s**2  # rate_ddot is linear in x
-        ddot_1 = (-6 * rise + 2 * tangent) / duration_s**2
-        xs = [0.0, 1.0]
-        if ddot_0 != ddot_1:
-            x_turn = ddot_0 / (ddot_0 - ddot_1)  # where rate_ddot = 0: rate_dot's extreme
-            if 0.0 < x_turn < 1.0:
-                xs.append(x_turn)
-        dots = [
-            rise * (6 * x - 6 * x**2) / duration_s + self.rate_dot_0 * (1 - 4 * x + 3 * x**2)
-            for x in xs
-        ]
-        return max(abs(d) for d in dots), max(abs(ddot_0), abs(ddot_1))
+# The raster clock's state (``RasterClock.state``), which the Python step and the compiled
+# sweep (``sim.fast_sweep``) advance alike, through ``advance_clock``: its start, rate (1: the
+# plan's speed) and rate's derivative, plan time, what slowing has cost, the last step's time,
+# the rate it heads for, and its ramp there, if any: a cubic from RAMP_RATE_0 (changing at
+# RAMP_RATE_DOT_0) to RAMP_RATE_1 at rest, from RAMP_T0_S for RAMP_S.
+(CLOCK_T0_S, CLOCK_RATE, CLOCK_RATE_DOT, CLOCK_PLAN_T_S, CLOCK_BEHIND_S, CLOCK_LAST_T_S,
+ CLOCK_TARGET, CLOCK_RAMPING, RAMP_T0_S, RAMP_S, RAMP_RATE_0, RAMP_RATE_DOT_0,
+ RAMP_RATE_1) = range(13)  # fmt: skip
+CLOCK_STATE = 13
 
 
-def _ramp_within_bounds(
-    t0_s: float, rate: float, rate_dot: float, target: float, task: TaskConfig
-) -> _Ramp | None:
-    """The shortest ramp (in steps of 5 %) from ``rate`` to ``target`` whose acceleration
-    and jerk at the plan's speed keep the raster's bounds; None if there is nothing to ramp."""
-    change_m_s = abs(target - rate) * task.speed_m_s
-    duration_s = ramp_time_s(change_m_s, task.max_accel_m_s2, task.max_jerk_m_s3)
+@kernel(inline=True)
+def _ramp_at(clock: np.ndarray, t_s: float) -> tuple[float, float, bool]:
+    """The clock's ramp at ``t_s``: the rate, its derivative, and whether the ramp has ended."""
+    x = (t_s - clock[RAMP_T0_S]) / clock[RAMP_S]
+    if x >= 1.0:
+        return clock[RAMP_RATE_1], 0.0, True
+    rise = clock[RAMP_RATE_1] - clock[RAMP_RATE_0]
+    tangent = clock[RAMP_RATE_DOT_0] * clock[RAMP_S]
+    x2 = x * x
+    x3 = x2 * x
+    rate = clock[RAMP_RATE_0] + rise * (3 * x2 - 2 * x3) + tangent * (x - 2 * x2 + x3)
+    rate_dot = rise * (6 * x - 6 * x2) / clock[RAMP_S] + clock[RAMP_RATE_DOT_0] * (
+        1 - 4 * x + 3 * x2
+    )
+    return rate, rate_dot, False
+
+
+@kernel(inline=True)
+def _ramp_peaks(
+    duration_s: float, rate_0: float, rate_dot_0: float, rate_1: float
+) -> tuple[float, float]:
+    """The largest |rate_dot| and |rate_ddot| over a ramp (1/s, 1/s^2)."""
+    rise, tangent = rate_1 - rate_0, rate_dot_0 * duration_s
+    ddot_0 = (6 * rise - 4 * tangent) / (duration_s * duration_s)  # rate_ddot is linear in x
+    ddot_1 = (-6 * rise + 2 * tangent) / (duration_s * duration_s)
+    dot_peak = abs(rate_dot_0)  # at x = 0 (at x = 1 it is 0)
+    if ddot_0 != ddot_1:
+        x = ddot_0 / (ddot_0 - ddot_1)  # where rate_ddot = 0: rate_dot's extreme
+        if 0.0 < x < 1.0:
+            at_turn = rise * (6 * x - 6 * x * x) / duration_s + rate_dot_0 * (1 - 4 * x + 3 * x * x)
+            dot_peak = max(dot_peak, abs(at_turn))
+    return dot_peak, max(abs(ddot_0), abs(ddot_1))
+
+
+@kernel(inline=True)
+def _start_ramp(
+    clock: np.ndarray, target: float, speed_m_s: float, max_accel_m_s2: float,
+    max_jerk_m_s3: float,
+) -> None:  # fmt: skip
+    """The shortest ramp (in steps of 5 %) from the clock's rate to ``target``, from its last
+    step on, whose acceleration and jerk at the plan's speed keep the raster's bounds; none if
+    there is nothing to ramp."""
+    rate, rate_dot = clock[CLOCK_RATE], clock[CLOCK_RATE_DOT]
+    change_m_s = abs(target - rate) * speed_m_s
+    duration_s = ramp_time_s(change_m_s, max_accel_m_s2, max_jerk_m_s3)
     if duration_s <= 0.0 and rate_dot == 0.0:
-        return None
+        clock[CLOCK_RAMPING] = 0.0
+        return
     duration_s = max(duration_s, 1e-3)
-    accel_limit, jerk_limit = task.max_accel_m_s2 * (1 + 1e-9), task.max_jerk_m_s3 * (1 + 1e-9)
+    accel_limit, jerk_limit = max_accel_m_s2 * (1 + 1e-9), max_jerk_m_s3 * (1 + 1e-9)
     while True:
-        ramp = _Ramp(t0_s, duration_s, rate, rate_dot, target)
-        rate_dot_peak, rate_ddot_peak = ramp.peaks()
-        accel_m_s2, jerk_m_s3 = rate_dot_peak * task.speed_m_s, rate_ddot_peak * task.speed_m_s
-        if accel_m_s2 <= accel_limit and jerk_m_s3 <= jerk_limit:
-            return ramp
+        rate_dot_peak, rate_ddot_peak = _ramp_peaks(duration_s, rate, rate_dot, target)
+        if rate_dot_peak * speed_m_s <= accel_limit and rate_ddot_peak * speed_m_s <= jerk_limit:
+            break
         duration_s *= 1.05
+    _set_ramp(clock, duration_s, target)
+
+
+@kernel(inline=True)
+def _set_ramp(clock: np.ndarray, duration_s: float, target: float) -> None:
+    """The clock heads for ``target`` from its last step on, in ``duration_s``."""
+    clock[CLOCK_RAMPING] = 1.0
+    clock[RAMP_T0_S], clock[RAMP_S] = clock[CLOCK_LAST_T_S], duration_s
+    clock[RAMP_RATE_0], clock[RAMP_RATE_DOT_0] = clock[CLOCK_RATE], clock[CLOCK_RATE_DOT]
+    clock[RAMP_RATE_1] = target
+
+
+@kernel(args(VEC, "float64", "float64", "float64", "float64", "float64"))
+def advance_clock(
+    clock: np.ndarray, t_s: float, target_rate: float, speed_m_s: float,
+    max_accel_m_s2: float, max_jerk_m_s3: float,
+) -> float:  # fmt: skip
+    """``RasterClock.advance`` on its ``state``, in place: the plan time at ``t_s``."""
+    if target_rate != clock[CLOCK_TARGET]:
+        clock[CLOCK_TARGET] = target_rate
+        _start_ramp(clock, target_rate, speed_m_s, max_accel_m_s2, max_jerk_m_s3)
+    dt_s = t_s - clock[CLOCK_LAST_T_S]
+    clock[CLOCK_LAST_T_S] = t_s
+    rate_before = clock[CLOCK_RATE]
+    if clock[CLOCK_RAMPING] > 0.0:
+        clock[CLOCK_RATE], clock[CLOCK_RATE_DOT], ended = _ramp_at(clock, t_s)
+        if ended:
+            clock[CLOCK_RAMPING] = 0.0
+    if clock[CLOCK_RATE] == 1.0 and clock[CLOCK_RAMPING] == 0.0:
+        clock[CLOCK_PLAN_T_S] = t_s - clock[CLOCK_T0_S] - clock[CLOCK_BEHIND_S]
+    else:
+        clock[CLOCK_PLAN_T_S] += 0.5 * (rate_before + clock[CLOCK_RATE]) * dt_s
+        clock[CLOCK_BEHIND_S] = t_s - clock[CLOCK_T0_S] - clock[CLOCK_PLAN_T_S]
+    return clock[CLOCK_PLAN_T_S]
+
+
+@kernel(inline=True)
+def paced_rates(uv_dot_m_s: np.ndarray, uv_ddot_m_s2: np.ndarray, clock: np.ndarray) -> None:
+    """The plan's sample's rates (``uv_dot_m_s``, ``uv_ddot_m_s2``, in place) in the sweep's
+    time, the clock's rate and its change applied."""
+    rate, rate_dot = clock[CLOCK_RATE], clock[CLOCK_RATE_DOT]
+    for k in range(uv_dot_m_s.size):
+        uv_ddot_m_s2[k] = uv_ddot_m_s2[k] * (rate * rate) + uv_dot_m_s[k] * rate_dot
+        uv_dot_m_s[k] = uv_dot_m_s[k] * rate
 
 
 class RasterClock:
@@ -129,68 +180,64 @@ class RasterClock:
     """
 
     def __init__(self, t0_s: float, task: TaskConfig) -> None:
-        self.t0_s = t0_s
         self.task = task
-        self.rate = 1.0
-        self.rate_dot = 0.0  # 1/s
-        self.plan_t_s = 0.0
-        self._behind_s = 0.0  # what slowing has cost so far
-        self._last_t_s = t0_s
-        self._target = 1.0
-        self._ramp: _Ramp | None = None
+        self.state = np.zeros(CLOCK_STATE)  # ``CLOCK_T0_S`` ...
+        self.state[CLOCK_T0_S] = self.state[CLOCK_LAST_T_S] = t0_s
+        self.state[CLOCK_RATE] = self.state[CLOCK_TARGET] = 1.0
+
+    @property
+    def t0_s(self) -> float:
+        return float(self.state[CLOCK_T0_S])
+
+    @property
+    def rate(self) -> float:
+        return float(self.state[CLOCK_RATE])
+
+    @property
+    def rate_dot(self) -> float:
+        """The rate's change, 1/s."""
+        return float(self.state[CLOCK_RATE_DOT])
+
+    @property
+    def plan_t_s(self) -> float:
+        return float(self.state[CLOCK_PLAN_T_S])
 
     @property
     def steady(self) -> bool:
         """Whether it runs at the plan's speed and heads for no other rate: ``advance`` towards
         1 then gives ``t_s - t0_s - behind_s``, and ``paced`` the plan's own sample."""
         at_speed = self.rate == 1.0 and self.rate_dot == 0.0
-        return at_speed and self._ramp is None and self._target == 1.0
+        return at_speed and self.state[CLOCK_RAMPING] == 0.0 and self.state[CLOCK_TARGET] == 1.0
 
     @property
     def behind_s(self) -> float:
         """What slowing has cost so far: the sweep's time less the raster's, once steady."""
-        return self._behind_s
+        return float(self.state[CLOCK_BEHIND_S])
 
-    def steady_steps_taken(self, t_s: float, plan_t_s: float) -> None:
-        """Steady ``advance`` calls towards 1 were made elsewhere (a compiled sweep), the last
-        at ``t_s`` giving ``plan_t_s``."""
-        self._last_t_s = t_s
-        self.plan_t_s = plan_t_s
+    @property
+    def bounds(self) -> tuple[float, float, float]:
+        """What its ramps keep to: the plan's speed (m/s), the raster's acceleration (m/s^2)
+        and jerk (m/s^3) bounds."""
+        task = self.task
+        return task.speed_m_s, task.max_accel_m_s2, task.max_jerk_m_s3
 
     def advance(self, t_s: float, target_rate: float) -> float:
         """The plan time at ``t_s``, the rate ramping towards ``target_rate`` within the
         raster's acceleration and jerk bounds (at the plan's speed)."""
-        if target_rate != self._target:
-            self._target = target_rate
-            self._ramp = _ramp_within_bounds(
-                self._last_t_s, self.rate, self.rate_dot, target_rate, self.task
-            )
-        dt_s = t_s - self._last_t_s
-        self._last_t_s = t_s
-        rate_before = self.rate
-        if self._ramp is not None:
-            self.rate, self.rate_dot, ended = self._ramp.at(t_s)
-            if ended:
-                self._ramp = None
-        if self.rate == 1.0 and self._ramp is None:
-            self.plan_t_s = t_s - self.t0_s - self._behind_s
-        else:
-            self.plan_t_s += 0.5 * (rate_before + self.rate) * dt_s
-            self._behind_s = t_s - self.t0_s - self.plan_t_s
-        return self.plan_t_s
+        return advance_clock(self.state, t_s, target_rate, *self.bounds)
 
     def brake(self, target_rate: float, duration_s: float) -> None:
         """Head for ``target_rate`` from the last ``advance`` on, in ``duration_s`` whatever the
         raster's bounds (a gap felt ahead, ``planning.gap_feel``)."""
-        self._target = target_rate
-        self._ramp = _Ramp(self._last_t_s, duration_s, self.rate, self.rate_dot, target_rate)
+        self.state[CLOCK_TARGET] = target_rate
+        _set_ramp(self.state, duration_s, target_rate)
 
     def paced(self, sample: RasterSample) -> RasterSample:
         """The plan's sample at the clock's plan time, its rates in the sweep's time."""
         if self.rate == 1.0 and self.rate_dot == 0.0:
             return sample  # the plan's own timing
-        uv_dot_m_s = sample.uv_dot_m_s * self.rate
-        uv_ddot_m_s2 = sample.uv_ddot_m_s2 * self.rate**2 + sample.uv_dot_m_s * self.rate_dot
+        uv_dot_m_s, uv_ddot_m_s2 = sample.uv_dot_m_s.copy(), sample.uv_ddot_m_s2.copy()
+        paced_rates(uv_dot_m_s, uv_ddot_m_s2, self.state)
         return sample._replace(uv_dot_m_s=uv_dot_m_s, uv_ddot_m_s2=uv_ddot_m_s2)
 
 

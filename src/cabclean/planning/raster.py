@@ -35,6 +35,7 @@ class RasterSample(NamedTuple):
     finished: bool
 
 
+@kernel(args("float64", "float64", "float64"), inline=True)
 def ramp_time_s(speed_m_s: float, max_accel_m_s2: float, max_jerk_m_s3: float) -> float:
     """Duration of a smoothstep ramp from rest to ``speed_m_s`` within the bounds.
 

@@ -217,14 +217,16 @@ def _skew(w: np.ndarray) -> np.ndarray:
 
 class SteadySweep(NamedTuple):
     """The supervisor's part of a steady sweep step (``Supervisor.steady_step``): what a
-    compiled step (``sim.fast_sweep``) runs ``first_breach``, the raster's sample, the edge
-    watch, the gap feel's ``cop_behind_m`` and ``projected_target`` on, and the set point's
-    ramp."""
+    compiled step (``sim.fast_sweep``) runs ``first_breach``, the raster's clock and sample,
+    the edge watch's pace, the gap feel's ``cop_behind_m`` and ``projected_target`` on, and
+    the set point's ramp."""
 
     last_t_s: float  # the last step's time
     saturated_s: float  # how long the torques have been at their limits
-    clock_t0_s: float  # the raster's clock: its plan time is t_s - t0_s - behind_s
-    clock_behind_s: float
+    clock: np.ndarray  # the raster clock's state (``RasterClock.state``), advanced in place
+    target_rate: float  # the rate the clock heads for at the next step (1: the plan's speed)
+    slowed_s: float  # sweep time spent below the plan's speed so far
+    clock_bounds: tuple[float, float, float]  # its ramps': the plan's speed, accel, jerk
     ramp_from_n: float  # the set point's ramp (the sweep's, from a re-acquired contact) ...
     ramp_t0_s: float
     ramp_s: float
@@ -359,16 +361,17 @@ class Supervisor:
 
     def steady_step(self, t_s: float) -> SteadySweep | None:
         """The state of the step at ``t_s`` if it is one of the steady sweep's: in contact, no
-        learned surface fed forward and no stop asked, the raster's clock steady at the plan's
-        speed and the set point's ramp done; else None. Safety, the raster's end, a lost
-        contact and an edge ahead are the step's own to find (``first_breach``, ...)."""
+        learned surface fed forward and no stop asked, the raster not slowed for the torques
+        nor for a gap and the set point's ramp done; else None. Safety, the raster's end, a
+        lost contact and a gap felt are the step's own to find (``first_breach``, ...), and the
+        pace over edges felt before its own to keep (``planning.pace``)."""
         if self.phase != Phase.SWEEP or self._search is not None:
             return None
         if self.ahead is not None or self.abort_reason is not None:
             return None
         if self.gap_feel is not None and not self.gap_feel.steady_at(t_s):
             return None
-        if self._target_rate != 1.0 or not self.clock.steady:
+        if t_s < self._torque_slow_until_s:
             return None
         if t_s - self._ramp_t0_s < 0.5 * self.task.force_ramp_s:
             return None
@@ -379,19 +382,24 @@ class Supervisor:
         runs on it ahead of a run."""
         task, plane = self.task, self.prior.plane
         return SteadySweep(
-            self._last_t_s or 0.0, self._saturated_s, self.clock.t0_s, self.clock.behind_s,
+            self._last_t_s or 0.0, self._saturated_s, self.clock.state, self._target_rate,
+            self.slowed_s, self.clock.bounds,
             self._ramp_from_n, self._ramp_t0_s, 0.5 * task.force_ramp_s, task.force_n,
             self._ramp_from_n + (task.force_n - self._ramp_from_n),  # ``_sweep``'s at ramp 1
             self.safety.contact_lost_n, self.plan, plane, self.R_work, self._limits,
             float(self._limits[_PAD_HALF_WIDTH_M]), self.edges, self.gap_feel,
         )  # fmt: skip
 
-    def steady_steps_taken(self, t_s: float, saturated_s: float, plan_t_s: float) -> None:
-        """Steady sweep steps were taken elsewhere (a compiled sweep), the last at ``t_s``: the
-        torques then at their limits for ``saturated_s``, the raster at ``plan_t_s``."""
+    def steady_steps_taken(
+        self, t_s: float, saturated_s: float, target_rate: float, slowed_s: float
+    ) -> None:
+        """Steady sweep steps were taken elsewhere (a compiled sweep, which advanced the
+        raster's clock), the last at ``t_s``: the torques then at their limits for
+        ``saturated_s``, the clock heading for ``target_rate``, ``slowed_s`` spent slowed."""
         self._last_t_s = t_s
         self._saturated_s = saturated_s
-        self.clock.steady_steps_taken(t_s, plan_t_s)
+        self._target_rate = target_rate
+        self.slowed_s = slowed_s
 
     def steady_line(self, times_s: np.ndarray) -> SteadyLine | None:
         """The state of the steps at ``times_s`` (the next steps' times, in order) if the first

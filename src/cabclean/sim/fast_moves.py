@@ -76,7 +76,7 @@ FIRST_BATCH = 8  # the targets computed for a first try of the kernel, after a s
  _TRUE_TOP_COLUMN, _TOOL_MASS_KG, _CONTROL_DT_S, _PAD_HALF_WIDTH_M, _TRUE_LINK_COLUMN,
  _PENALTY, _THRESHOLD_N, _FREE_MOVE_LIMIT_N, _RAIL_ACTUATOR, _RAIL_QPOS, _RIDE_FROM_M,
  _RIDE_TO_M, _IN_POSITION_M, _SETTLE_S) = range(32)  # fmt: skip
-_IN_POSITION_S = 7  # the scalar state's entry after ``fast_sweep``'s: the rail in position since
+_IN_POSITION_S = 7  # after the entries shared with ``fast_sweep``'s: the rail in position since
 _MOVE, _APPROACH, _CONTACT = int(Phase.MOVE), int(Phase.APPROACH), int(Phase.CONTACT)
 _RAIL = int(Phase.RAIL)
 

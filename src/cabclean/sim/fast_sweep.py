@@ -5,7 +5,8 @@ step of ``TrialLoop.step`` is the same sequence: the cells' planes, MuJoCo's fir
 (then, with ``sim.cell_contact: penalty``, the cells' penalty forces: ``sim.penalty``), the F/T
 reading, the arm's terms (the world's, or the controller's own model's at the measured
 state: ``sim.own_model``), the estimator (Eq. 8-11), S's kinematics, the supervisor's safety
-checks, the raster's sample and its projection (Sec. 3.2), the edge watch, the gap feel's
+checks, the raster's clock, its sample and its projection (Sec. 3.2), the edge watch's pace
+(``planning.pace``: a pass slowed near an edge felt before, its rate ramping), the gap feel's
 centre of pressure, the hybrid law (Eq. 7), the touch map, MuJoCo's second half step (and the
 penalty forces' sensors), the soil and the log row.
 ``FastSweep.run`` does up to a chunk of such steps in one compiled kernel that calls MuJoCo
@@ -14,23 +15,24 @@ path calls, in the same order. Python runs only between chunks. The parts of a s
 not the sweep's own (``first_half``, ``sensed``, ``second_half``, ``true_columns``) are also
 those of the supervisor's compiled line moves (``sim.fast_moves``).
 
-A step that would be anything else (a limit broken, the contact lost, the raster's end, an edge
-felt ahead, a gap felt under the pad's leading cells or ground felt rising ahead
-(``planning.gap_feel``), the time budget spent, a state MuJoCo found bad) is handed back before
-the kernel changes any state but the cells' planes, MuJoCo's first half step and the penalty
-forces, which ``TrialLoop.step(begun=True)`` then goes on from. The log, the soil
-and the touch map come out the same to the last digit (``tests/test_fast_sweep.py``). The
+A step that would be anything else (a limit broken, the contact lost, the raster's end, a gap
+felt under the pad's leading cells or ground felt rising ahead (``planning.gap_feel``), the
+time budget spent, a state MuJoCo found bad) is handed back before the kernel changes any state
+but the cells' planes, MuJoCo's first half step and the penalty forces, which
+``TrialLoop.step(begun=True)`` then goes on from. The log, the soil and the touch map come out
+the same to the last digit (``tests/test_fast_sweep.py``). The
 Python path stays the reference and the readable form; this module is its compiled twin for
 the steady sweep.
 
 A step is the kernel's when the loop (``SweepLoop.steady_step``: one physics step per control
 step, no sensor fault or delay, the rail at rest) and the stack (``CleaningStack.steady_step``,
 which asks the supervisor, the estimator and the controller: no learned surface fed forward,
-the set point's ramp done, the raster's clock at the plan's speed) each say so, and hand over
-the state it runs on: their own arrays, which it advances in place, and their scalars, which
-``FastSweep`` hands back once a chunk has run (``steady_steps_taken``). With the viewer or a
-video the loop stays in Python. ``MjModel._address`` and ``MjData._address``, the structs'
-addresses, are private to MuJoCo's Python bindings, which give them under no public name.
+the set point's ramp done, the raster not slowed for the torques or a gap) each say so, and
+hand over the state it runs on: their own arrays, which it advances in place (the raster's
+clock among them), and their scalars, which ``FastSweep`` hands back once a chunk has run
+(``steady_steps_taken``). With the viewer the loop stays in Python. ``MjModel._address`` and
+``MjData._address``, the structs' addresses, are private to MuJoCo's Python bindings, which
+give them under no public name.
 """
 
 from __future__ import annotations
@@ -50,7 +52,14 @@ from cabclean.control.sensing import EstimatorState, estimate_wrench, inertia_re
 from cabclean.jit import kernel, void_call
 from cabclean.log import LogWriter
 from cabclean.planning.gap_feel import cop_behind_m, gap_under_pad
-from cabclean.planning.pace import edge_near, felt_lag_s
+from cabclean.planning.pace import (
+    CLOCK_RATE,
+    CLOCK_RATE_DOT,
+    advance_clock,
+    edge_near,
+    felt_lag_s,
+    paced_rates,
+)
 from cabclean.planning.raster import segment_sample
 from cabclean.planning.supervisor import Breach, Phase, first_breach, pad_top_m, projected_target
 from cabclean.planning.touch_map import fuse_felt
@@ -138,10 +147,11 @@ class SweepLoop(Protocol):
 
 
 # The entries of the kernel's scalar state (``FastSweep`` writes them back to their objects),
-# also the first of the line moves' kernel's (``sim.fast_moves``).
-LAST_T_S, SATURATED_S, WAS_SATURATED, STEPS, PHYSICS_STEPS, PLAN_T_S, TIME_S = range(7)
+# also the first of the line moves' kernel's (``sim.fast_moves``) ...
+LAST_T_S, SATURATED_S, WAS_SATURATED, STEPS, PHYSICS_STEPS, TARGET_RATE, TIME_S = range(7)
+SLOWED_S = 7  # ... but this, the sweep's own: its time below the plan's speed
 # The entries of its constants.
-(_CLOCK_T0_S, _CLOCK_BEHIND_S, _RAMP_FROM_N, _RAMP_T0_S, _RAMP_S, _TASK_FORCE_N, _LOST_N,
+(_PACE_SPEED_M_S, _PACE_ACCEL_M_S2, _RAMP_FROM_N, _RAMP_T0_S, _RAMP_S, _TASK_FORCE_N, _LOST_N,
  _THRESHOLD_N, _EDGE_ACTIVE, _EDGE_BEHIND_M, _EDGE_AHEAD_M, _EDGE_ACROSS_M, _EDGE_LAG_S,
  _OWN_PASS_S, _EDGE_SPEED_M_S, _EDGE_LAG_ACCEL_M_S2, _PATCH_T0_S, _MAX_DURATION_S,
  _STIFFNESS_N_M, _CELL_AREA_M2, _CELL_SIDE_M, _LOG_EVERY, _FIRST_PASS, _PATCH, _FORCE_N,
@@ -150,7 +160,7 @@ LAST_T_S, SATURATED_S, WAS_SATURATED, STEPS, PHYSICS_STEPS, PLAN_T_S, TIME_S = r
  _PLAN_DURATION_S, _TIMESTEP_S, _TRUE_F_COLUMN, _CONTACT_RADIUS_M,
  _TRUE_TOP_COLUMN, _TOOL_MASS_KG, _CONTROL_DT_S, _PAD_HALF_WIDTH_M,
  _TRUE_LINK_COLUMN, _GAP_ACTIVE, _GAP_OFFSET_M, _GAP_LEAST_N, _GAP_REACH_M,
- _PENALTY) = range(47)  # fmt: skip
+ _PENALTY, _PACE_JERK_M_S3, _SLOW_RATE) = range(49)  # fmt: skip
 _SWEEP = int(Phase.SWEEP)
 
 
@@ -227,12 +237,12 @@ class FastSweep:
         edges, plan = sup.edges, sup.plan
         scalars = np.array([
             sup.last_t_s, sup.saturated_s, float(law.saturated), loop.steps, loop.physics_steps,
-            math.nan, loop.data.time,  # the plan's time: each step writes it
+            sup.target_rate, loop.data.time, sup.slowed_s,
         ])  # fmt: skip
         edge_active = edges is not None and edges.active
         gap = sup.gap_feel
         constants = np.array([
-            sup.clock_t0_s, sup.clock_behind_s, sup.ramp_from_n, sup.ramp_t0_s, sup.ramp_s,
+            *sup.clock_bounds[:2], sup.ramp_from_n, sup.ramp_t0_s, sup.ramp_s,
             sup.force_n, sup.contact_lost_n, stack.contact_threshold_n, float(edge_active),
             edges.behind_m if edges is not None else 0.0,
             edges.ahead_m if edges is not None else 0.0,
@@ -250,6 +260,7 @@ class FastSweep:
             world.true_link_column, float(gap is not None),
             gap.offset_m if gap is not None else 0.0, gap.least_force_n if gap is not None else 0.0,
             gap.reach_m if gap is not None else 0.0, float(cell.cell_penalty is not None),
+            sup.clock_bounds[2], edges.slow_rate if edges is not None else 1.0,
         ])  # fmt: skip
         world_io, arm, dynamics, estimator, hybrid, soil_io, row = self.shared_arguments(
             world, est, law, stack.joint_range_rad, rows_out
@@ -257,7 +268,7 @@ class FastSweep:
         supervisor = (
             sup.plane.origin_m, sup.plane.R_0P, sup.R_work, sup.limits, plan.vertices_uv_m,
             plan.segment_start_s, plan.segment_duration_s, plan.segment_speed_m_s,
-            plan.segment_ramp_s, plan.segment_pass,
+            plan.segment_ramp_s, plan.segment_pass, sup.clock,
         )  # fmt: skip
         args = (
             max_steps, self.calls, self.model_address, self.data_address, scalars,
@@ -317,7 +328,7 @@ class FastSweep:
         loop = self.loop
         loop.stack.steady_steps_taken(
             float(scalars[LAST_T_S]), float(scalars[SATURATED_S]),
-            bool(scalars[WAS_SATURATED]), float(scalars[PLAN_T_S]),
+            bool(scalars[WAS_SATURATED]), float(scalars[TARGET_RATE]), float(scalars[SLOWED_S]),
         )  # fmt: skip
         loop.steps = int(scalars[STEPS])
         loop.physics_steps = int(scalars[PHYSICS_STEPS])
@@ -503,7 +514,7 @@ def _sweep_steps(
     penalty = c[_PENALTY] > 0.0
     (p_NS, kp, ki_dt, kd, integral_limit, integral, posture_q, torque_limit, last_tau) = law
     (plane_origin_0, R_0P, R_work, limits, vertices_uv_m, seg_start_s, seg_duration_s,
-     seg_speed_m_s, seg_ramp_s, seg_pass) = sup  # fmt: skip
+     seg_speed_m_s, seg_ramp_s, seg_pass, clock) = sup  # fmt: skip
     (count, point_sum, normal_sum, last_seen_s, lag_s, map_origin_0, R_0M, u0_m, v0_m,
      map_cell_m) = felt  # fmt: skip
     row_origin_0, R_0R, rows_out = row_io
@@ -518,6 +529,7 @@ def _sweep_steps(
     row[:] = np.nan
     steps, rows, begun = 0, 0, False
     saved = (np.empty_like(est[3]), np.empty(6), np.empty(6), np.empty(3), np.empty(3))
+    clock_next = np.empty_like(clock)  # the raster clock's step, kept if the step is the kernel's
     soil_constants = (c[_SOIL_CELL_M], c[_CELL_SIDE_M], c[_SOIL_THRESHOLD_PA], c[_SOIL_REMOVAL])
     true_at = (int(c[_TRUE_F_COLUMN]), int(c[_TRUE_TOP_COLUMN]), int(c[_TRUE_LINK_COLUMN]))
     load = (est[0], est[1], p_NS)  # the sweep's, held
@@ -542,21 +554,30 @@ def _sweep_steps(
             force_S, 0.0, saturated_s, q_rad, qdot_rad_s,
             joint_range_rad, sweeping, -1.0, p_0S, R_0S, plane_origin_0, R_0P, limits,
         )  # fmt: skip
-        plan_t_s = t_s - c[_CLOCK_T0_S] - c[_CLOCK_BEHIND_S]
+        # --- the raster's clock (RasterClock.advance, paced) and the pace (EdgeWatch.rate) ---
+        clock_next[:] = clock
+        plan_t_s = advance_clock(
+            clock_next, t_s, s[TARGET_RATE], c[_PACE_SPEED_M_S], c[_PACE_ACCEL_M_S2],
+            c[_PACE_JERK_M_S3],
+        )  # fmt: skip
         hand_back = breach != Breach.NONE or plan_t_s >= c[_PLAN_DURATION_S]
         hand_back = hand_back or wrench_S[2] < c[_LOST_N]
+        target_rate = 1.0  # without an edge watch, or with one that cannot slow
         if not hand_back:
             segment, uv_m, uv_dot_m_s, uv_ddot_m_s2 = segment_sample(
                 vertices_uv_m, seg_start_s, seg_duration_s, seg_speed_m_s, seg_ramp_s, plan_t_s
             )
+            rate = clock_next[CLOCK_RATE]
+            if not (rate == 1.0 and clock_next[CLOCK_RATE_DOT] == 0.0):
+                paced_rates(uv_dot_m_s, uv_ddot_m_s2, clock_next)
             if c[_EDGE_ACTIVE] > 0.0:
                 near = edge_near(
                     lag_s, last_seen_s, u0_m, v0_m, map_cell_m, map_origin_0, R_0M,
                     plane_origin_0, R_0P, uv_m, uv_dot_m_s, c[_EDGE_BEHIND_M],
                     c[_EDGE_AHEAD_M], c[_EDGE_ACROSS_M], c[_EDGE_LAG_S], t_s - c[_OWN_PASS_S],
                 )  # fmt: skip
-                hand_back = near == 1  # the pass is to slow down: the Python path ramps
-            if not hand_back and c[_GAP_ACTIVE] > 0.0:  # a gap felt or reached, or ground
+                target_rate = rate if near < 0 else (c[_SLOW_RATE] if near == 1 else 1.0)
+            if c[_GAP_ACTIVE] > 0.0:  # a gap felt or reached, or ground
                 behind_m = cop_behind_m(wrench_S, uv_dot_m_s, R_0P, R_0S, c[_GAP_LEAST_N])
                 hand_back = abs(behind_m) > c[_GAP_OFFSET_M] or gap_under_pad(  # risen: Python's
                     lag_s, u0_m, v0_m, map_cell_m, map_origin_0, R_0M, p_0S, c[_GAP_REACH_M]
@@ -564,6 +585,10 @@ def _sweep_steps(
         if hand_back:  # the step is the Python path's: undo the estimate
             undo_estimate(est, saved)
             break
+        clock[:] = clock_next
+        s[TARGET_RATE] = target_rate
+        if clock[CLOCK_RATE] < 1.0:
+            s[SLOWED_S] += dt_s
         x = min(max((t_s - c[_RAMP_T0_S]) / c[_RAMP_S], 0.0), 1.0)
         ramp = x * x * (3.0 - 2.0 * x)
         force_set_n = c[_RAMP_FROM_N] + (c[_TASK_FORCE_N] - c[_RAMP_FROM_N]) * ramp
@@ -589,7 +614,6 @@ def _sweep_steps(
         est[8][:] = wrench_S  # the estimator's last estimate
         s[LAST_T_S], s[SATURATED_S] = t_s, saturated_s
         s[WAS_SATURATED] = 1.0 if saturated else 0.0
-        s[PLAN_T_S] = plan_t_s
         # --- the world's second half step, the soil, the log row ---
         second_half(
             tau, calls, model, data, world, arm, last_tau, soil, s, c[_TIMESTEP_S],
