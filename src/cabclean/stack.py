@@ -113,13 +113,16 @@ class SteadyMove(NamedTuple):
     patch_started_s: float
     joint_range_rad: np.ndarray  # (n, 2)
     loads: StepLoads
-    ride: RailRide  # a transfer's wait on the rail (``NO_RIDE``: none)
+    ride: RailRide  # a transfer's targets riding with the rail (``NO_RIDE``: none)
 
 
 class RailRide(NamedTuple):
-    """A transfer's wait on the rail (``_Transfer``'s rail stage) for a compiled step: the tool
-    held at the park's end as the base rides from ``from_m`` to ``to_m`` along ``axis_0``, until
-    it has been within ``in_position_m`` of its target for ``settle_s``."""
+    """A transfer's targets riding with the base for a compiled step (``_Transfer.step``): the
+    base's ride from ``from_m`` along ``axis_0`` added to each, the rail heading for ``to_m``.
+    On the rail (``_Transfer``'s rail stage: the park's end held), or with the rail's move
+    overlapped (the park, the traverse, the wait at its end); ``counting``: the step counts
+    how long the rail has been within ``in_position_m`` of its target, and a wait ends once
+    that is ``settle_s``."""
 
     from_m: float
     to_m: float
@@ -127,9 +130,10 @@ class RailRide(NamedTuple):
     in_position_s: float  # how long it has been within ``in_position_m``, to the last step
     in_position_m: float
     settle_s: float
+    counting: bool
 
 
-NO_RIDE = RailRide(0.0, 0.0, np.zeros(3), 0.0, 0.0, math.inf)  # a step on no rail
+NO_RIDE = RailRide(0.0, 0.0, np.zeros(3), 0.0, 0.0, math.inf, False)  # a step on no rail
 
 
 class StepLoads(NamedTuple):
@@ -278,14 +282,19 @@ class _Transfer:
     def steady_targets(self, times_s: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
         """The targets of the park's or the traverse's line at ``times_s`` up to its end, and
         their set points (none: 0; ``supervisor.line_targets``), as ``step`` gives them; on the
-        rail, the park's end held (the ride added in the step, ``steady_ride``); None in a
-        joint move or with the rail's move overlapped (its targets ride with the rail)."""
-        if self.overlapped or self.stage not in ("park", "traverse", "rail"):
+        rail, the park's end held, and with the rail's move overlapped, the traverse's end
+        while the rail rides on (``waiting``), each with the ride added in the step
+        (``steady_ride``); None in a joint move."""
+        if self.stage not in ("park", "traverse", "rail"):
             return None
         if self.stage == "rail":  # the park's end, the ride added in the step (``steady_ride``)
             zero = np.zeros(3)
             held = (MotionTarget(self.line.end_0, zero, zero, self.R_hold_0), 0.0)
             return line_targets(times_s, lambda _: held)
+        if self.waiting(float(times_s[0])):  # the line's end, as its ``at`` gives it
+            return line_targets(
+                times_s, lambda t_s: (MotionTarget(*self.line.at(t_s)[:3], self.R_hold_0), 0.0)
+            )
 
         def target_at(t_s: float) -> tuple[MotionTarget, float] | None:
             p_0, v_0, a_0, done = self.line.at(t_s)
@@ -293,15 +302,20 @@ class _Transfer:
 
         return line_targets(times_s, target_at)
 
+    def waiting(self, t_s: float) -> bool:
+        """Whether at ``t_s`` the tool waits at the overlapped traverse's end for the rail."""
+        return self.overlapped and self.stage == "traverse" and self.line.at(t_s)[3]
+
     def steady_ride(self) -> RailRide:
-        """The rail stage's ride for a compiled step (``NO_RIDE`` in any other stage)."""
-        if self.stage != "rail":
+        """The ride of a compiled step on the rail or with the rail's move overlapped
+        (``NO_RIDE`` in any other stage)."""
+        if self.stage != "rail" and not self.overlapped:
             return NO_RIDE
         axis_0 = self.job.rail_axis_0
         assert axis_0 is not None and self.rail_to_m is not None, "a rail move on a rail"
         return RailRide(
             self.rail_from_m, self.rail_to_m, axis_0, self.in_position_s, RAIL_IN_POSITION_M,
-            RAIL_SETTLE_S,
+            RAIL_SETTLE_S, counting=self.stage != "park",
         )  # fmt: skip
 
     def _rail_settled(self, rail_position_m: float, dt_s: float) -> bool:
@@ -557,7 +571,8 @@ class CleaningStack:
         table = transfer.steady_targets(times_s)
         if table is None:
             return None
-        phase = Phase.RAIL if transfer.stage == "rail" else Phase.MOVE
+        waits = transfer.stage == "rail" or transfer.waiting(float(times_s[0]))
+        phase = Phase.RAIL if waits else Phase.MOVE
         return self.supervisor.line_state(*table)._replace(
             phase=phase, free_air_S=np.zeros(3), ref_uv_m=_NO_REFERENCE
         )

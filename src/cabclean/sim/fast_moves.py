@@ -75,7 +75,7 @@ FIRST_BATCH = 8  # the targets computed for a first try of the kernel, after a s
  _SOIL_THRESHOLD_PA, _SOIL_REMOVAL, _TIMESTEP_S, _TRUE_F_COLUMN, _CONTACT_RADIUS_M,
  _TRUE_TOP_COLUMN, _TOOL_MASS_KG, _CONTROL_DT_S, _PAD_HALF_WIDTH_M, _TRUE_LINK_COLUMN,
  _PENALTY, _THRESHOLD_N, _FREE_MOVE_LIMIT_N, _RAIL_ACTUATOR, _RAIL_QPOS, _RIDE_FROM_M,
- _RIDE_TO_M, _IN_POSITION_M, _SETTLE_S) = range(32)  # fmt: skip
+ _RIDE_TO_M, _IN_POSITION_M, _SETTLE_S, _RIDING, _COUNTING) = range(34)  # fmt: skip
 _IN_POSITION_S = 7  # after the entries shared with ``fast_sweep``'s: the rail in position since
 _MOVE, _APPROACH, _CONTACT = int(Phase.MOVE), int(Phase.APPROACH), int(Phase.CONTACT)
 _RAIL = int(Phase.RAIL)
@@ -178,7 +178,7 @@ class FastMoves:
             float(cell.cell_penalty is not None), line.contact_threshold_n,
             line.free_move_limit_n, -1 if rail is None else rail.actuator_id,
             -1 if rail is None else rail.qpos_adr, ride.from_m, ride.to_m, ride.in_position_m,
-            ride.settle_s,
+            ride.settle_s, float(ride is not NO_RIDE), float(ride.counting),
         ])  # fmt: skip
         world_io, arm, dynamics, estimator, hybrid, soil_io, row = sweep.shared_arguments(
             world, est, law, stack.joint_range_rad, rows_out
@@ -257,11 +257,11 @@ def _line_steps(
                 hand_back = hand_back or wrench_S[2] - free_air_S[2] > c[_THRESHOLD_N]
         elif phase in (_MOVE, _RAIL):  # a free move's check; a lift-off has none
             hand_back = math.sqrt(fx * fx + fy * fy + fz * fz) > c[_FREE_MOVE_LIMIT_N]
-        if phase == _RAIL:  # in position long enough: the transfer's next stage is Python's
-            rail_m = qpos[rail_qpos]  # ``_Transfer._rail_settled``
-            near = abs(rail_m - c[_RIDE_TO_M]) < c[_IN_POSITION_M]
+        if c[_COUNTING] > 0.0:  # the rail's time in position (``_Transfer._rail_settled``)
+            near = abs(qpos[rail_qpos] - c[_RIDE_TO_M]) < c[_IN_POSITION_M]
             in_position_s = in_position_s + c[_CONTROL_DT_S] if near else 0.0
-            hand_back = hand_back or in_position_s >= c[_SETTLE_S]
+            if phase == _RAIL:  # in position long enough: the transfer's next stage is Python's
+                hand_back = hand_back or in_position_s >= c[_SETTLE_S]
         if hand_back:  # the step is the Python path's: undo the estimate
             undo_estimate(est, saved)
             break
@@ -275,7 +275,7 @@ def _line_steps(
             target_v_0 = targets[steps, 3:6]
             target_a_0 = targets[steps, 6:9]
             target_R_0 = targets[steps, 9:18].reshape((3, 3))
-            if phase == _RAIL:  # the park's end rides with the base (``_Transfer.step``)
+            if c[_RIDING] > 0.0:  # the target rides with the base (``_Transfer.step``)
                 ride_m = qpos[rail_qpos] - c[_RIDE_FROM_M]
                 ridden_0 = np.empty(3)
                 for k in range(3):
