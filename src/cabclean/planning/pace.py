@@ -130,7 +130,7 @@ def _start_ramp(
     _set_ramp(clock, duration_s, target)
 
 
-@kernel(inline=True)
+@kernel(args(VEC, "float64", "float64"), inline=True)
 def _set_ramp(clock: np.ndarray, duration_s: float, target: float) -> None:
     """The clock heads for ``target`` from its last step on, in ``duration_s``."""
     clock[CLOCK_RAMPING] = 1.0
@@ -163,7 +163,7 @@ def advance_clock(
     return clock[CLOCK_PLAN_T_S]
 
 
-@kernel(inline=True)
+@kernel(args(VEC, VEC, VEC), inline=True)
 def paced_rates(uv_dot_m_s: np.ndarray, uv_ddot_m_s2: np.ndarray, clock: np.ndarray) -> None:
     """The plan's sample's rates (``uv_dot_m_s``, ``uv_ddot_m_s2``, in place) in the sweep's
     time, the clock's rate and its change applied."""
@@ -186,10 +186,6 @@ class RasterClock:
         self.state[CLOCK_RATE] = self.state[CLOCK_TARGET] = 1.0
 
     @property
-    def t0_s(self) -> float:
-        return float(self.state[CLOCK_T0_S])
-
-    @property
     def rate(self) -> float:
         return float(self.state[CLOCK_RATE])
 
@@ -201,18 +197,6 @@ class RasterClock:
     @property
     def plan_t_s(self) -> float:
         return float(self.state[CLOCK_PLAN_T_S])
-
-    @property
-    def steady(self) -> bool:
-        """Whether it runs at the plan's speed and heads for no other rate: ``advance`` towards
-        1 then gives ``t_s - t0_s - behind_s``, and ``paced`` the plan's own sample."""
-        at_speed = self.rate == 1.0 and self.rate_dot == 0.0
-        return at_speed and self.state[CLOCK_RAMPING] == 0.0 and self.state[CLOCK_TARGET] == 1.0
-
-    @property
-    def behind_s(self) -> float:
-        """What slowing has cost so far: the sweep's time less the raster's, once steady."""
-        return float(self.state[CLOCK_BEHIND_S])
 
     @property
     def bounds(self) -> tuple[float, float, float]:
