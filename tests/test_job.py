@@ -353,6 +353,42 @@ def test_the_viewer_opens_with_its_panels_hidden_and_framed_before_its_first_fra
     assert np.allclose(first, [*expected.lookat, expected.distance])
 
 
+def test_under_the_viewer_the_trial_runs_compiled_and_logs_what_it_logs_without(
+    monkeypatch: pytest.MonkeyPatch, tmp_path: Path
+) -> None:
+    """The compiled steps' chunks end at each of the viewer's frames (every
+    ``VIEWER_SYNC_STEPS``), so the viewer shows the trial a run without it makes, row for row,
+    and nearly every step is the kernels'. Real-time pacing is skipped (no sleep)."""
+    import mujoco.viewer
+
+    from cabclean.sim import trial as trial_module
+
+    opened: list[RecordingViewer] = []
+
+    def launch_passive(model: Any, data: Any, **options: Any) -> RecordingViewer:
+        opened.append(RecordingViewer(options))
+        return opened[-1]
+
+    monkeypatch.setattr(mujoco.viewer, "launch_passive", launch_passive)
+    monkeypatch.setattr(trial_module.time, "sleep", lambda _: None)
+    short_patch = [
+        "task.scope=patch", "task.region.u_min_m=0.45", "task.region.u_max_m=0.80",
+        "task.region.v_min_m=1.05", "task.region.v_max_m=1.23", "output.images=false",
+        "output.report=false",
+    ]  # fmt: skip
+    config = load_config(None, short_patch)
+    viewed = run_trial(config, tmp_path / "viewed", progress=False, viewer=True)
+    plain = run_trial(config, tmp_path / "plain", progress=False)
+    a, b = (read_log(result.out_dir / "trial.parquet").columns for result in (viewed, plain))
+    assert a.keys() == b.keys()
+    assert [k for k in a if not np.array_equal(a[k], b[k], equal_nan=True)] == []
+    timing = viewed.metrics["timing"]
+    assert timing["compiled_steps"] > 0.99 * timing["control_steps"]
+    (viewer,) = opened
+    frames = timing["control_steps"] // trial_module.VIEWER_SYNC_STEPS
+    assert len(viewer.cameras_at_sync) >= frames  # the first frame, then one each 16 steps
+
+
 # --- sweeps over jobs -----------------------------------------------------------------------------
 def test_a_sweep_of_whole_front_jobs_summarises_each_job(
     cab_job: TrialResult, tmp_path: Path

@@ -30,9 +30,9 @@ which asks the supervisor, the estimator and the controller: no learned surface 
 the set point's ramp done, the raster not slowed for the torques or a gap) each say so, and
 hand over the state it runs on: their own arrays, which it advances in place (the raster's
 clock among them), and their scalars, which ``FastSweep`` hands back once a chunk has run
-(``steady_steps_taken``). With the viewer the loop stays in Python. ``MjModel._address`` and
-``MjData._address``, the structs' addresses, are private to MuJoCo's Python bindings, which
-give them under no public name.
+(``steady_steps_taken``). Under the viewer or a video the chunks end at each frame's step
+(``TrialRun.run``). ``MjModel._address`` and ``MjData._address``, the structs' addresses, are
+private to MuJoCo's Python bindings, which give them under no public name.
 """
 
 from __future__ import annotations

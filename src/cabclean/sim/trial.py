@@ -368,6 +368,7 @@ class TrialOutcome(NamedTuple):
 
 
 LIVE_PERIOD_S = 1.0 / 30.0  # wall time between the snapshots a live view reads
+VIEWER_SYNC_STEPS = 16  # the viewer's frame, one each this many control steps
 LIVE_GROUPS = 3  # the geom groups 0, 1, 2 that MuJoCo's viewer shows by default
 LIVE_COLUMNS = ("t_s", "phase", "patch_index", "px_m", "py_m", "pz_m", "sensor_fz_n", "setpoint_n")
 
@@ -545,7 +546,13 @@ class TrialRun:
                 film.take()
                 stream()
 
-            fast = self.compiled_sweep and not viewer
+            def chunk_steps() -> int:
+                """Control steps until the next video frame or the viewer's, whichever first."""
+                steps = film.steps_to_next()
+                if viewer:
+                    steps = min(steps, VIEWER_SYNC_STEPS - loop.steps % VIEWER_SYNC_STEPS)
+                return steps
+
             try:
                 _run(
                     loop,
@@ -553,9 +560,9 @@ class TrialRun:
                     self.config,
                     after_step,
                     requests,
-                    fast,
+                    self.compiled_sweep,
                     self._patch_started,
-                    film.steps_to_next,
+                    chunk_steps,
                 )
             finally:
                 if live is not None:
@@ -734,7 +741,8 @@ def _describe(loop: TrialLoop) -> str:
 def passive_viewer(enabled: bool, loop: TrialLoop) -> Iterator[Callable[[], None]]:
     """MuJoCo's passive viewer, paced to real time (needs a screen), its panels hidden (Tab and
     Shift-Tab show them), framed on the arm and its patch from the first frame, and framed
-    afresh on each new patch (the user may move the camera in between)."""
+    afresh on each new patch (the user may move the camera in between); a frame each
+    ``VIEWER_SYNC_STEPS`` control steps, at which the compiled steps' chunks end."""
     if not enabled:
         yield lambda: None
         return
@@ -757,7 +765,7 @@ def passive_viewer(enabled: bool, loop: TrialLoop) -> Iterator[Callable[[], None
         handle.sync()
 
         def sync() -> None:
-            if loop.steps % 16 == 0:
+            if loop.steps % VIEWER_SYNC_STEPS == 0:
                 frame_new_patch()
                 handle.sync()
                 ahead_s = loop.data.time - (time.perf_counter() - wall_start)
