@@ -97,7 +97,7 @@ class FastMoves:
         the next step is begun, as ``FastSweep.run``."""
         loop = self.loop
         world = loop.steady_step(rail_moving=True)
-        if world is None:
+        if world is None or world.physics_per_control != 1:  # held steps: the sweep's alone
             return 0, False
         log_every = loop.config.sim.log_every
         rows_out = writer.free_rows()
@@ -299,7 +299,7 @@ def _line_steps(
             ctrl[rail_actuator] = rail_controls[steps]
         second_half(
             tau, calls, model, data, world, arm, last_tau, soil, s, c[_TIMESTEP_S],
-            int(c[_SOIL_EVERY]), c[_CELL_AREA_M2], soil_constants, penalty,
+            int(c[_SOIL_EVERY]), c[_CELL_AREA_M2], soil_constants, penalty, 0,
         )  # fmt: skip
         steps += 1
         begun = False

@@ -24,15 +24,16 @@ the same to the last digit (``tests/test_fast_sweep.py``). The
 Python path stays the reference and the readable form; this module is its compiled twin for
 the steady sweep.
 
-A step is the kernel's when the loop (``SweepLoop.steady_step``: one physics step per control
-step, no sensor fault or delay, the rail at rest) and the stack (``CleaningStack.steady_step``,
-which asks the supervisor, the estimator and the controller: no learned surface fed forward,
-the set point's ramp done, the raster not slowed for the torques or a gap) each say so, and
-hand over the state it runs on: their own arrays, which it advances in place (the raster's
-clock among them), and their scalars, which ``FastSweep`` hands back once a chunk has run
-(``steady_steps_taken``). Under the viewer or a video the chunks end at each frame's step
-(``TrialRun.run``). ``MjModel._address`` and ``MjData._address``, the structs' addresses, are
-private to MuJoCo's Python bindings, which give them under no public name.
+A step is the kernel's when the loop (``SweepLoop.steady_step``: no sensor fault or delay, the
+rail at rest; below 1 kHz of control the kernel takes the held physics steps too) and the
+stack (``CleaningStack.steady_step``, which asks the supervisor, the estimator and the
+controller: no learned surface fed forward, the set point's ramp done, the raster not slowed
+for the torques or a gap) each say so, and hand over the state it runs on: their own arrays,
+which it advances in place (the raster's clock among them), and their scalars, which
+``FastSweep`` hands back once a chunk has run (``steady_steps_taken``). Under the viewer or a
+video the chunks end at each frame's step (``TrialRun.run``). ``MjModel._address`` and
+``MjData._address``, the structs' addresses, are private to MuJoCo's Python bindings, which
+give them under no public name.
 """
 
 from __future__ import annotations
@@ -82,6 +83,7 @@ class MujocoCalls(NamedTuple):
 
     step1: int
     step2: int
+    step: int  # a whole held physics step (``TrialLoop._physics_step``)
     fullM: int
     jacSite: int
     jacDot: int
@@ -97,7 +99,7 @@ def mujoco_calls() -> MujocoCalls:
     the ``mujoco`` package loaded."""
     library = ctypes.CDLL(str(next(Path(mujoco.__file__).parent.glob("libmujoco.so*"))))
     names = (
-        "mj_step1", "mj_step2", "mj_fullM", "mj_jacSite", "mj_jacDot", "mj_kinematics",
+        "mj_step1", "mj_step2", "mj_step", "mj_fullM", "mj_jacSite", "mj_jacDot", "mj_kinematics",
         "mj_comPos", "mj_makeM", "mj_comVel", "mj_rne",
     )  # fmt: skip
     addresses = (ctypes.cast(getattr(library, name), ctypes.c_void_p).value for name in names)
@@ -117,6 +119,7 @@ class LoopState(NamedTuple):
     true_top_column: int  # the log's ``true_contact_top_m``
     true_link_column: int  # the log's ``true_link_force_n``
     row_width: int  # the log's columns
+    physics_per_control: int  # physics steps a control step, the torques held after the first
 
 
 class SweepLoop(Protocol):
@@ -160,7 +163,7 @@ SLOWED_S = 7  # ... but this, the sweep's own: its time below the plan's speed
  _PLAN_DURATION_S, _TIMESTEP_S, _TRUE_F_COLUMN, _CONTACT_RADIUS_M,
  _TRUE_TOP_COLUMN, _TOOL_MASS_KG, _CONTROL_DT_S, _PAD_HALF_WIDTH_M,
  _TRUE_LINK_COLUMN, _GAP_ACTIVE, _GAP_OFFSET_M, _GAP_LEAST_N, _GAP_REACH_M,
- _PENALTY, _PACE_JERK_M_S3, _SLOW_RATE) = range(49)  # fmt: skip
+ _PENALTY, _PACE_JERK_M_S3, _SLOW_RATE, _HELD_STEPS) = range(50)  # fmt: skip
 _SWEEP = int(Phase.SWEEP)
 
 
@@ -261,6 +264,7 @@ class FastSweep:
             gap.offset_m if gap is not None else 0.0, gap.least_force_n if gap is not None else 0.0,
             gap.reach_m if gap is not None else 0.0, float(cell.cell_penalty is not None),
             sup.clock_bounds[2], edges.slow_rate if edges is not None else 1.0,
+            world.physics_per_control - 1,
         ])  # fmt: skip
         world_io, arm, dynamics, estimator, hybrid, soil_io, row = self.shared_arguments(
             world, est, law, stack.joint_range_rad, rows_out
@@ -445,22 +449,52 @@ def undo_estimate(est: Any, saved: Any) -> None:
 def second_half(
     tau: np.ndarray, calls: MujocoCalls, model: int, data: int, world: Any, arm: Any,
     last_tau: np.ndarray, soil: Any, s: np.ndarray, timestep_s: float, soil_every: int,
-    cell_area_m2: float, soil_constants: Any, penalty: bool,
+    cell_area_m2: float, soil_constants: Any, penalty: bool, held_steps: int,
 ) -> None:  # fmt: skip
-    """The torques applied and the world's second half step (``TrialLoop._physics_step``):
-    the penalty forces' sensors, the clock (``s[time_index]``), and every ``soil_every``-th
-    physics step the soil wiped (``SoilMap.apply_pad``)."""
-    sensordata = world[10]
-    contact_force_adr, all_site_xpos = world[15], world[16]
-    cell_force_0, cell_normal_n = world[19][7], world[19][8]
+    """The torques applied and the world's second half step, then ``held_steps`` whole
+    physics steps with them held (``TrialLoop._physics_step``), each ended by
+    ``physics_step_done``; the control step counted."""
     ctrl, actuators = arm[2], arm[5]
-    (removed, pressed, uv_at_index0_m, touch_sites, soil_origin_0, R_0Q, cells_uv_prev,
-     touch_adr) = soil  # fmt: skip
-    soil_cell_m, cell_side_m, threshold_pa, removal = soil_constants
     for a in range(tau.size):
         ctrl[actuators[a]] = tau[a]
         last_tau[a] = tau[a]
     void_call(calls.step2, (model, data))
+    physics_step_done(world, soil, s, timestep_s, soil_every, cell_area_m2, soil_constants, penalty)
+    if held_steps > 0:
+        (geom_xpos, spheres, p_0H, R_0H, heights_m, dx_m, dy_m, reach_m, mocap_pos, mocap_quat,
+         _, _, _, _, _, _, _, _, _, pressed) = world  # fmt: skip
+        (cell_bodies, cell_roots, xipos, subtree_com, cvel, penalty_law, xfrc_applied,
+         cell_force_0, cell_normal_n) = pressed  # fmt: skip
+        for _ in range(held_steps):
+            if penalty:  # the cells' forces between the two halves
+                void_call(calls.step1, (model, data))
+                penalty_forces(geom_xpos, spheres, p_0H, R_0H, heights_m, dx_m, dy_m, reach_m,
+                               cell_bodies, cell_roots, xipos, subtree_com, cvel, penalty_law,
+                               xfrc_applied, cell_force_0, cell_normal_n)  # fmt: skip
+                void_call(calls.step2, (model, data))
+            else:
+                tangent_planes(geom_xpos, spheres, p_0H, R_0H, heights_m, dx_m, dy_m, reach_m,
+                               mocap_pos, mocap_quat)  # fmt: skip
+                void_call(calls.step, (model, data))
+            physics_step_done(
+                world, soil, s, timestep_s, soil_every, cell_area_m2, soil_constants, penalty
+            )  # fmt: skip
+    s[STEPS] += 1.0
+
+
+@kernel(inline=True)
+def physics_step_done(
+    world: Any, soil: Any, s: np.ndarray, timestep_s: float, soil_every: int,
+    cell_area_m2: float, soil_constants: Any, penalty: bool,
+) -> None:  # fmt: skip
+    """After a physics step: the penalty forces' sensors, the clock (``s[TIME_S]``), and
+    every ``soil_every``-th physics step the soil wiped (``SoilMap.apply_pad``)."""
+    sensordata = world[10]
+    contact_force_adr, all_site_xpos = world[15], world[16]
+    cell_force_0, cell_normal_n = world[19][7], world[19][8]
+    (removed, pressed, uv_at_index0_m, touch_sites, soil_origin_0, R_0Q, cells_uv_prev,
+     touch_adr) = soil  # fmt: skip
+    soil_cell_m, cell_side_m, threshold_pa, removal = soil_constants
     if penalty:
         penalty_sensed(sensordata, touch_adr, contact_force_adr, cell_force_0, cell_normal_n)
     s[TIME_S] = s[TIME_S] + timestep_s  # as mj_step2 advances it
@@ -476,7 +510,6 @@ def second_half(
             removed, pressed, cells_uv, pressure_pa, slide_m, uv_at_index0_m, soil_cell_m,
             cell_side_m, threshold_pa, removal,
         )  # fmt: skip
-    s[STEPS] += 1.0
 
 
 @kernel(inline=True)
@@ -617,7 +650,7 @@ def _sweep_steps(
         # --- the world's second half step, the soil, the log row ---
         second_half(
             tau, calls, model, data, world, arm, last_tau, soil, s, c[_TIMESTEP_S],
-            int(c[_SOIL_EVERY]), c[_CELL_AREA_M2], soil_constants, penalty,
+            int(c[_SOIL_EVERY]), c[_CELL_AREA_M2], soil_constants, penalty, int(c[_HELD_STEPS]),
         )  # fmt: skip
         steps += 1
         begun = False

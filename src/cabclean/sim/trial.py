@@ -153,11 +153,12 @@ class TrialLoop:
 
     def steady_step(self, rail_moving: bool = False) -> LoopState | None:
         """The loop's part of its next step if that can be a compiled steady sweep's
-        (``FastSweep``): one physics step a control step on the cells' planes or penalty
-        contact, no sensor fault or delay, the rail at rest; else None. ``rail_moving``: the
+        (``FastSweep``): on the cells' planes or penalty contact (``physics_per_control``
+        physics steps a control step, the torques held after the first), no sensor fault or
+        delay, the rail at rest; else None. ``rail_moving``: the
         rail may move (the line moves' kernel sets its servo's control, ``rail_controls``),
         unless the controller's own model rides with it (``_carry_own_model``)."""
-        if not self.cell.compiled_contact or self.physics_per_control != 1:
+        if not self.cell.compiled_contact:
             return None
         if not self.sensor_faults.clean or self.sensor_delay.steps or self.torque_delay.steps:
             return None
@@ -183,6 +184,7 @@ class TrialLoop:
         return LoopState(
             self._cells_uv_prev, self._touch_sites, self._cell_area_m2, plane, first_pass,
             c["true_fx_n"], c["true_contact_top_m"], c["true_link_force_n"], len(self._rows.row),
+            self.physics_per_control,
         )  # fmt: skip
 
     def step(self, interrupt: bool, begun: bool = False) -> np.ndarray:
