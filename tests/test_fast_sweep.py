@@ -104,6 +104,7 @@ def _same_trial(compiled: TrialResult, python: TrialResult) -> None:
         ("overlapped_rail", [*REDUCED_FRONT, "task.rail_overlap=true"]),
         ("held_torques", [*SHORT_PATCH, "control.rate_hz=500"]),
         ("held_penalty", [*SHORT_PATCH, "control.rate_hz=500", "sim.cell_contact=penalty"]),
+        ("held_rail", [*REDUCED_FRONT, "control.rate_hz=500", "task.rail_overlap=true"]),
         ("adapted_contact", [*SHORT_PATCH, "task.adaptive_contact=true"]),
     ],
 )
@@ -119,15 +120,14 @@ def test_the_compiled_sweep_gives_the_python_loops_trial_to_the_last_digit(
 
 # The compiled kernels' least share of each case's steps (the sweep's and the line moves'), a
 # little under what they ran on 2026-12-21: nearly all on a patch, the paced crossings and a
-# transfer overlapped with the rail's move too (0.999 of theirs); a gap felt and crossed, the
-# start-up's identification poses (own_model), an adapted first contact and, under torques held
-# over two physics steps (500 Hz control at 1 ms), the line moves stay in Python (0.63 of the
-# short patch's steps compiled).
+# transfer overlapped with the rail's move and torques held over two physics steps (500 Hz
+# control at 1 ms) too (0.998-0.999 of theirs); a gap felt and crossed, the start-up's
+# identification poses (own_model) and an adapted first contact stay in Python.
 KERNEL_SHARE = {
     "cab_patch": 0.99, "paced_step": 0.99, "reduced_front": 0.99, "snag": 0.85, "own_model": 0.44,
     "joint_friction": 0.99, "gap_felt": 0.65, "penalty": 0.99, "cruising_lag": 0.99,
     "time_optimal_lines": 0.93, "adapted_contact": 0.7, "overlapped_rail": 0.99,
-    "held_torques": 0.6, "held_penalty": 0.6,
+    "held_torques": 0.99, "held_penalty": 0.99, "held_rail": 0.99,
 }  # fmt: skip
 
 

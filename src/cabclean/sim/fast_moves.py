@@ -75,7 +75,7 @@ FIRST_BATCH = 8  # the targets computed for a first try of the kernel, after a s
  _SOIL_THRESHOLD_PA, _SOIL_REMOVAL, _TIMESTEP_S, _TRUE_F_COLUMN, _CONTACT_RADIUS_M,
  _TRUE_TOP_COLUMN, _TOOL_MASS_KG, _CONTROL_DT_S, _PAD_HALF_WIDTH_M, _TRUE_LINK_COLUMN,
  _PENALTY, _THRESHOLD_N, _FREE_MOVE_LIMIT_N, _RAIL_ACTUATOR, _RAIL_QPOS, _RIDE_FROM_M,
- _RIDE_TO_M, _IN_POSITION_M, _SETTLE_S, _RIDING, _COUNTING) = range(34)  # fmt: skip
+ _RIDE_TO_M, _IN_POSITION_M, _SETTLE_S, _RIDING, _COUNTING, _HELD) = range(35)  # fmt: skip
 _IN_POSITION_S = 7  # after the entries shared with ``fast_sweep``'s: the rail in position since
 _MOVE, _APPROACH, _CONTACT = int(Phase.MOVE), int(Phase.APPROACH), int(Phase.CONTACT)
 _RAIL = int(Phase.RAIL)
@@ -97,7 +97,7 @@ class FastMoves:
         the next step is begun, as ``FastSweep.run``."""
         loop = self.loop
         world = loop.steady_step(rail_moving=True)
-        if world is None or world.physics_per_control != 1:  # held steps: the sweep's alone
+        if world is None:
             return 0, False
         log_every = loop.config.sim.log_every
         rows_out = writer.free_rows()
@@ -105,11 +105,12 @@ class FastMoves:
         count = min(max_steps, room, self._batch)
         if count <= 0:
             return 0, False
-        times_s = self._times_s(count)
-        stack = loop.stack.steady_line(times_s)
+        held = world.physics_per_control  # physics steps a control step, the torques held
+        physics_times_s = self._times_s(count * held)
+        stack = loop.stack.steady_line(physics_times_s[::held])  # the control steps' times
         if stack is None:
             return 0, False
-        rail_controls = loop.rail_controls(times_s[: len(stack.supervisor.targets)])
+        rail_controls = loop.rail_controls(physics_times_s[: len(stack.supervisor.targets) * held])
         args, scalars = self._arguments(rows_out, world, stack, rail_controls)
         steps, rows, begun = _line_steps(*args)
         targets = len(stack.supervisor.targets)
@@ -145,8 +146,8 @@ class FastMoves:
         return _line_steps, args
 
     def _times_s(self, count: int) -> np.ndarray:
-        """The next ``count`` steps' times, each the last plus the physics step, as MuJoCo's
-        clock adds it."""
+        """The next ``count`` physics steps' times, each the last plus the physics step, as
+        MuJoCo's clock adds it."""
         t_s, step_s = float(self.loop.data.time), float(self.loop.model.opt.timestep)
         times_s = np.empty(count)
         for k in range(count):
@@ -158,7 +159,7 @@ class FastMoves:
         self, rows_out: np.ndarray, world: LoopState, stack: SteadyMove,
         rail_controls: np.ndarray,
     ) -> tuple[tuple[Any, ...], np.ndarray]:  # fmt: skip
-        """``rail_controls``: the rail servo's control at each step (none: no rail)."""
+        """``rail_controls``: the rail servo's control at each physics step (none: no rail)."""
         loop, sweep = self.loop, self.sweep
         cell, soil = loop.cell, loop.soil.grids
         line, est, law, ride = stack.supervisor, stack.estimator, stack.law, stack.ride
@@ -179,6 +180,7 @@ class FastMoves:
             line.free_move_limit_n, -1 if rail is None else rail.actuator_id,
             -1 if rail is None else rail.qpos_adr, ride.from_m, ride.to_m, ride.in_position_m,
             ride.settle_s, float(ride is not NO_RIDE), float(ride.counting),
+            world.physics_per_control - 1,
         ])  # fmt: skip
         world_io, arm, dynamics, estimator, hybrid, soil_io, row = sweep.shared_arguments(
             world, est, law, stack.joint_range_rad, rows_out
@@ -211,8 +213,9 @@ def _line_steps(
     (targets, set_points_n, gravity_maps_F, shifts_SF, points_NS, free_air_S, plane_origin_0,
      R_0P, limits, ref_uv_m, start_uv_m, start_uv_dot_m_s, start_uv_ddot_m_s2, R_work,
      rail_controls, ride_axis_0) = line  # fmt: skip
-    qpos, ctrl = arm[0], arm[2]
+    qpos = arm[0]
     rail_actuator, rail_qpos = int(c[_RAIL_ACTUATOR]), int(c[_RAIL_QPOS])
+    held = int(c[_HELD]) + 1  # physics steps a control step
     row_origin_0, R_0R, rows_out = row_io
     phase, no_pass = int(c[_PHASE]), int(-1)  # noqa: RUF046, UP018  (values: see below)
     # Flags as values, not literals (see ``fast_sweep._sweep_steps``).
@@ -294,12 +297,12 @@ def _line_steps(
         s[LAST_T_S], s[SATURATED_S] = t_s, saturated_s
         s[WAS_SATURATED] = 1.0 if saturated else 0.0
         s[_IN_POSITION_S] = in_position_s
-        # --- the world's second half step (the rail's servo first), the soil, the log row ---
-        if rail_actuator >= 0:
-            ctrl[rail_actuator] = rail_controls[steps]
+        # --- the world's second half step and the held ones (the rail's servo first in each),
+        # the soil, the log row ---
         second_half(
             tau, calls, model, data, world, arm, last_tau, soil, s, c[_TIMESTEP_S],
-            int(c[_SOIL_EVERY]), c[_CELL_AREA_M2], soil_constants, penalty, 0,
+            int(c[_SOIL_EVERY]), c[_CELL_AREA_M2], soil_constants, penalty, held - 1,
+            (rail_actuator, rail_controls, steps * held),
         )  # fmt: skip
         steps += 1
         begun = False

@@ -449,15 +449,19 @@ def undo_estimate(est: Any, saved: Any) -> None:
 def second_half(
     tau: np.ndarray, calls: MujocoCalls, model: int, data: int, world: Any, arm: Any,
     last_tau: np.ndarray, soil: Any, s: np.ndarray, timestep_s: float, soil_every: int,
-    cell_area_m2: float, soil_constants: Any, penalty: bool, held_steps: int,
+    cell_area_m2: float, soil_constants: Any, penalty: bool, held_steps: int, rail: Any,
 ) -> None:  # fmt: skip
     """The torques applied and the world's second half step, then ``held_steps`` whole
     physics steps with them held (``TrialLoop._physics_step``), each ended by
-    ``physics_step_done``; the control step counted."""
+    ``physics_step_done``; the control step counted. ``rail``: the rail servo's actuator (-1:
+    none set), its control at each physics step and this one's first's index there."""
     ctrl, actuators = arm[2], arm[5]
+    rail_actuator, rail_controls, rail_index = rail
     for a in range(tau.size):
         ctrl[actuators[a]] = tau[a]
         last_tau[a] = tau[a]
+    if rail_actuator >= 0:
+        ctrl[rail_actuator] = rail_controls[rail_index]
     void_call(calls.step2, (model, data))
     physics_step_done(world, soil, s, timestep_s, soil_every, cell_area_m2, soil_constants, penalty)
     if held_steps > 0:
@@ -465,7 +469,9 @@ def second_half(
          _, _, _, _, _, _, _, _, _, pressed) = world  # fmt: skip
         (cell_bodies, cell_roots, xipos, subtree_com, cvel, penalty_law, xfrc_applied,
          cell_force_0, cell_normal_n) = pressed  # fmt: skip
-        for _ in range(held_steps):
+        for held in range(1, held_steps + 1):
+            if rail_actuator >= 0:
+                ctrl[rail_actuator] = rail_controls[rail_index + held]
             if penalty:  # the cells' forces between the two halves
                 void_call(calls.step1, (model, data))
                 penalty_forces(geom_xpos, spheres, p_0H, R_0H, heights_m, dx_m, dy_m, reach_m,
@@ -557,7 +563,7 @@ def _sweep_steps(
     sweeping, hybrid, prioritise = bool(True), bool(True), bool(False)  # noqa: UP018
     phase = int(_SWEEP)
     log_every = int(c[_LOG_EVERY])
-    zero2 = np.zeros(2)
+    zero2, no_rail = np.zeros(2), np.zeros(0)
     row = np.empty(rows_out.shape[1])
     row[:] = np.nan
     steps, rows, begun = 0, 0, False
@@ -651,6 +657,7 @@ def _sweep_steps(
         second_half(
             tau, calls, model, data, world, arm, last_tau, soil, s, c[_TIMESTEP_S],
             int(c[_SOIL_EVERY]), c[_CELL_AREA_M2], soil_constants, penalty, int(c[_HELD_STEPS]),
+            (-1, no_rail, 0),  # the rail at rest
         )  # fmt: skip
         steps += 1
         begun = False
