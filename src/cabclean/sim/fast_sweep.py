@@ -83,7 +83,6 @@ class MujocoCalls(NamedTuple):
 
     step1: int
     step2: int
-    step: int  # a whole held physics step (``TrialLoop._physics_step``)
     fullM: int
     jacSite: int
     jacDot: int
@@ -99,7 +98,7 @@ def mujoco_calls() -> MujocoCalls:
     the ``mujoco`` package loaded."""
     library = ctypes.CDLL(str(next(Path(mujoco.__file__).parent.glob("libmujoco.so*"))))
     names = (
-        "mj_step1", "mj_step2", "mj_step", "mj_fullM", "mj_jacSite", "mj_jacDot", "mj_kinematics",
+        "mj_step1", "mj_step2", "mj_fullM", "mj_jacSite", "mj_jacDot", "mj_kinematics",
         "mj_comPos", "mj_makeM", "mj_comVel", "mj_rne",
     )  # fmt: skip
     addresses = (ctypes.cast(getattr(library, name), ctypes.c_void_p).value for name in names)
@@ -460,31 +459,15 @@ def second_half(
     for a in range(tau.size):
         ctrl[actuators[a]] = tau[a]
         last_tau[a] = tau[a]
-    if rail_actuator >= 0:
-        ctrl[rail_actuator] = rail_controls[rail_index]
-    void_call(calls.step2, (model, data))
-    physics_step_done(world, soil, s, timestep_s, soil_every, cell_area_m2, soil_constants, penalty)
-    if held_steps > 0:
-        (geom_xpos, spheres, p_0H, R_0H, heights_m, dx_m, dy_m, reach_m, mocap_pos, mocap_quat,
-         _, _, _, _, _, _, _, _, _, pressed) = world  # fmt: skip
-        (cell_bodies, cell_roots, xipos, subtree_com, cvel, penalty_law, xfrc_applied,
-         cell_force_0, cell_normal_n) = pressed  # fmt: skip
-        for held in range(1, held_steps + 1):
-            if rail_actuator >= 0:
-                ctrl[rail_actuator] = rail_controls[rail_index + held]
-            if penalty:  # the cells' forces between the two halves
-                void_call(calls.step1, (model, data))
-                penalty_forces(geom_xpos, spheres, p_0H, R_0H, heights_m, dx_m, dy_m, reach_m,
-                               cell_bodies, cell_roots, xipos, subtree_com, cvel, penalty_law,
-                               xfrc_applied, cell_force_0, cell_normal_n)  # fmt: skip
-                void_call(calls.step2, (model, data))
-            else:
-                tangent_planes(geom_xpos, spheres, p_0H, R_0H, heights_m, dx_m, dy_m, reach_m,
-                               mocap_pos, mocap_quat)  # fmt: skip
-                void_call(calls.step, (model, data))
-            physics_step_done(
-                world, soil, s, timestep_s, soil_every, cell_area_m2, soil_constants, penalty
-            )  # fmt: skip
+    for held in range(held_steps + 1):  # the control step's own half step, then the held ones
+        if rail_actuator >= 0:
+            ctrl[rail_actuator] = rail_controls[rail_index + held]
+        if held > 0:  # a whole step: ``first_half``, then ``mj_step2`` (``mj_step``, bit for bit)
+            first_half(calls, model, data, world, penalty)
+        void_call(calls.step2, (model, data))
+        physics_step_done(
+            world, soil, s, timestep_s, soil_every, cell_area_m2, soil_constants, penalty
+        )
     s[STEPS] += 1.0
 
 
