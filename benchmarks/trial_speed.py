@@ -121,11 +121,12 @@ def main() -> None:
 
 def logged(loop: TrialLoop, config: TrialConfig, folder: Path) -> LogWriter:
     """The log a run writes, every row (``sim.log_every`` = 1), with the ground truth added to
-    each block before it is flushed, as ``TrialRun`` writes it."""
+    each block before it is flushed, as ``TrialRun`` writes it (in the log's own thread)."""
     cell = loop.cell
     return LogWriter(
         folder / LOG_FILE, log_columns(cell.arm.qpos_adr.size),
         log_meta(config, cell.job, cell.arm.joint_names), before_flush=loop.ground_truth,
+        background=True,
     )  # fmt: skip
 
 

@@ -1,14 +1,17 @@
-"""The log's columns and docs/log.md, which explains them."""
+"""The log's columns and docs/log.md, which explains them; the writer, in the loop and in a
+thread of its own."""
 
 from __future__ import annotations
 
 import re
 from collections import Counter
+from collections.abc import Callable
 from pathlib import Path
 
+import numpy as np
 import pytest
 
-from cabclean.log import log_columns, log_reference
+from cabclean.log import LogWriter, log_columns, log_reference
 
 DOC = Path(__file__).parents[1] / "docs" / "log.md"
 
@@ -64,3 +67,64 @@ def test_no_documented_column_is_missing_from_the_log(n_joints: int) -> None:
 
 def test_a_documented_row_gives_the_unit_and_frame() -> None:
     assert "| `sensor_fx_n`, `sensor_fy_n`, `sensor_fz_n` | N | S (tool axes) |" in DOC.read_text()
+
+
+def _write_parts(
+    folder: Path, background: bool, before_flush: Callable[[np.ndarray], None]
+) -> list[Path]:
+    """23 rows in blocks of 5, kept in three parts (``next_file``) as a job keeps its log."""
+    columns = ("t_s", "phase", "x")
+    rows = np.column_stack([np.arange(23.0), np.arange(23) % 3, np.sin(np.arange(23.0))])
+    folder.mkdir()
+    paths = [folder / f"log-{k:03d}.parquet" for k in range(3)]
+    writer = LogWriter(paths[0], columns, {"a": 1}, 5, before_flush, background=background)
+    for index, row in enumerate(rows):
+        writer.append(row)
+        if index in (6, 13):
+            writer.next_file(paths[1 + (index > 6)])
+    writer.close()
+    return paths
+
+
+def _doubled_x(block: np.ndarray) -> None:
+    block[:, 2] *= 2.0
+
+
+def test_a_log_written_in_its_own_thread_is_the_log_written_in_the_loop(tmp_path: Path) -> None:
+    """The same bytes in every part, the blocks completed by ``before_flush`` alike."""
+    in_loop = _write_parts(tmp_path / "loop", background=False, before_flush=_doubled_x)
+    in_thread = _write_parts(tmp_path / "thread", background=True, before_flush=_doubled_x)
+    for a, b in zip(in_loop, in_thread, strict=True):
+        assert a.read_bytes() == b.read_bytes()
+
+
+def test_work_given_then_runs_after_the_blocks_flushed_before_it(tmp_path: Path) -> None:
+    done: list[str] = []
+
+    def note_block(block: np.ndarray) -> None:
+        done.append(f"block {block[0, 0]:g}")
+
+    writer = LogWriter(tmp_path / "log.parquet", ("t_s",), {}, 2, note_block, background=True)
+    for t_s in range(4):
+        writer.append(np.array([float(t_s)]))
+        if t_s == 1:
+            writer.then(lambda: done.append("then"))
+    writer.close()
+    assert done == ["block 0", "then", "block 2"]
+
+
+def test_an_error_in_the_logs_thread_is_raised_once_naming_it(tmp_path: Path) -> None:
+    """The loop hears of it at its next call; the work given after it is not done, and
+    ``close`` (which a stopped run still calls) does not raise it again."""
+
+    def broken(block: np.ndarray) -> None:
+        raise OSError("No space left on device")
+
+    done: list[str] = []
+    writer = LogWriter(tmp_path / "log.parquet", ("t_s",), {}, 1, broken, background=True)
+    writer.append(np.array([0.0]))  # its block fails in the thread
+    with pytest.raises(RuntimeError, match="the log's writer stopped: No space left on device"):
+        for _ in range(100):  # until the thread has failed and the loop hears of it
+            writer.then(lambda: done.append("then"))
+    writer.close()
+    assert done == []

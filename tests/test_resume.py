@@ -36,6 +36,7 @@ from cabclean.run_files import TrialResult
 from cabclean.runner import run_trial
 from cabclean.sim.checkpoint import (
     Checkpoint,
+    maps_state,
     partial_path,
     read_checkpoint,
     restore_maps,
@@ -302,7 +303,7 @@ def test_the_maps_restored_hold_what_the_checkpoint_saved(tmp_path: Path) -> Non
     skipped = ({"patch": 1, "pass": 3, "area_m2": 0.003, "outlines_uv_m": [[[0.1, 1.0]]]},)
     counts = PatchCounts(1, 0.2, 0.3)
     checkpoint = Checkpoint(3, 12.5, 4.0, 100, counts, (2,), q_rad, 0.75, recovered, skipped)
-    write_checkpoint(tmp_path, checkpoint, soil, touch)
+    write_checkpoint(tmp_path, checkpoint, maps_state(soil, touch))
     assert read_checkpoint(tmp_path) == checkpoint
     soil_again, touch_again = SoilMap(region, config.soil), TouchMap(vertical_plane(), region)
     restore_maps(tmp_path, checkpoint, soil_again, touch_again)

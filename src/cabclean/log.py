@@ -13,6 +13,8 @@ frame (as in docs/design.md, section 3) and meaning; ``log_columns`` is derived 
 from __future__ import annotations
 
 import json
+import queue
+import threading
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -127,6 +129,7 @@ DISCRETE_COLUMNS: tuple[str, ...] = ("phase", "patch_index", "pass_index", "setp
 # 1 kHz. Each block costs a fixed part besides its rows; a sweep's log flushed 3.8-3.9 us a row
 # in blocks of 2000, 3.2-3.4 in blocks of 4000 (2026-12-20).
 ROWS_PER_GROUP = 4000
+QUEUED_WORK = 8  # blocks and other work a background writer holds before the loop waits
 
 
 def log_columns(n_joints: int) -> tuple[str, ...]:
@@ -141,7 +144,14 @@ def log_columns(n_joints: int) -> tuple[str, ...]:
 
 
 class LogWriter:
-    """Appends rows to a Parquet file in row groups, so a trial that stops early keeps its log."""
+    """Appends rows to a Parquet file in row groups, so a trial that stops early keeps its log.
+
+    With ``background`` each full block is completed (``before_flush``) and written by a
+    thread of the writer's own, in order, while the loop goes on (its kernels release the
+    interpreter, so on two cores the two run at once); ``then`` runs other work in that order
+    (a checkpoint's files, once the log part they name is written). ``close`` waits for all of
+    it and raises what stopped the thread, if anything did.
+    """
 
     def __init__(
         self,
@@ -150,6 +160,7 @@ class LogWriter:
         meta: dict[str, Any],
         rows_per_group: int = ROWS_PER_GROUP,
         before_flush: Callable[[np.ndarray], None] | None = None,
+        background: bool = False,
     ) -> None:
         """``before_flush`` may fill columns of a block in place (vectorised) before writing."""
         self.path = Path(path)
@@ -162,6 +173,7 @@ class LogWriter:
         self._buffer = np.zeros((rows_per_group, len(self.columns)))
         self._filled = 0
         self.rows_written = 0
+        self._in_order = InOrder() if background else None
 
     def append(self, row: np.ndarray) -> None:
         """Copy one row (in ``columns`` order) into the buffer; flush when it is full."""
@@ -184,20 +196,39 @@ class LogWriter:
         if self._filled == len(self._buffer):
             self.flush()
 
+    def then(self, work: Callable[[], object]) -> None:
+        """Run ``work`` once the rows flushed so far are written (now, without ``background``)."""
+        if self._in_order is None:
+            work()
+        else:
+            self._in_order.put(work)
+
     def flush(self) -> None:
         if self._writer is None or self._filled == 0:
             return
         block = self._buffer[: self._filled]
+        if self._in_order is not None:  # the block is the thread's: the rows go on in another
+            self._buffer = np.zeros_like(self._buffer)
+        self.rows_written += self._filled
+        self._filled = 0
+        self.then(lambda: self._write_block(block))
+
+    def _write_block(self, block: np.ndarray) -> None:
         if self._before_flush is not None:
             self._before_flush(block)
         columns = np.ascontiguousarray(block.T)  # one contiguous array per column
         table = pa.Table.from_arrays([pa.array(column) for column in columns], schema=self._schema)
+        assert self._writer is not None, "a block is written to an open file"
         self._writer.write_table(table)
-        self.rows_written += self._filled
-        self._filled = 0
 
     def close(self) -> None:
+        """Write what is left and close the file (the thread's work all done first)."""
         self.flush()
+        self.then(self._close_file)
+        if self._in_order is not None:
+            self._in_order.close()
+
+    def _close_file(self) -> None:
         if self._writer is not None:
             self._writer.close()
             self._writer = None
@@ -205,9 +236,50 @@ class LogWriter:
     def next_file(self, path: Path) -> None:
         """Write the rows so far and close the file; the next rows go to a new file at ``path``
         (a log kept in parts, ``join_logs``)."""
-        self.close()
+        self.flush()
+        self.then(self._close_file)
         self.path = Path(path)
-        self._writer = _parquet_writer(self.path, self._schema)
+        self.then(lambda: self._open(Path(path)))
+
+    def _open(self, path: Path) -> None:
+        self._writer = _parquet_writer(path, self._schema)
+
+
+class InOrder:
+    """A thread that runs the work it is given, in order. The first error stops it: the rest
+    is taken and not done, and the next ``put`` or ``close`` raises that error, once. At most
+    ``QUEUED_WORK`` wait; ``put`` then waits."""
+
+    def __init__(self) -> None:
+        self._queue: queue.Queue[Callable[[], object] | None] = queue.Queue(QUEUED_WORK)
+        self._failed = False
+        self._unraised: BaseException | None = None
+        self._thread = threading.Thread(target=self._run, name="cabclean-log", daemon=True)
+        self._thread.start()
+
+    def put(self, work: Callable[[], object]) -> None:
+        self._raise()
+        self._queue.put(work)
+
+    def close(self) -> None:
+        """Wait for the work given; raise what stopped the thread, if not raised before."""
+        if self._thread.is_alive():
+            self._queue.put(None)
+            self._thread.join()
+        self._raise()
+
+    def _raise(self) -> None:
+        error, self._unraised = self._unraised, None
+        if error is not None:
+            raise RuntimeError(f"the log's writer stopped: {error}") from error
+
+    def _run(self) -> None:
+        while (work := self._queue.get()) is not None:
+            if not self._failed:
+                try:
+                    work()
+                except Exception as exc:
+                    self._failed, self._unraised = True, exc
 
 
 def _parquet_writer(path: Path, schema: pa.Schema) -> pq.ParquetWriter:

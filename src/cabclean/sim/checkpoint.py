@@ -8,9 +8,10 @@ patches finished, the simulated time, the arm's joint angles and the rail's coor
 the sweeps' counts, the loop's wall time and compiled steps so far, and the patches the job was
 resumed at. Each file is written under a temporary name, flushed to disk and renamed over its
 name (``os.replace``), the checkpoint last: a kill at any instant leaves the last checkpoint
-and the files it names whole. A resumed job (``resume_from``) drops what came after them,
-records the resume and goes on at the next patch, the arm and the rail where they stood (at
-rest), the maps restored.
+and the files it names whole. A run writes them in the log's thread, in that order, while the
+loop goes on (``LogWriter.then``), of copies of the maps taken as the patch began. A resumed
+job (``resume_from``) drops what came after them, records the resume and goes on at the next
+patch, the arm and the rail where they stood (at rest), the maps restored.
 """
 
 from __future__ import annotations
@@ -95,17 +96,21 @@ def write_whole(path: Path, write: Callable[[IO[bytes]], object]) -> None:
     replace_whole(partial, path)
 
 
-def write_checkpoint(run_dir: Path, checkpoint: Checkpoint, soil: SoilMap, touch: TouchMap) -> None:
-    """The maps' state, then ``checkpoint.json`` naming it; the older state is then removed.
-    The log parts it counts must be whole already (``replace_whole``)."""
+def write_checkpoint(run_dir: Path, checkpoint: Checkpoint, maps: dict[str, np.ndarray]) -> None:
+    """The maps' state (``maps_state``), then ``checkpoint.json`` naming it; the older state is
+    then removed. The log parts it counts must be whole already (``replace_whole``)."""
     folder = parts_dir(run_dir)
     state = _state_name(checkpoint.patches_finished)
-    arrays = _state_arrays(soil, touch)
-    write_whole(folder / state, lambda stream: np.savez(stream, allow_pickle=False, **arrays))
+    write_whole(folder / state, lambda stream: np.savez(stream, allow_pickle=False, **maps))
     _write_record(folder, checkpoint)
     for older in folder.glob("state-*.npz"):
         if older.name != state:
             older.unlink()
+
+
+def maps_state(soil: SoilMap, touch: TouchMap) -> dict[str, np.ndarray]:
+    """A copy of the maps' grids a checkpoint keeps (``write_checkpoint``), as they are now."""
+    return {key: grid.copy() for key, grid in _state_arrays(soil, touch).items()}
 
 
 def _write_record(folder: Path, checkpoint: Checkpoint) -> None:

@@ -40,6 +40,7 @@ from cabclean.signals import StopRequests, signals_as_stop_requests
 from cabclean.sim.arm import MujocoArm, mujoco_reading
 from cabclean.sim.checkpoint import (
     Checkpoint,
+    maps_state,
     partial_path,
     parts_dir,
     replace_whole,
@@ -489,6 +490,7 @@ class TrialRun:
         self._writer = LogWriter(
             path, log_columns(cell.arm.qpos_adr.size),
             log_meta(config, cell.job, cell.arm.joint_names), before_flush=self.loop.ground_truth,
+            background=True,
         )  # fmt: skip
         self._images = ImageRecorder(cell, cell.soil_texture) if config.output.images else None
         if self._images is not None and config.output.images and self.start is None:
@@ -511,13 +513,14 @@ class TrialRun:
 
     def _patch_started(self, index: int) -> None:
         """As patch ``index`` begins, the one before lifted off from and the way to this one
-        made: the earlier patches' log part whole, then the checkpoint."""
+        made: the earlier patches' log part whole, then the checkpoint, both written by the
+        log's thread in that order (``LogWriter.then``), of the maps as they are now."""
         if not self.in_parts:
             return
         loop = self.loop
         finished = self._part(index - 1)
         self._writer.next_file(self._part(index))
-        replace_whole(finished, finished.with_suffix(""))
+        self._writer.then(lambda: replace_whole(finished, finished.with_suffix("")))
         rail = loop.cell.rail
         checkpoint = Checkpoint(
             index, float(loop.data.time), self._wall_s(), self._compiled_steps(),
@@ -526,7 +529,8 @@ class TrialRun:
             None if rail is None else rail_position_m(loop.data, rail),
             tuple(loop.stack.recoveries), tuple(loop.stack.skipped),
         )  # fmt: skip
-        write_checkpoint(self.out_dir, checkpoint, loop.soil, loop.stack.touch_map)
+        maps = maps_state(loop.soil, loop.stack.touch_map)
+        self._writer.then(lambda: write_checkpoint(self.out_dir, checkpoint, maps))
 
     def run(
         self, progress: bool, viewer: bool, on_frame: FrameSink | None, live: LiveView | None = None
