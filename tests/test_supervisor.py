@@ -4,9 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from scipy.spatial.transform import Rotation
 
 from cabclean.config import RegionConfig, SafetyConfig, TaskConfig
-from cabclean.planning.free_motion import MIN_MOVE_S
+from cabclean.planning.free_motion import MIN_MOVE_S, rotation_angle_rad
 from cabclean.planning.raster import plan_for_task
 from cabclean.planning.supervisor import (
     ABORT_RELEASE_M,
@@ -15,6 +16,7 @@ from cabclean.planning.supervisor import (
     Observation,
     Phase,
     Supervisor,
+    Turn,
     deeper_for_top_m,
     facing_orientation,
     pad_top_m,
@@ -430,3 +432,18 @@ def test_the_first_limit_broken_in_the_checks_order_is_the_reason(sweeping) -> N
     observation = _observation(t, 31.0, np.array([0.0, 0.45, 1.15]))
     supervisor.step(observation._replace(q_rad=q_rad))
     assert supervisor.abort_reason == "force 31.0 N above the limit 30.0 N (F/T, unfiltered)"
+
+
+def test_a_turn_goes_its_share_of_the_angle_about_one_axis() -> None:
+    """From R_a at 0 to R_b at 1; at any share, the turn from R_a is that share of the whole
+    angle, and the rest of the way to R_b the rest of it (one fixed axis)."""
+    R_a = Rotation.from_rotvec([0.3, -0.2, 0.1]).as_matrix()
+    R_b = Rotation.from_rotvec([-0.4, 0.5, 0.9]).as_matrix()
+    turn = Turn(R_a, R_b)
+    whole_rad = rotation_angle_rad(R_a, R_b)
+    assert np.allclose(turn.at(0.0), R_a, atol=1e-12) and np.allclose(turn.at(1.0), R_b, atol=1e-12)
+    for share in (0.25, 0.6):
+        R = turn.at(share)
+        assert np.allclose(R.T @ R, np.eye(3), atol=1e-12)
+        assert rotation_angle_rad(R_a, R) == pytest.approx(share * whole_rad, abs=1e-9)
+        assert rotation_angle_rad(R, R_b) == pytest.approx((1 - share) * whole_rad, abs=1e-9)

@@ -116,19 +116,27 @@ class Command(NamedTuple):
     tilt_held: bool = False  # the moment loops hold the pad's tilt at ``target.R_0`` (a gap)
 
 
-def _slerp(R_a: np.ndarray, R_b: np.ndarray, s: float) -> np.ndarray:
-    """Rotation a fraction ``s`` of the way from ``R_a`` to ``R_b`` (about one fixed axis)."""
-    R_rel = R_b @ R_a.T
-    angle = np.arccos(np.clip(0.5 * (np.trace(R_rel) - 1.0), -1.0, 1.0))
-    if angle < 1e-9:
-        return R_b.copy()
-    axis = np.array(
-        [R_rel[2, 1] - R_rel[1, 2], R_rel[0, 2] - R_rel[2, 0], R_rel[1, 0] - R_rel[0, 1]]
-    )
-    axis /= np.linalg.norm(axis)
-    K = _skew(axis)
-    a = s * angle
-    return (np.eye(3) + np.sin(a) * K + (1 - np.cos(a)) * K @ K) @ R_a
+class Turn:
+    """The rotation from ``R_a`` to ``R_b`` about one fixed axis, at any share of the way (a
+    free move's, ``Supervisor._move_target``): its angle and axis found once, not at each of
+    the move's steps."""
+
+    def __init__(self, R_a: np.ndarray, R_b: np.ndarray) -> None:
+        self.R_a, self.R_b = R_a, R_b
+        R_rel = R_b @ R_a.T
+        self.angle_rad = np.arccos(np.clip(0.5 * (np.trace(R_rel) - 1.0), -1.0, 1.0))
+        axis = np.array(
+            [R_rel[2, 1] - R_rel[1, 2], R_rel[0, 2] - R_rel[2, 0], R_rel[1, 0] - R_rel[0, 1]]
+        )
+        norm = np.linalg.norm(axis)
+        self._K = _skew(axis / norm) if self.angle_rad >= 1e-9 else np.zeros((3, 3))
+
+    def at(self, share: float) -> np.ndarray:
+        """The rotation ``share`` (0 to 1) of the way from ``R_a`` (Rodrigues' formula)."""
+        if self.angle_rad < 1e-9:
+            return self.R_b.copy()
+        K, a = self._K, share * self.angle_rad
+        return (np.eye(3) + np.sin(a) * K + (1 - np.cos(a)) * K @ K) @ self.R_a
 
 
 def line_targets(
@@ -323,6 +331,7 @@ class Supervisor:
         self.p_start_0 = prior.plane.to_world(start_uv[0], start_uv[1], approach_depth_m)
         self._line: FreeLine | None = None
         self._R_from = self.R_work
+        self._turn = Turn(self.R_work, self.R_approach)  # a free move's, made as it starts
         self._phase_t0_s = 0.0
         self._above_threshold_s = 0.0
         self._saturated_s = 0.0
@@ -492,6 +501,7 @@ class Supervisor:
             turn_rad = rotation_angle_rad(obs.R_0S, self.R_approach)
             self._line = free_line(obs.p_0S, self.p_start_0, obs.t_s, self.task, turn_rad)
             self._R_from = obs.R_0S.copy()
+            self._turn = Turn(self._R_from, self.R_approach)
         target, done = self._move_target(obs.t_s)
         if done:
             self._enter(Phase.APPROACH, obs.t_s)
@@ -502,7 +512,7 @@ class Supervisor:
         """The free move's target at ``t_s`` on its line, and whether the line has ended."""
         assert self._line is not None, "a free move starts with its line"
         p, v, a, done = self._line.at(t_s)
-        R = _slerp(self._R_from, self.R_approach, self._line.fraction(t_s))
+        R = self._turn.at(self._line.fraction(t_s))
         return MotionTarget(p, v, a, R), done
 
     def _approach_travel(self, t_s: float) -> tuple[float, float, float]:
