@@ -317,16 +317,16 @@ def nearest_in_H(
     best = (math.inf, 0.0, 0.0, 0.0)  # d^2 and the point
     c_under = min(max(math.floor((px + size_x) / dx_m), c_lo), c_hi - 1)
     r_under = min(max(math.floor((py + size_y) / dy_m), r_lo), r_hi - 1)
-    if r_lo < r_hi and c_lo < c_hi:
-        best = _nearest_in_square(
-            px, py, pz, heights_m, r_under, c_under, dx_m, dy_m, size_x, size_y, reach_m, best
-        )
-    for r in range(r_lo, r_hi):
-        for c in range(c_lo, c_hi):
-            if r != r_under or c != c_under:
-                best = _nearest_in_square(
-                    px, py, pz, heights_m, r, c, dx_m, dy_m, size_x, size_y, reach_m, best
-                )
+    under = 1 if r_lo < r_hi and c_lo < c_hi else 0  # a square under it within the reach
+    for others in range(2):  # the square under the centre, then the others in row order
+        r_0, r_1 = (r_lo, r_hi) if others else (r_under, r_under + under)
+        c_0, c_1 = (c_lo, c_hi) if others else (c_under, c_under + under)
+        for r in range(r_0, r_1):
+            for c in range(c_0, c_1):
+                if not (others and r == r_under and c == c_under):
+                    best = _nearest_in_square(
+                        px, py, pz, heights_m, r, c, dx_m, dy_m, size_x, size_y, reach_m, best
+                    )
     best_d2, qx, qy, qz = best
     under_z, ux, uy, uz = _surface_under(px, py, heights_m, dx_m, dy_m, size_x, size_y)
     if pz < under_z:  # under the surface: pushed out along the face above it
