@@ -7,6 +7,7 @@ and metrics of a real robot, and the CLI's refusal to move an arm unasked.
 
 from __future__ import annotations
 
+import threading
 from pathlib import Path
 
 import numpy as np
@@ -20,7 +21,7 @@ from cabclean.cli import app
 from cabclean.config import ConfigError, TrialConfig, load_config
 from cabclean.drivers.ur import URArm, URConfig
 from cabclean.hardware import DRIVER_STOP, run_on_robot
-from cabclean.log import read_log
+from cabclean.log import LogWriter, read_log
 from cabclean.planning.job import plan_job
 from cabclean.planning.supervisor import SATURATION_LIMIT_S
 from cabclean.report import rebuild_report
@@ -100,6 +101,25 @@ def test_a_run_on_a_still_arm_stops_with_a_reason_and_keeps_its_log(
     assert log.meta["control_period_s"] == 0.002 and len(log) == len(sent)
     missing = {entry["figure"] for entry in result.metrics["missing"]}
     assert {"alignment", "safety.total", "safety.normal"} <= missing
+
+
+def test_the_arms_loop_leaves_its_log_to_the_logs_thread(
+    config: TrialConfig, start_q: list[float], model: MujocoArmModel, tmp_path: Path,
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:  # fmt: skip
+    """No block is written by the loop that paces the arm: a write there delays its cycle."""
+    writers: list[str] = []
+    write_block = LogWriter._write_block
+
+    def noted(writer: LogWriter, block: np.ndarray) -> None:
+        writers.append(threading.current_thread().name)
+        write_block(writer, block)
+
+    monkeypatch.setattr(LogWriter, "_write_block", noted)
+    arm, pacer = arm_and_pacer(model, StandIn(q=start_q))
+    run_on_robot(config, arm, pacer, tmp_path)
+    assert writers and threading.current_thread().name not in writers
+    assert len(read_log(tmp_path / "trial.parquet")) > 10
 
 
 def test_the_kernels_warm_up_before_the_watchdog_starts_counting(

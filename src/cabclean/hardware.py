@@ -242,7 +242,9 @@ def _loop(
     (status ``aborted``) and propagates. With the base on a rail, the stack gets the rail's
     coordinate and the rail its targets; whatever ends the loop stops the rail after the arm."""
     meta = log_meta(config, job, robot.joint_names, ground_truth=False)
-    writer = LogWriter(out_dir / LOG_FILE, log_columns(robot.n_joints), meta)
+    # Written in the log's thread: a block written in the loop (3-5 ms, the first 26 ms) makes
+    # its cycle late, the first past the driver's 10 ms watchdog (BENCHMARKS.md, issue 34).
+    writer = LogWriter(out_dir / LOG_FILE, log_columns(robot.n_joints), meta, background=True)
     rows = LogRows(job, robot.n_joints)
     error: str | None = None
     try:

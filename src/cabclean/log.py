@@ -208,7 +208,7 @@ class LogWriter:
             return
         block = self._buffer[: self._filled]
         if self._in_order is not None:  # the block is the thread's: the rows go on in another
-            self._buffer = np.zeros_like(self._buffer)
+            self._buffer = np.empty_like(self._buffer)
         self.rows_written += self._filled
         self._filled = 0
         self.then(lambda: self._write_block(block))
