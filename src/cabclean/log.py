@@ -173,6 +173,7 @@ class LogWriter:
         self._buffer = np.zeros((rows_per_group, len(self.columns)))
         self._filled = 0
         self.rows_written = 0
+        self._closed = False  # the loop's to read; the file itself may be the thread's
         self._in_order = InOrder() if background else None
 
     def append(self, row: np.ndarray) -> None:
@@ -204,7 +205,7 @@ class LogWriter:
             self._in_order.put(work)
 
     def flush(self) -> None:
-        if self._writer is None or self._filled == 0:
+        if self._closed or self._filled == 0:
             return
         block = self._buffer[: self._filled]
         if self._in_order is not None:  # the block is the thread's: the rows go on in another
@@ -222,8 +223,12 @@ class LogWriter:
         self._writer.write_table(table)
 
     def close(self) -> None:
-        """Write what is left and close the file (the thread's work all done first)."""
+        """Write what is left and close the file (the thread's work all done first); a closed
+        writer writes nothing more."""
+        if self._closed:
+            return
         self.flush()
+        self._closed = True
         self.then(self._close_file)
         if self._in_order is not None:
             self._in_order.close()

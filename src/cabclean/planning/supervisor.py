@@ -331,7 +331,7 @@ class Supervisor:
         self.p_start_0 = prior.plane.to_world(start_uv[0], start_uv[1], approach_depth_m)
         self._line: FreeLine | None = None
         self._R_from = self.R_work
-        self._turn = Turn(self.R_work, self.R_approach)  # a free move's, made as it starts
+        self._turn = Turn(self.R_work, self.R_approach)  # a free move's: `_move` makes it anew
         self._phase_t0_s = 0.0
         self._above_threshold_s = 0.0
         self._saturated_s = 0.0
