@@ -174,7 +174,7 @@ class LogWriter:
         self._filled = 0
         self.rows_written = 0
         self._closed = False  # the loop's to read; the file itself may be the thread's
-        self._in_order = InOrder() if background else None
+        self._in_order = _InOrder() if background else None
 
     def append(self, row: np.ndarray) -> None:
         """Copy one row (in ``columns`` order) into the buffer; flush when it is full."""
@@ -250,7 +250,7 @@ class LogWriter:
         self._writer = _parquet_writer(path, self._schema)
 
 
-class InOrder:
+class _InOrder:
     """A thread that runs the work it is given, in order. The first error stops it: the rest
     is taken and not done, and the next ``put`` or ``close`` raises that error, once. At most
     ``QUEUED_WORK`` wait; ``put`` then waits."""
