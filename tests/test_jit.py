@@ -161,6 +161,54 @@ def test_an_edit_to_a_called_kernel_reaches_its_callers_cache(tmp_path: Path) ->
     np.testing.assert_allclose(applied(), 0.0)  # the edited callee: twice a zero weight
 
 
+MAT_VEC_COUNTS = """
+import json
+import numpy as np
+from cabclean import jit
+from cabclean.linalg import mat_vec
+mat_vec(np.eye(3), np.ones(3))
+stats = mat_vec.stats
+print(json.dumps({"compiled": len(stats.cache_misses), "loaded": len(stats.cache_hits),
+                  "folder": str(jit._CACHE_FOLDER)}))
+"""
+
+
+def test_a_second_install_of_the_same_sources_loads_the_kernels_the_first_compiled(
+    tmp_path: Path,
+) -> None:
+    """Two copies of the package in other folders, the second's files written later: the
+    second compiles nothing, from the user's cache both find."""
+    package = Path(cabclean.__file__).parent
+    ignored = shutil.ignore_patterns("__pycache__")
+    env = {**os.environ, "XDG_CACHE_HOME": str(tmp_path / "cache")}
+    env.pop("NUMBA_CACHE_DIR", None)
+    counts = []
+    for install in ("first", "second"):
+        shutil.copytree(package, tmp_path / install / "cabclean", ignore=ignored)
+        if install == "second":
+            for path in (tmp_path / install).rglob("*.py"):
+                os.utime(path, (path.stat().st_atime, path.stat().st_mtime + 3600.0))
+        done = subprocess.run(
+            [sys.executable, "-c", MAT_VEC_COUNTS], capture_output=True, text=True, check=True,
+            env={**env, "PYTHONPATH": str(tmp_path / install)},
+        )  # fmt: skip
+        counts.append(json.loads(done.stdout))
+    first, second = counts
+    assert first["folder"] == second["folder"]
+    assert Path(first["folder"]).parent == tmp_path / "cache" / "cabclean"
+    assert (first["compiled"], first["loaded"]) == (1, 0)
+    assert (second["compiled"], second["loaded"]) == (0, 1)
+
+
+def test_a_users_cache_keeps_the_folders_used_last(tmp_path: Path) -> None:
+    folders = [tmp_path / f"{jit.CACHE_PREFIX}{k}" for k in range(6)]
+    for k, folder in enumerate(folders):
+        folder.mkdir()
+        os.utime(folder, (1000.0 + k, 1000.0 + k))  # the last the newest
+    jit._remove_older(tmp_path, folders[0], kept=3)  # folders[0]: the one in use
+    assert sorted(tmp_path.iterdir()) == [folders[0], folders[4], folders[5]]
+
+
 WARM_UP_COUNTS = """
 import json
 import sys

@@ -55,7 +55,7 @@ from typing import Any, TypeVar, cast
 import numba
 from llvmlite import ir
 from numba import types
-from numba.core import cgutils
+from numba.core import caching, cgutils
 from numba.core import config as numba_config
 from numba.extending import intrinsic, overload
 from numba.np import arrayobj
@@ -63,6 +63,7 @@ from numba.np import arrayobj
 PACKAGE = Path(__file__).resolve().parent
 KERNEL_MODULE_MARK = b"from cabclean.jit import"  # the import of every module with kernels
 CACHE_PREFIX = "cabclean-"
+KEPT_FOLDERS = 4  # cache folders a user's cache keeps: the sources used last
 FILLED_MARK = "warmed-up"  # in the cache folder once warm_up has compiled or loaded every kernel
 
 F = TypeVar("F", bound=Callable[..., Any])
@@ -100,29 +101,73 @@ def kernel_sources_digest() -> str:
     return digest.hexdigest()[:16]
 
 
+def user_cache_base() -> Path:
+    """The user's cache of kernels shared by every install: ``$XDG_CACHE_HOME/cabclean``, else
+    ``~/.cache/cabclean``."""
+    root = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
+    return Path(root) / "cabclean"
+
+
 def cache_folder() -> Path | None:
-    """Where the kernels are cached: ``cabclean-<digest>`` in ``NUMBA_CACHE_DIR`` if it is set,
-    else in the package's ``__pycache__`` (older digests there are removed), else in the
-    temporary folder; None if none of them can be written (the kernels then compile afresh in
-    every process)."""
-    name = CACHE_PREFIX + kernel_sources_digest()
+    """Where the kernels are cached: ``cabclean-<digest>-numba<version>`` in ``NUMBA_CACHE_DIR``
+    if it is set, else in the user's cache (``user_cache_base``; the ``KEPT_FOLDERS`` used last
+    are kept), else in the package's ``__pycache__`` (older folders there are removed), else in
+    the temporary folder; None if none of them can be written (the kernels then compile afresh
+    in every process). Every install of the same sources finds the same folder in the user's
+    cache, and in it its kernels (``_PackageCacheLocator``): a second one compiles nothing."""
+    name = f"{CACHE_PREFIX}{kernel_sources_digest()}-numba{numba.__version__}"
     given = os.environ.get("NUMBA_CACHE_DIR")
-    ours = PACKAGE / "__pycache__" / "numba"
-    for base in ([Path(given)] if given else []) + [ours, Path(tempfile.gettempdir())]:
+    shared, ours = user_cache_base(), PACKAGE / "__pycache__" / "numba"
+    for base in ([Path(given)] if given else []) + [shared, ours, Path(tempfile.gettempdir())]:
         folder = base / name
         try:
             folder.mkdir(parents=True, exist_ok=True)
             with tempfile.TemporaryFile(dir=folder):
                 pass
+            os.utime(folder)  # used now: the newest in a shared cache
         except OSError:
             continue
-        if base == ours:
-            for old in base.glob(CACHE_PREFIX + "*"):
-                if old != folder:
-                    shutil.rmtree(old, ignore_errors=True)
+        if base in (shared, ours):
+            _remove_older(base, folder, KEPT_FOLDERS if base == shared else 1)
         return folder
     return None
 
+
+def _remove_older(base: Path, folder: Path, kept: int) -> None:
+    """Remove the cache folders in ``base`` but ``folder`` and the ``kept - 1`` others used
+    last."""
+
+    def used_s(old: Path) -> float:
+        try:
+            return old.stat().st_mtime
+        except OSError:  # another process removed it meanwhile
+            return 0.0
+
+    others = sorted((old for old in base.glob(CACHE_PREFIX + "*") if old != folder), key=used_s)
+    for old in others[: max(len(others) - (kept - 1), 0)]:
+        shutil.rmtree(old, ignore_errors=True)
+
+
+class _PackageCacheLocator(caching.UserProvidedCacheLocator):
+    """Numba's cache files of the package's kernels in the cache folder, found by each module's
+    place in the package rather than on the disk (Numba's own locator names a subfolder by a
+    hash of the module's absolute folder); Numba checks each file against a hash of its
+    source. Functions outside the package are left to Numba's locators."""
+
+    @classmethod
+    def get_suitable_cache_subpath(cls, py_file: str) -> str:
+        return "_".join(("cabclean", *Path(py_file).resolve().parent.relative_to(PACKAGE).parts))
+
+    @classmethod
+    def from_function(cls, py_func: Any, py_file: str) -> Any:
+        if not Path(py_file).resolve().is_relative_to(PACKAGE):
+            return None
+        return super().from_function(py_func, py_file)
+
+
+_LOCATORS = getattr(caching.CacheImpl, "_locator_classes", None)  # Numba's, tried in order
+if isinstance(_LOCATORS, list) and _PackageCacheLocator not in _LOCATORS:
+    _LOCATORS.insert(0, _PackageCacheLocator)
 
 _CACHE_FOLDER = cache_folder()
 if _CACHE_FOLDER is not None:
