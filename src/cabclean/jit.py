@@ -13,6 +13,10 @@ Numba checks a cached kernel against its own file only, not against the files of
 it calls, so an edit to ``opspace.task_dynamics`` would leave ``hybrid.hybrid_law`` cached
 with the old one inlined. The cache therefore lives in a folder named by a digest of every
 module that defines kernels (``cache_folder``): any edit to one of them starts a fresh cache.
+That folder is in the user's cache, found by every install of the same sources: Numba's own
+locator would file each module's kernels under a hash of its folder's absolute path, so
+``_PackageCacheLocator`` files them by the module's place in the package instead, and Numba
+checks each against a hash of the module's source (a fresh clone's newer files load).
 
 On a cache ``warm_up`` has not yet filled (a fresh clone's first run) it can compile in several
 processes, one a core (``compile_processes``): each claims the next kernel no process has
