@@ -42,6 +42,7 @@ instead (``plain_shape_mismatch``).
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import importlib
 import os
@@ -128,9 +129,10 @@ def cache_folder() -> Path | None:
             folder.mkdir(parents=True, exist_ok=True)
             with tempfile.TemporaryFile(dir=folder):
                 pass
-            os.utime(folder)  # used now: the newest in a shared cache
         except OSError:
             continue
+        with contextlib.suppress(OSError):  # used now: the newest in a shared cache
+            os.utime(folder)
         if base in (shared, ours):
             _remove_older(base, folder, KEPT_FOLDERS if base == shared else 1)
         return folder
