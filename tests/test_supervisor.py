@@ -447,3 +447,13 @@ def test_a_turn_goes_its_share_of_the_angle_about_one_axis() -> None:
         assert np.allclose(R.T @ R, np.eye(3), atol=1e-12)
         assert rotation_angle_rad(R_a, R) == pytest.approx(share * whole_rad, abs=1e-9)
         assert rotation_angle_rad(R, R_b) == pytest.approx((1 - share) * whole_rad, abs=1e-9)
+
+
+def test_a_turn_between_orientations_a_rounding_apart_is_none() -> None:
+    """Their antisymmetric part can be exactly zero while the angle from the trace is not:
+    the turn is R_b at once, never a rotation of no number."""
+    R_a, R_b = np.eye(3), np.eye(3)
+    R_b[2, 2] = 1.0 - 1e-12  # the trace off by as little: an angle of 1e-6 rad, no axis
+    turn = Turn(R_a, R_b)
+    assert turn.angle_rad >= 1e-9
+    assert np.array_equal(turn.at(0.5), R_b)

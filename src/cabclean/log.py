@@ -172,7 +172,6 @@ class LogWriter:
         self._writer: pq.ParquetWriter | None = _parquet_writer(self.path, self._schema)
         self._buffer = np.zeros((rows_per_group, len(self.columns)))
         self._filled = 0
-        self.rows_written = 0
         self._closed = False  # the loop's to read; the file itself may be the thread's
         self._in_order = _InOrder() if background else None
 
@@ -210,7 +209,6 @@ class LogWriter:
         block = self._buffer[: self._filled]
         if self._in_order is not None:  # the block is the thread's: the rows go on in another
             self._buffer = np.empty_like(self._buffer)
-        self.rows_written += self._filled
         self._filled = 0
         self.then(lambda: self._write_block(block))
 

@@ -129,11 +129,12 @@ class Turn:
             [R_rel[2, 1] - R_rel[1, 2], R_rel[0, 2] - R_rel[2, 0], R_rel[1, 0] - R_rel[0, 1]]
         )
         norm = np.linalg.norm(axis)
-        self._K = _skew(axis / norm) if self.angle_rad >= 1e-9 else np.zeros((3, 3))
+        self._turns = self.angle_rad >= 1e-9 and norm > 0.0  # none: R_b at once (R_a ~ R_b)
+        self._K = _skew(axis / norm) if self._turns else np.zeros((3, 3))
 
     def at(self, share: float) -> np.ndarray:
         """The rotation ``share`` (0 to 1) of the way from ``R_a`` (Rodrigues' formula)."""
-        if self.angle_rad < 1e-9:
+        if not self._turns:
             return self.R_b.copy()
         K, a = self._K, share * self.angle_rad
         return (np.eye(3) + np.sin(a) * K + (1 - np.cos(a)) * K @ K) @ self.R_a
@@ -331,7 +332,7 @@ class Supervisor:
         self.p_start_0 = prior.plane.to_world(start_uv[0], start_uv[1], approach_depth_m)
         self._line: FreeLine | None = None
         self._R_from = self.R_work
-        self._turn = Turn(self.R_work, self.R_approach)  # a free move's: `_move` makes it anew
+        self._turn: Turn | None = None  # a free move's, made as it starts (``_move``)
         self._phase_t0_s = 0.0
         self._above_threshold_s = 0.0
         self._saturated_s = 0.0
@@ -512,6 +513,7 @@ class Supervisor:
         """The free move's target at ``t_s`` on its line, and whether the line has ended."""
         assert self._line is not None, "a free move starts with its line"
         p, v, a, done = self._line.at(t_s)
+        assert self._turn is not None, "a free move starts with its turn"
         R = self._turn.at(self._line.fraction(t_s))
         return MotionTarget(p, v, a, R), done
 
